@@ -1,0 +1,169 @@
+"""Named linear state-space models: the data that flows from the FMU layer to
+the engine.
+
+A :class:`LinearModel` is plain data: the matrices of
+
+    dx/dt = A x + B u,    y = C x + D u
+
+with the names (and units, where known) of the states, inputs and outputs. It
+converts to :class:`control.StateSpace` with signal names, and serialises to
+JSON and to ``.npz``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+#: Version of the JSON and npz layout written by :meth:`LinearModel.to_json`.
+SCHEMA_VERSION = 1
+
+
+def _matrix(value, rows: int, cols: int, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.size == 0:
+        array = np.zeros((rows, cols))
+    array = array.reshape(rows, cols) if array.shape != (rows, cols) and array.size == rows * cols else array
+    if array.shape != (rows, cols):
+        raise ValueError(f"{name} has shape {array.shape}, expected {(rows, cols)}")
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class LinearModel:
+    """A linear time-invariant model with named signals.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        State, input, output and feedthrough matrices, of shapes (n, n),
+        (n, m), (p, n) and (p, m).
+    states, inputs, outputs : sequence of str
+        Names of the n states, m inputs and p outputs.
+    state_units, input_units, output_units : sequence of str or None, optional
+        Units in the same order; ``None`` (or an empty sequence) where unknown.
+    name : str, optional
+        What the model is of, for messages and reports.
+
+    Examples
+    --------
+    >>> m = LinearModel([[-1.0]], [[1.0]], [[2.0]], [[0.0]], ["x"], ["u"], ["y"])
+    >>> m.to_statespace().dcgain()
+    np.float64(2.0)
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    state_units: tuple[str | None, ...] = field(default=())
+    input_units: tuple[str | None, ...] = field(default=())
+    output_units: tuple[str | None, ...] = field(default=())
+    name: str = ""
+
+    def __post_init__(self):
+        n, m, p = len(self.states), len(self.inputs), len(self.outputs)
+        set_ = object.__setattr__
+        set_(self, "states", tuple(self.states))
+        set_(self, "inputs", tuple(self.inputs))
+        set_(self, "outputs", tuple(self.outputs))
+        set_(self, "A", _matrix(self.A, n, n, "A"))
+        set_(self, "B", _matrix(self.B, n, m, "B"))
+        set_(self, "C", _matrix(self.C, p, n, "C"))
+        set_(self, "D", _matrix(self.D, p, m, "D"))
+        for units, names, label in ((self.state_units, self.states, "state_units"),
+                                    (self.input_units, self.inputs, "input_units"),
+                                    (self.output_units, self.outputs, "output_units")):
+            units = tuple(units) if units else (None,) * len(names)
+            if len(units) != len(names):
+                raise ValueError(f"{label} has {len(units)} entries for {len(names)} names")
+            set_(self, label, units)
+        for names, label in ((self.states, "state"), (self.inputs, "input"), (self.outputs, "output")):
+            if len(set(names)) != len(names):
+                raise ValueError(f"duplicate {label} names in {names}")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """(number of states, number of inputs, number of outputs)."""
+        return len(self.states), len(self.inputs), len(self.outputs)
+
+    def to_statespace(self):
+        """Return a :class:`control.StateSpace` with the signal names set."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D,
+                          states=list(self.states) or None,
+                          inputs=list(self.inputs) or None,
+                          outputs=list(self.outputs) or None,
+                          name=self.name or None)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready data with the keys A, B, C, D, states, inputs, outputs."""
+        return {
+            "schema": SCHEMA_VERSION,
+            "name": self.name,
+            "A": self.A.tolist(), "B": self.B.tolist(),
+            "C": self.C.tolist(), "D": self.D.tolist(),
+            "states": list(self.states), "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "state_units": list(self.state_units),
+            "input_units": list(self.input_units),
+            "output_units": list(self.output_units),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "linear model") -> "LinearModel":
+        """Inverse of :meth:`to_dict`; ``source`` names the data in errors."""
+        try:
+            return cls(A=data["A"], B=data["B"], C=data["C"], D=data["D"],
+                       states=data["states"], inputs=data["inputs"], outputs=data["outputs"],
+                       state_units=data.get("state_units") or (),
+                       input_units=data.get("input_units") or (),
+                       output_units=data.get("output_units") or (),
+                       name=data.get("name", ""))
+        except KeyError as missing:
+            raise UserError(f"{source}: key {missing} is missing; write it with 'fmu-moda linearize'") from None
+        except (TypeError, ValueError) as problem:
+            raise UserError(f"{source}: {problem}") from None
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "linear model") -> "LinearModel":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as problem:
+            raise UserError(f"{source}: not valid JSON ({problem})") from None
+        return cls.from_dict(data, source)
+
+    def to_npz_bytes(self) -> bytes:
+        """The model as the bytes of an ``.npz`` archive (names as string arrays)."""
+        buffer = io.BytesIO()
+        units = lambda values: np.array(["" if u is None else u for u in values], dtype=str)
+        np.savez(buffer, A=self.A, B=self.B, C=self.C, D=self.D,
+                 states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
+                 outputs=np.array(self.outputs, dtype=str),
+                 state_units=units(self.state_units), input_units=units(self.input_units),
+                 output_units=units(self.output_units), name=np.array(self.name),
+                 schema=np.array(SCHEMA_VERSION))
+        return buffer.getvalue()
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> "LinearModel":
+        with np.load(path, allow_pickle=False) as data:
+            units = lambda key: tuple(u or None for u in data[key].tolist())
+            return cls(A=data["A"], B=data["B"], C=data["C"], D=data["D"],
+                       states=data["states"].tolist(), inputs=data["inputs"].tolist(),
+                       outputs=data["outputs"].tolist(), state_units=units("state_units"),
+                       input_units=units("input_units"), output_units=units("output_units"),
+                       name=str(data["name"]))
