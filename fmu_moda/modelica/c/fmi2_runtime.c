@@ -1,0 +1,519 @@
+/*
+ * FMI 2.0 runtime of fmu-moda's Modelica exporter: Model Exchange and
+ * Co-Simulation in one binary.
+ *
+ * The model itself lives in the generated "model.h": the start values and
+ * kinds of all real variables, and three functions,
+ *   calculate_parameters(r)   parameters bound to other parameters,
+ *   evaluate(r, t)            derivatives, outputs and locals from states,
+ *                             inputs, parameters and time,
+ *   jacobian(r, t, J)         exact d(derivatives, outputs)/d(states, inputs).
+ * Every real variable is r[value reference].
+ *
+ * Co-simulation integrates with an embedded Dormand-Prince 5(4) method with
+ * error control, inputs held over the communication step. It is written here
+ * because an FMU must be self-contained C; no solver library is bundled.
+ */
+
+#include <float.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "model.h"
+
+#define ARRAY_SIZE(n) ((n) > 0 ? (n) : 1)
+
+enum { KIND_PARAMETER, KIND_CALCULATED, KIND_STATE, KIND_DERIVATIVE, KIND_INPUT, KIND_OUTPUT, KIND_LOCAL };
+
+typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_EVENT, MODE_CONTINUOUS, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
+
+typedef struct {
+    double r[ARRAY_SIZE(N_REALS)];
+    double time;
+    Mode mode;
+    int dirty;
+} Snapshot;
+
+typedef struct {
+    Snapshot now;
+    fmi2Type type;
+    char *name;
+    fmi2CallbackFunctions callbacks;
+    int logging;
+    double relative_tolerance;
+    double last_step_size;   /* CS: last accepted internal step, reused as the next guess */
+} Instance;
+
+static void log_message(Instance *instance, fmi2Status status, const char *category, const char *format, ...) {
+    char buffer[512];
+    va_list args;
+    if (!instance || !instance->callbacks.logger) return;
+    if (status == fmi2OK && !instance->logging) return;
+    va_start(args, format);
+    vsnprintf(buffer, sizeof buffer, format, args);
+    va_end(args);
+    instance->callbacks.logger(instance->callbacks.componentEnvironment, instance->name, status, category, "%s", buffer);
+}
+
+static fmi2Status fail(Instance *instance, const char *function, const char *format, const char *detail) {
+    char message[400];
+    snprintf(message, sizeof message, format, detail);
+    log_message(instance, fmi2Error, "logStatusError", "%s: %s", function, message);
+    return fmi2Error;
+}
+
+static void refresh(Instance *instance) {
+    if (instance->now.dirty) {
+        evaluate(instance->now.r, instance->now.time);
+        instance->now.dirty = 0;
+    }
+}
+
+static int all_finite(const double *values, size_t n) {
+    size_t i;
+    for (i = 0; i < n; i++) if (!isfinite(values[i])) return 0;
+    return 1;
+}
+
+/* ---------------------------------------------------------------- common */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[]) {
+    (void)nCategories; (void)categories;
+    ((Instance *)c)->logging = loggingOn;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance *instance;
+    int i;
+    (void)fmuResourceLocation; (void)visible;
+    if (!functions || !instanceName) return NULL;
+    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
+                              "fmi2Instantiate: GUID %s does not match the model's %s", fmuGUID ? fmuGUID : "(null)", MODEL_GUID);
+        return NULL;
+    }
+    instance = (Instance *)calloc(1, sizeof(Instance));
+    if (!instance) return NULL;
+    instance->name = (char *)malloc(strlen(instanceName) + 1);
+    if (!instance->name) { free(instance); return NULL; }
+    strcpy(instance->name, instanceName);
+    instance->type = fmuType;
+    instance->callbacks = *functions;
+    instance->logging = loggingOn;
+    instance->relative_tolerance = 1e-8;
+    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
+    calculate_parameters(instance->now.r);
+    instance->now.mode = MODE_INSTANTIATED;
+    instance->now.dirty = 1;
+    return instance;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *instance = (Instance *)c;
+    if (!instance) return;
+    free(instance->name);
+    free(instance);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Instance *instance = (Instance *)c;
+    (void)stopTimeDefined; (void)stopTime;
+    if (instance->now.mode != MODE_INSTANTIATED)
+        return fail(instance, "fmi2SetupExperiment", "%s", "only allowed after fmi2Instantiate");
+    if (toleranceDefined && tolerance > 0) instance->relative_tolerance = tolerance < 1e-3 ? tolerance : 1e-3;
+    instance->now.time = startTime;
+    instance->now.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Instance *instance = (Instance *)c;
+    if (instance->now.mode != MODE_INSTANTIATED)
+        return fail(instance, "fmi2EnterInitializationMode", "%s", "only allowed after fmi2Instantiate");
+    instance->now.mode = MODE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Instance *instance = (Instance *)c;
+    if (instance->now.mode != MODE_INITIALIZATION)
+        return fail(instance, "fmi2ExitInitializationMode", "%s", "only allowed in initialization mode");
+    calculate_parameters(instance->now.r);
+    instance->now.dirty = 1;
+    refresh(instance);
+    instance->now.mode = instance->type == fmi2ModelExchange ? MODE_EVENT : MODE_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    ((Instance *)c)->now.mode = MODE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    Instance *instance = (Instance *)c;
+    int i;
+    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
+    calculate_parameters(instance->now.r);
+    instance->now.time = 0;
+    instance->now.mode = MODE_INSTANTIATED;
+    instance->now.dirty = 1;
+    return fmi2OK;
+}
+
+/* ---------------------------------------------------------- get and set */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    Instance *instance = (Instance *)c;
+    size_t i;
+    refresh(instance);
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_REALS) return fail(instance, "fmi2GetReal", "unknown value reference %s", "");
+        value[i] = instance->now.r[vr[i]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    Instance *instance = (Instance *)c;
+    Mode mode = instance->now.mode;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        int kind;
+        if (vr[i] >= N_REALS) return fail(instance, "fmi2SetReal", "unknown value reference %s", "");
+        kind = KIND[vr[i]];
+        if (kind == KIND_PARAMETER) {
+            if (mode == MODE_CONTINUOUS || mode == MODE_TERMINATED || mode == MODE_ERROR)
+                return fail(instance, "fmi2SetReal", "parameter %s cannot be set in this mode", NAME[vr[i]]);
+        } else if (kind == KIND_STATE) {
+            if (mode != MODE_INSTANTIATED && mode != MODE_INITIALIZATION)
+                return fail(instance, "fmi2SetReal", "state %s can only be set before initialization ends; use fmi2SetContinuousStates", NAME[vr[i]]);
+        } else if (kind != KIND_INPUT) {
+            return fail(instance, "fmi2SetReal", "variable %s is not settable", NAME[vr[i]]);
+        }
+        instance->now.r[vr[i]] = value[i];
+    }
+    calculate_parameters(instance->now.r);
+    instance->now.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2GetInteger", "%s", "the model has no Integer variables") : fmi2OK;
+}
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2GetBoolean", "%s", "the model has no Boolean variables") : fmi2OK;
+}
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2GetString", "%s", "the model has no String variables") : fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2SetInteger", "%s", "the model has no Integer variables") : fmi2OK;
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2SetBoolean", "%s", "the model has no Boolean variables") : fmi2OK;
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)c, "fmi2SetString", "%s", "the model has no String variables") : fmi2OK;
+}
+
+/* ------------------------------------------------------------ FMU state */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    Instance *instance = (Instance *)c;
+    Snapshot *snapshot = *state ? (Snapshot *)*state : (Snapshot *)malloc(sizeof(Snapshot));
+    if (!snapshot) return fail(instance, "fmi2GetFMUstate", "%s", "out of memory");
+    *snapshot = instance->now;
+    *state = snapshot;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    Instance *instance = (Instance *)c;
+    if (!state) return fail(instance, "fmi2SetFMUstate", "%s", "no state given");
+    instance->now = *(Snapshot *)state;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    (void)c;
+    if (state && *state) { free(*state); *state = NULL; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    (void)c; (void)state;
+    *size = sizeof(Snapshot);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    if (size != sizeof(Snapshot)) return fail((Instance *)c, "fmi2SerializeFMUstate", "%s", "wrong buffer size");
+    memcpy(bytes, state, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    Instance *instance = (Instance *)c;
+    if (size != sizeof(Snapshot)) return fail(instance, "fmi2DeSerializeFMUstate", "%s", "wrong buffer size");
+    if (!*state) *state = malloc(sizeof(Snapshot));
+    if (!*state) return fail(instance, "fmi2DeSerializeFMUstate", "%s", "out of memory");
+    memcpy(*state, bytes, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+/* ---------------------------------------------------- exact derivatives */
+
+static int row_of(fmi2ValueReference vr) {
+    int i;
+    for (i = 0; i < N_STATES; i++) if (DERIVATIVE_VR[i] == vr) return i;
+    for (i = 0; i < N_OUTPUTS; i++) if (OUTPUT_VR[i] == vr) return N_STATES + i;
+    return -1;
+}
+
+static int column_of(fmi2ValueReference vr) {
+    int i;
+    for (i = 0; i < N_STATES; i++) if (STATE_VR[i] == vr) return i;
+    for (i = 0; i < N_INPUTS; i++) if (INPUT_VR[i] == vr) return N_STATES + i;
+    return -1;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    Instance *instance = (Instance *)c;
+    static const int rows = N_STATES + N_OUTPUTS, columns = N_STATES + N_INPUTS;
+    double J[ARRAY_SIZE((N_STATES + N_OUTPUTS) * (N_STATES + N_INPUTS))];
+    size_t i, j;
+    (void)rows;
+    jacobian(instance->now.r, instance->now.time, J);
+    for (i = 0; i < nUnknown; i++) {
+        int row = row_of(vUnknown_ref[i]);
+        if (row < 0) return fail(instance, "fmi2GetDirectionalDerivative", "%s is not a derivative or an output", vUnknown_ref[i] < N_REALS ? NAME[vUnknown_ref[i]] : "?");
+        dvUnknown[i] = 0;
+        for (j = 0; j < nKnown; j++) {
+            int column = column_of(vKnown_ref[j]);
+            if (column < 0) return fail(instance, "fmi2GetDirectionalDerivative", "%s is not a state or an input", vKnown_ref[j] < N_REALS ? NAME[vKnown_ref[j]] : "?");
+            dvUnknown[i] += J[row * columns + column] * dvKnown[j];
+        }
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------- model exchange */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    ((Instance *)c)->now.mode = MODE_EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    (void)c;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    ((Instance *)c)->now.mode = MODE_CONTINUOUS;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)c; (void)noSetFMUStatePriorToCurrentPoint;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    Instance *instance = (Instance *)c;
+    instance->now.time = time;
+    instance->now.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    Instance *instance = (Instance *)c;
+    size_t i;
+    if (nx != N_STATES) return fail(instance, "fmi2SetContinuousStates", "%s", "wrong number of states");
+    for (i = 0; i < nx; i++) instance->now.r[STATE_VR[i]] = x[i];
+    instance->now.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    Instance *instance = (Instance *)c;
+    size_t i;
+    if (nx != N_STATES) return fail(instance, "fmi2GetDerivatives", "%s", "wrong number of states");
+    refresh(instance);
+    for (i = 0; i < nx; i++) derivatives[i] = instance->now.r[DERIVATIVE_VR[i]];
+    if (!all_finite(derivatives, nx)) return fail(instance, "fmi2GetDerivatives", "%s", "a derivative is not finite");
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    (void)eventIndicators;
+    return ni ? fail((Instance *)c, "fmi2GetEventIndicators", "%s", "the model has no event indicators") : fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    Instance *instance = (Instance *)c;
+    size_t i;
+    if (nx != N_STATES) return fail(instance, "fmi2GetContinuousStates", "%s", "wrong number of states");
+    for (i = 0; i < nx; i++) x[i] = instance->now.r[STATE_VR[i]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    size_t i;
+    (void)c;
+    for (i = 0; i < nx; i++) x_nominal[i] = STATE_NOMINAL[i];
+    return fmi2OK;
+}
+
+/* --------------------------------------------------------- co-simulation */
+
+/* Derivatives at (t, x) with inputs and parameters as they are in r. */
+static void derivatives_at(Instance *instance, double t, const double *x, double *dx) {
+    int i;
+    for (i = 0; i < N_STATES; i++) instance->now.r[STATE_VR[i]] = x[i];
+    evaluate(instance->now.r, t);
+    for (i = 0; i < N_STATES; i++) dx[i] = instance->now.r[DERIVATIVE_VR[i]];
+}
+
+/* Dormand-Prince 5(4) over [t0, t0 + h], adaptive, first-same-as-last. */
+static int integrate(Instance *instance, double t0, double h_total) {
+    static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
+    static const double a21 = 1.0 / 5;
+    static const double a31 = 3.0 / 40, a32 = 9.0 / 40;
+    static const double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
+    static const double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561, a54 = -212.0 / 729;
+    static const double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176, a65 = -5103.0 / 18656;
+    static const double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784, b6 = 11.0 / 84;
+    static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
+    double x[ARRAY_SIZE(N_STATES)], y[ARRAY_SIZE(N_STATES)], xnew[ARRAY_SIZE(N_STATES)];
+    double k1[ARRAY_SIZE(N_STATES)], k2[ARRAY_SIZE(N_STATES)], k3[ARRAY_SIZE(N_STATES)], k4[ARRAY_SIZE(N_STATES)];
+    double k5[ARRAY_SIZE(N_STATES)], k6[ARRAY_SIZE(N_STATES)], k7[ARRAY_SIZE(N_STATES)];
+    double t = t0, t_end = t0 + h_total, h;
+    double rtol = instance->relative_tolerance, atol = rtol * 1e-2;
+    int i, steps = 0;
+    if (N_STATES == 0) return 1;
+    for (i = 0; i < N_STATES; i++) x[i] = instance->now.r[STATE_VR[i]];
+    h = instance->last_step_size > 0 ? instance->last_step_size : h_total;
+    if (h > h_total) h = h_total;
+    derivatives_at(instance, t, x, k1);
+    while (t < t_end - 1e-14 * fabs(t_end)) {
+        double error = 0;
+        if (t + h > t_end) h = t_end - t;
+        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * a21 * k1[i];
+        derivatives_at(instance, t + c2 * h, y, k2);
+        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a31 * k1[i] + a32 * k2[i]);
+        derivatives_at(instance, t + c3 * h, y, k3);
+        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
+        derivatives_at(instance, t + c4 * h, y, k4);
+        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
+        derivatives_at(instance, t + c5 * h, y, k5);
+        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i]);
+        derivatives_at(instance, t + h, y, k6);
+        for (i = 0; i < N_STATES; i++) xnew[i] = x[i] + h * (b1 * k1[i] + b3 * k3[i] + b4 * k4[i] + b5 * k5[i] + b6 * k6[i]);
+        derivatives_at(instance, t + h, xnew, k7);
+        for (i = 0; i < N_STATES; i++) {
+            double estimate = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]);
+            double scale = atol * STATE_NOMINAL[i] + rtol * fmax(fabs(x[i]), fabs(xnew[i]));
+            error = fmax(error, fabs(estimate) / scale);
+        }
+        if (!isfinite(error)) return 0;
+        if (error <= 1.0) {
+            t += h;
+            for (i = 0; i < N_STATES; i++) { x[i] = xnew[i]; k1[i] = k7[i]; }
+            if (t < t_end) instance->last_step_size = h;
+        }
+        h *= fmin(5.0, fmax(0.2, 0.9 * pow(error > 1e-10 ? error : 1e-10, -0.2)));
+        if (h < 1e-14 * fmax(1.0, fabs(t)) || ++steps > 10000000) return 0;
+    }
+    for (i = 0; i < N_STATES; i++) instance->now.r[STATE_VR[i]] = x[i];
+    return 1;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Instance *instance = (Instance *)c;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (instance->now.mode != MODE_STEP) return fail(instance, "fmi2DoStep", "%s", "only allowed after initialization");
+    if (communicationStepSize <= 0) return fail(instance, "fmi2DoStep", "%s", "the step size must be positive");
+    if (!integrate(instance, currentCommunicationPoint, communicationStepSize)) {
+        instance->now.mode = MODE_ERROR;
+        return fail(instance, "fmi2DoStep", "%s", "the integration failed (non-finite values or step size too small)");
+    }
+    instance->now.time = currentCommunicationPoint + communicationStepSize;
+    instance->now.dirty = 1;
+    refresh(instance);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    return fail((Instance *)c, "fmi2CancelStep", "%s", "fmi2DoStep never runs asynchronously");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return fail((Instance *)c, "fmi2SetRealInputDerivatives", "%s", "canInterpolateInputs is false");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return fail((Instance *)c, "fmi2GetRealOutputDerivatives", "%s", "maxOutputDerivativeOrder is 0");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    (void)c; (void)s;
+    *value = fmi2OK;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    Instance *instance = (Instance *)c;
+    if (s == fmi2LastSuccessfulTime) { *value = instance->now.time; return fmi2OK; }
+    return fail(instance, "fmi2GetRealStatus", "%s", "only fmi2LastSuccessfulTime is available");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s; (void)value;
+    return fail((Instance *)c, "fmi2GetIntegerStatus", "%s", "no integer status");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    return fail((Instance *)c, "fmi2GetBooleanStatus", "%s", "only fmi2Terminated is available");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    (void)s; (void)value;
+    return fail((Instance *)c, "fmi2GetStringStatus", "%s", "no string status");
+}

@@ -1,0 +1,200 @@
+"""The exporter: one Modelica model → one FMU (FMI 2.0 or 3.0, ME and CS).
+
+    source.mo --rumoca--> flat model --sympy--> explicit model + exact Jacobian
+              --C template--> sources/ --fmpy build (cmake, gcc)--> binaries/
+
+The FMU ships its sources too, so an importer on another platform can
+rebuild it. The archive is written deterministically (sorted entries, fixed
+timestamps) and atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import subprocess
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from .. import atomic
+from ..errors import UserError
+from . import codegen, frontend, model_description, symbolic
+
+#: Fixed timestamp of every archive entry, so equal sources give equal bytes.
+ZIP_DATE = (2000, 1, 1, 0, 0, 0)
+
+RUNTIMES = {"2.0": "fmi2_runtime.c", "3.0": "fmi3_runtime.c"}
+
+
+@dataclass(frozen=True)
+class ExportedFMU:
+    """What :func:`export_fmu` wrote."""
+
+    path: Path
+    model_name: str
+    fmi_version: str
+    guid: str
+    n_states: int
+    n_inputs: int
+    n_outputs: int
+    n_parameters: int
+
+
+def model_identifier_for(model: str) -> str:
+    """A C identifier for the model: its name with every other character as '_'."""
+    identifier = re.sub(r"\W", "_", model)
+    return identifier if not identifier[0].isdigit() else f"_{identifier}"
+
+
+def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
+               fmi_version: str = "2.0") -> ExportedFMU:
+    """Export ``model`` from the Modelica file ``source`` as an FMU.
+
+    Parameters
+    ----------
+    source : str or Path
+        A self-contained ``.mo`` file.
+    model : str
+        The model class to export.
+    output : str or Path, optional
+        Where to write the ``.fmu``; by default ``<model>.fmu`` beside ``source``.
+    fmi_version : {"2.0", "3.0"}
+        The FMI version of the FMU. Both offer Model Exchange and
+        Co-Simulation, exact directional derivatives and FMU state get/set.
+
+    Returns
+    -------
+    ExportedFMU
+
+    Raises
+    ------
+    UserError
+        For Modelica errors and unsupported constructs, naming file and line.
+
+    Examples
+    --------
+    >>> export_fmu("fmus/Tire.mo", "TireR1", "build/TireR1.fmu")  # doctest: +SKIP
+    """
+    if fmi_version not in RUNTIMES:
+        raise UserError(f"FMI version {fmi_version!r} is not supported by the exporter; use 2.0 or 3.0")
+    source = Path(source)
+    output = Path(output) if output is not None else source.with_name(f"{model}.fmu")
+    explicit = symbolic.solve(frontend.load(source, model))
+    files = generate_sources(explicit, fmi_version)
+    with tempfile.TemporaryDirectory(prefix="fmu-moda-export-") as folder:
+        folder = Path(folder)
+        for name, data in files.items():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            (folder / name).write_bytes(data)
+        _compile(folder, source, model)
+        archive = _zip_folder(folder)
+    atomic.write_bytes(output, archive)
+    return ExportedFMU(output, model, fmi_version, files["__guid__"].decode(), len(explicit.states),
+                       len(explicit.inputs), len(explicit.outputs), len(explicit.parameters))
+
+
+def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str) -> dict[str, bytes]:
+    """All files of the FMU but its binary, keyed by path inside the archive.
+
+    The GUID is a hash of everything else, so it changes exactly when the
+    FMU's content does. (The key ``__guid__`` carries it back to the caller.)
+    """
+    identifier = model_identifier_for(explicit.name)
+    slots = codegen.layout(explicit)
+    runtime_name = RUNTIMES[fmi_version]
+    runtime = resources.files("fmu_moda.modelica").joinpath("c", runtime_name).read_bytes()
+    placeholder = "{00000000-0000-0000-0000-000000000000}"
+    draft_header = codegen.model_header(explicit, slots, identifier, placeholder)
+    draft_xml = model_description.write(explicit, slots, identifier, placeholder, fmi_version, [runtime_name])
+    guid = model_description.guid_from(fmi_version, draft_xml.decode(), draft_header, runtime.decode())
+    files = {
+        "modelDescription.xml": model_description.write(explicit, slots, identifier, guid, fmi_version,
+                                                        [runtime_name]),
+        "sources/model.h": codegen.model_header(explicit, slots, identifier, guid).encode(),
+        f"sources/{runtime_name}": runtime,
+        "__guid__": guid.encode(),
+    }
+    if fmi_version == "3.0":
+        files["sources/buildDescription.xml"] = _build_description(identifier, runtime_name)
+    return files
+
+
+def _build_description(identifier: str, runtime_name: str) -> bytes:
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<fmiBuildDescription fmiVersion="3.0">\n'
+        f'  <BuildConfiguration modelIdentifier="{identifier}">\n'
+        '    <SourceFileSet language="C99">\n'
+        f'      <SourceFile name="{runtime_name}"/>\n'
+        '    </SourceFileSet>\n'
+        '  </BuildConfiguration>\n'
+        '</fmiBuildDescription>\n'
+    ).encode()
+
+
+def _compile(folder: Path, source: Path, model: str) -> None:
+    """Build the platform binary into ``folder/binaries`` with fmpy's tooling."""
+    from fmpy.build import build_platform_binary
+
+    (folder / "__guid__").unlink()
+    with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir:
+        log = Path(build_dir) / "build.log"
+        cmake_dir = Path(build_dir) / "cmake"
+        cmake_dir.mkdir()
+        try:
+            with open(log, "w") as stream, _redirect_output(stream):
+                build_platform_binary(folder, build_dir=cmake_dir)
+        except FileNotFoundError as missing:
+            raise UserError(f"cannot build {model} from {source}: {missing.filename or 'cmake'} is not "
+                            "installed; install cmake and a C compiler (gcc)") from None
+        except subprocess.CalledProcessError:
+            tail = " | ".join(line.strip() for line in log.read_text(errors="replace").splitlines()
+                              if "error" in line.lower())[:300]
+            raise UserError(f"cannot build {model} from {source}: the C compiler failed ({tail or 'see cmake'}); "
+                            "this is an exporter bug, please report it with the .mo file") from None
+
+
+class _redirect_output:
+    """Send the cmake/compiler output of child processes to a log file.
+
+    fmpy's build runs cmake through subprocess without capturing its output;
+    the user is not meant to see a compiler trace, so file descriptors 1 and 2
+    are pointed at the log for the duration.
+    """
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def __enter__(self):
+        import os
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self.saved = (os.dup(1), os.dup(2))
+        os.dup2(self.stream.fileno(), 1)
+        os.dup2(self.stream.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        os.dup2(self.saved[0], 1)
+        os.dup2(self.saved[1], 2)
+        os.close(self.saved[0])
+        os.close(self.saved[1])
+        return False
+
+
+def _zip_folder(folder: Path) -> bytes:
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, path.read_bytes())
+    return buffer.getvalue()
