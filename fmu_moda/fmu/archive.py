@@ -1,0 +1,261 @@
+"""Safe access to an FMU's files: its zip archive or its unzipped folder.
+
+An FMU comes from elsewhere and is not trusted. Before fmpy sees any of it,
+this module checks the archive (zip-slip paths, symbolic links, zip bombs,
+corruption) and the ``modelDescription.xml`` (bounded size, no DTD and
+therefore no external or recursive entities). fmpy's own extraction and XML
+reading do neither, so they are only ever handed a folder or a file that has
+passed these checks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import stat
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from lxml import etree
+
+from ..errors import UserError
+
+#: Largest modelDescription.xml (or buildDescription.xml) read, in bytes.
+MAX_XML_BYTES = 64 * 2**20
+#: Largest total uncompressed size of an archive, in bytes.
+MAX_UNPACKED_BYTES = 4 * 2**30
+#: Largest ratio of uncompressed to compressed size of a whole archive ...
+MAX_COMPRESSION_RATIO = 200
+#: ... once it unpacks to more than this many bytes (small archives of text
+#: compress well, and are harmless whatever their ratio).
+RATIO_FREE_BYTES = 64 * 2**20
+
+MODEL_DESCRIPTION = "modelDescription.xml"
+_CHUNK = 2**20
+
+
+def describe(path: str | Path) -> str:
+    """How a path is named in messages: as the user gave it."""
+    return os.fspath(path)
+
+
+def content_digest(path: str | Path) -> str:
+    """SHA-256 of an FMU's content, the key of every cache.
+
+    For an archive this is the hash of its bytes; for a folder, the hash of
+    every file's relative path and content, in sorted order.
+    """
+    path = Path(path)
+    digest = hashlib.sha256()
+    if path.is_dir():
+        for relative in sorted(_folder_files(path)):
+            digest.update(relative.encode("utf-8") + b"\0")
+            digest.update(_file_digest(path / relative).encode("ascii"))
+        return "dir-" + digest.hexdigest()
+    return _file_digest(_existing_file(path))
+
+
+def listing(path: str | Path) -> list[str]:
+    """The relative file names in an FMU (archive or folder), with '/' separators."""
+    path = Path(path)
+    if path.is_dir():
+        return sorted(_folder_files(path))
+    return [info.filename for info in checked_members(path) if not info.is_dir()]
+
+
+def read_model_description(path: str | Path) -> bytes:
+    """The bytes of an FMU's modelDescription.xml, read within the size bound."""
+    path = Path(path)
+    if path.is_dir():
+        return _read_bounded_file(path / MODEL_DESCRIPTION, describe(path))
+    members = {info.filename: info for info in checked_members(path)}
+    info = members.get(MODEL_DESCRIPTION)
+    if info is None:
+        nested = [name for name in members if name.endswith("/" + MODEL_DESCRIPTION)]
+        hint = (f" (found {nested[0]}: zip the folder's contents, not the folder)" if nested
+                else "; an FMU has one at the root of its zip archive")
+        raise UserError(f"{describe(path)}: there is no {MODEL_DESCRIPTION} at the root of the archive{hint}")
+    if info.file_size > MAX_XML_BYTES:
+        raise UserError(f"{describe(path)}: {MODEL_DESCRIPTION} is {info.file_size} bytes, more than the "
+                        f"limit of {MAX_XML_BYTES}; this is not a model description fmu-moda can read")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.read(info)
+    except (zipfile.BadZipFile, OSError, EOFError) as problem:
+        raise UserError(f"{describe(path)}: is a corrupt zip archive ({problem}); export the FMU again") from None
+
+
+def parse_xml(data: bytes, source: str, name: str = MODEL_DESCRIPTION) -> etree._ElementTree:
+    """Parse untrusted XML: no DTD, no entities, no network, bounded size.
+
+    Parameters
+    ----------
+    data : bytes
+        The document.
+    source : str
+        The FMU it came from, for messages.
+    name : str
+        The file's name inside the FMU, for messages.
+
+    Returns
+    -------
+    lxml.etree._ElementTree
+    """
+    if len(data) > MAX_XML_BYTES:
+        raise UserError(f"{source}: {name} is {len(data)} bytes, more than the limit of {MAX_XML_BYTES}")
+    if not data.strip():
+        raise UserError(f"{source}: {name} is empty; export the FMU again")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
+                             dtd_validation=False, huge_tree=False, remove_pis=True)
+    try:
+        tree = etree.ElementTree(etree.fromstring(data, parser))
+    except etree.XMLSyntaxError as problem:
+        raise UserError(f"{source}: {name} is not well-formed XML ({problem}); export the FMU again") from None
+    # A model description never needs a DTD. Refusing any DOCTYPE rules out
+    # external and recursive entities for every later reader (fmpy included).
+    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:
+        raise UserError(f"{source}: {name} declares a DOCTYPE, which FMI does not use; "
+                        f"fmu-moda refuses it because it could define entities")
+    return tree
+
+
+def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
+    """The members of an FMU archive, after every safety check.
+
+    Refuses a file that is not a zip archive, an empty or corrupt one, member
+    paths that leave the target folder, symbolic links, duplicate names,
+    encrypted members and archives whose uncompressed size is out of all
+    proportion to their size (zip bombs).
+    """
+    path = _existing_file(Path(path))
+    source = describe(path)
+    if not zipfile.is_zipfile(path):
+        raise UserError(f"{source}: is not a zip archive; an FMU is a zip file with "
+                        f"{MODEL_DESCRIPTION} at its root")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as problem:
+        raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
+    if not members:
+        raise UserError(f"{source}: is an empty zip archive; an FMU holds at least {MODEL_DESCRIPTION}")
+    seen = set()
+    total = 0
+    for info in members:
+        name = info.filename
+        if not _is_contained(name):
+            raise UserError(f"{source}: archive member '{name}' would be written outside the "
+                            f"FMU's folder; fmu-moda refuses such archives")
+        if stat.S_ISLNK(info.external_attr >> 16):
+            raise UserError(f"{source}: archive member '{name}' is a symbolic link; "
+                            f"fmu-moda refuses FMUs with links")
+        if info.flag_bits & 0x1:
+            raise UserError(f"{source}: archive member '{name}' is encrypted; FMUs are not")
+        if name in seen:
+            raise UserError(f"{source}: archive member '{name}' appears twice; export the FMU again")
+        seen.add(name)
+        total += info.file_size
+    compressed = max(path.stat().st_size, 1)
+    if total > MAX_UNPACKED_BYTES or (total > RATIO_FREE_BYTES and total > MAX_COMPRESSION_RATIO * compressed):
+        raise UserError(f"{source}: unpacks to {total} bytes from {compressed}, out of all proportion "
+                        f"(a zip bomb?); fmu-moda refuses it")
+    return members
+
+
+def extract(path: str | Path, target: str | Path) -> Path:
+    """Extract an FMU archive into the empty folder ``target``, safely.
+
+    Every member passes :func:`checked_members` first; while writing, no
+    member may yield more bytes than it declares, and every CRC is checked.
+
+    Returns
+    -------
+    pathlib.Path
+        ``target``.
+    """
+    path, target = Path(path), Path(target)
+    source = describe(path)
+    members = checked_members(path)
+    root = target.resolve()
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for info in members:
+                destination = (root / info.filename).resolve()
+                if root != destination and root not in destination.parents:
+                    raise UserError(f"{source}: archive member '{info.filename}' would be written "
+                                    f"outside the FMU's folder; fmu-moda refuses such archives")
+                if info.is_dir():
+                    destination.mkdir(parents=True, exist_ok=True)
+                    continue
+                destination.parent.mkdir(parents=True, exist_ok=True)
+                written = 0
+                with archive.open(info) as member, open(destination, "wb") as out:
+                    while chunk := member.read(_CHUNK):
+                        written += len(chunk)
+                        if written > info.file_size:
+                            raise UserError(f"{source}: archive member '{info.filename}' unpacks to more "
+                                            f"than the {info.file_size} bytes it declares; fmu-moda refuses it")
+                        out.write(chunk)
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError) as problem:
+        raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
+    return target
+
+
+def copy_folder(path: str | Path, target: str | Path) -> Path:
+    """Copy an unzipped FMU folder into the empty folder ``target``."""
+    path, target = Path(path), Path(target)
+    for relative in _folder_files(path):
+        destination = target / relative
+        destination.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path / relative, destination)
+    return target
+
+
+def _is_contained(name: str) -> bool:
+    # Zip names use '/', but some Windows tools write '\\': treat both as
+    # separators, and refuse absolute paths, drive letters and '..'.
+    parts = PurePosixPath(name.replace("\\", "/"))
+    if parts.is_absolute() or not parts.parts:
+        return False
+    if ":" in parts.parts[0]:
+        return False
+    return ".." not in parts.parts
+
+
+def _folder_files(folder: Path) -> list[str]:
+    files = []
+    for directory, subdirectories, names in os.walk(folder):
+        for name in subdirectories + names:
+            full = Path(directory) / name
+            if full.is_symlink():
+                raise UserError(f"{describe(folder)}: '{full.relative_to(folder).as_posix()}' is a "
+                                f"symbolic link; fmu-moda refuses FMUs with links (copy the file in its place)")
+        files.extend((Path(directory) / name).relative_to(folder).as_posix() for name in names)
+    return files
+
+
+def _existing_file(path: Path) -> Path:
+    if not path.exists():
+        raise UserError(f"{describe(path)}: no such file or folder")
+    if not path.is_file():
+        raise UserError(f"{describe(path)}: is neither an FMU archive nor an FMU folder")
+    return path
+
+
+def _file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        while chunk := stream.read(_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _read_bounded_file(path: Path, source: str) -> bytes:
+    if not path.is_file():
+        raise UserError(f"{source}: there is no {MODEL_DESCRIPTION} in this folder; an unzipped FMU has "
+                        f"one at its top level")
+    size = path.stat().st_size
+    if size > MAX_XML_BYTES:
+        raise UserError(f"{source}: {path.name} is {size} bytes, more than the limit of {MAX_XML_BYTES}")
+    return path.read_bytes()

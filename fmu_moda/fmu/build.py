@@ -1,0 +1,110 @@
+"""Compile a source FMU for this platform with fmpy's build tooling.
+
+fmpy's :func:`fmpy.build.build_platform_binary` runs CMake and a C compiler
+and writes the library into ``binaries/<platform>`` of an unzipped FMU. It
+prints the compiler's output to the process's standard streams; here that
+output goes to a build log instead, named in the error when the build fails.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import fmpy
+
+from ..errors import UserError
+from . import archive
+from .description import FmuInterface
+
+def library_path(folder: str | Path, interface: FmuInterface) -> Path:
+    """Where fmpy loads the Model Exchange library of this FMU from."""
+    identifier = interface.model_exchange.model_identifier
+    return Path(folder) / "binaries" / interface.binary_platform / (identifier + fmpy.sharedLibraryExtension)
+
+
+def has_platform_binary(names: list[str], interface: FmuInterface) -> bool:
+    """Whether the FMU's files (as listed) hold this platform's Model Exchange library."""
+    identifier = interface.model_exchange.model_identifier
+    wanted = f"binaries/{interface.binary_platform}/{identifier}{fmpy.sharedLibraryExtension}"
+    return wanted in names
+
+
+def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str | Path) -> Path:
+    """Compile the sources in the unzipped FMU ``folder`` for this platform.
+
+    Parameters
+    ----------
+    folder : path-like
+        An unzipped FMU that ships sources (it is modified in place).
+    interface : FmuInterface
+        Its interface, for the model identifier and messages.
+    log : path-like
+        Where the compiler's output goes.
+
+    Returns
+    -------
+    pathlib.Path
+        The compiled library.
+    """
+    from fmpy.build import build_platform_binary as fmpy_build
+
+    folder = Path(folder)
+    source = interface.source
+    build_description = folder / "sources" / "buildDescription.xml"
+    if build_description.is_file():
+        # fmpy parses it with lxml's defaults: check it first, as for the model description.
+        archive.parse_xml(build_description.read_bytes(), source, "sources/buildDescription.xml")
+    log = Path(log)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir, _output_to(log):
+            fmpy_build(folder, build_dir=build_dir)
+    except FileNotFoundError as missing:
+        raise UserError(f"{source}: has no binary for {interface.binary_platform}, and compiling its sources "
+                        f"needs CMake and a C compiler ({missing.filename or missing} not found)") from None
+    except subprocess.CalledProcessError:
+        raise UserError(f"{source}: compiling its sources for {interface.binary_platform} failed"
+                        f"{_first_error(log)}; see the build log {log}") from None
+    except UserError:
+        raise
+    except Exception as problem:
+        raise UserError(f"{source}: cannot compile its sources ({' '.join(str(problem).split())})") from None
+    library = library_path(folder, interface)
+    if not library.is_file():
+        raise UserError(f"{source}: compiling its sources did not produce {library.name}; see the build log {log}")
+    return library
+
+
+@contextmanager
+def _output_to(log: Path):
+    # fmpy runs CMake with the inherited standard streams: point the file
+    # descriptors themselves (not just sys.stdout) at the log for the build.
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(log, "wb") as out:
+        os.dup2(out.fileno(), 1)
+        os.dup2(out.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for descriptor in saved:
+                os.close(descriptor)
+
+
+def _first_error(log: Path) -> str:
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    for line in lines:
+        if "error" in line.lower():
+            return f" ({line.strip()[:200]})"
+    return ""

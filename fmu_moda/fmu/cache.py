@@ -1,0 +1,133 @@
+"""Content-keyed caches: unpacked (and compiled) FMUs, and linearisations.
+
+Everything lives under one cache folder: ``$FMU_MODA_CACHE`` when set, else
+the user's cache folder. Keys are SHA-256 hashes of content, never paths or
+times, so a changed FMU is a new entry and an unchanged one is reused.
+
+Layout::
+
+    <cache>/fmus/<content digest>/           unpacked FMU, binary compiled if needed
+    <cache>/logs/<content digest>.log        compiler output of the last build
+    <cache>/linearizations/<key>.json        one linearisation (model and stats)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from .. import atomic
+from ..errors import UserError
+from . import archive
+from .build import build_platform_binary, has_platform_binary
+from .description import FmuInterface
+
+ENVIRONMENT_VARIABLE = "FMU_MODA_CACHE"
+
+_memory: dict[tuple[str, str], str] = {}
+
+
+def cache_root() -> Path:
+    """The cache folder: ``$FMU_MODA_CACHE``, else the platform's user cache folder."""
+    # The platform convention is three lines; platformdirs is not a dependency of the project.
+    override = os.environ.get(ENVIRONMENT_VARIABLE)
+    if override:
+        return Path(override).expanduser()
+    if sys.platform == "win32":
+        return Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local") / "fmu-moda" / "Cache"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "fmu-moda"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fmu-moda"
+
+
+def runnable_folder(path: str | Path, interface: FmuInterface, digest: str, names: list[str]) -> Path:
+    """An unzipped folder of the FMU at ``path`` with this platform's binary.
+
+    A folder FMU that has the binary is used where it is. Otherwise the FMU
+    is unpacked (safely) into the cache once per content digest, and its
+    sources are compiled there if it ships no binary for this platform.
+
+    Raises
+    ------
+    UserError
+        When there is neither a binary for this platform nor sources.
+    """
+    path = Path(path)
+    has_binary = has_platform_binary(names, interface)
+    if not has_binary and not interface.has_sources:
+        found = ", ".join(interface.platforms) or "none"
+        raise UserError(f"{interface.source}: has no binary for this platform ({interface.binary_platform}; "
+                        f"it has binaries for: {found}) and no sources to compile; ask for an FMU with "
+                        f"a {interface.binary_platform} binary or with sources")
+    if path.is_dir() and has_binary:
+        return path
+    root = cache_root()
+    folder = root / "fmus" / digest
+    if folder.is_dir():
+        return folder
+    with atomic.staged_directory(folder) as staging:
+        if path.is_dir():
+            archive.copy_folder(path, staging)
+        else:
+            archive.extract(path, staging)
+        if not has_binary:
+            build_platform_binary(staging, interface, root / "logs" / f"{digest}.log")
+    return folder
+
+
+def linearization_key(digest: str, parameters: dict, inputs: dict, time: float, method: str,
+                      version: int) -> str:
+    """The key of one linearisation: FMU content, parameter values, operating point, method."""
+    record = {
+        "fmu": digest,
+        "parameters": sorted((name, _plain(value)) for name, value in parameters.items()),
+        "inputs": sorted((name, _plain(value)) for name, value in inputs.items()),
+        "time": float(time),
+        "method": method,
+        "version": version,
+    }
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def load(key: str) -> tuple[dict, str] | None:
+    """The stored record for ``key`` and where it came from ("memory" or "disk"), or None."""
+    root = str(cache_root())
+    text = _memory.get((root, key))
+    if text is not None:
+        return json.loads(text), "memory"
+    path = Path(root) / "linearizations" / f"{key}.json"
+    try:
+        text = path.read_text(encoding="utf-8")
+        record = json.loads(text)
+    except (OSError, ValueError):
+        return None
+    _memory[(root, key)] = text
+    return record, "disk"
+
+
+def store(key: str, record: dict) -> None:
+    """Keep ``record`` (JSON-ready) in memory and on disk under ``key``."""
+    root = cache_root()
+    text = json.dumps(record)
+    _memory[(str(root), key)] = text
+    try:
+        atomic.write_text(root / "linearizations" / f"{key}.json", text)
+    except OSError:
+        pass  # an unwritable cache folder costs time, not correctness
+
+
+def clear_memory() -> None:
+    """Forget the in-memory cache (the on-disk one stays)."""
+    _memory.clear()
+
+
+def _plain(value):
+    # numpy scalars and the like become plain JSON values; floats keep every bit through repr.
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, (bool, int, float, str)):
+        return [type(value).__name__, value]
+    raise UserError(f"the value {value!r} is not a number, boolean or string")

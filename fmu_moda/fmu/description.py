@@ -1,0 +1,372 @@
+"""What an FMU offers, read from its modelDescription.xml without running it.
+
+:func:`read_interface` returns an :class:`FmuInterface`: the FMI version, the
+interfaces (Model Exchange, Co-Simulation) and whether they provide
+directional derivatives, the platforms with binaries, the continuous states
+and the inputs, outputs and parameters with units and start values.
+
+Variables are keyed by name. A value reference alone never identifies a
+variable: in FMI 2.0 value references are unique per type only, and aliases
+share them.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+from fmpy.model_description import ValidationError
+
+from ..errors import UserError
+from . import archive
+
+#: FMI types read and written as 64-bit floats.
+REAL_TYPES = ("Real", "Float64")
+_INTEGER_TYPES = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16",
+                  "Int32", "UInt32", "Int64", "UInt64")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One model variable, as declared.
+
+    Attributes
+    ----------
+    name : str
+    type : str
+        The FMI type name (``Real``, ``Integer``, ... in FMI 2.0;
+        ``Float64``, ``Int32``, ... in FMI 3.0).
+    value_reference : int
+        Unique only together with ``type`` in FMI 2.0.
+    causality, variability : str
+    initial : str or None
+    start : float, int, bool, str or None
+        The declared start value, converted to the variable's type.
+    unit : str or None
+        The variable's unit, or that of its declared type.
+    nominal : float or None
+    description : str or None
+    shape : tuple of int
+        ``()`` for a scalar.
+    """
+
+    name: str
+    type: str
+    value_reference: int
+    causality: str
+    variability: str
+    initial: str | None = None
+    start: float | int | bool | str | None = None
+    unit: str | None = None
+    nominal: float | None = None
+    description: str | None = None
+    shape: tuple[int, ...] = ()
+
+    @property
+    def is_real(self) -> bool:
+        """A scalar 64-bit float: a variable that can be linearised."""
+        return self.type in REAL_TYPES and not self.shape
+
+    @property
+    def is_continuous_real(self) -> bool:
+        return self.is_real and self.variability == "continuous"
+
+    @property
+    def settable_before_initialization(self) -> bool:
+        """Whether its start value may be set before initialisation (FMI 2.0 Table 2, FMI 3.0 Table 19)."""
+        if self.variability == "constant" or self.causality == "independent":
+            return False
+        return self.causality in ("parameter", "structuralParameter", "input") or self.initial in ("exact", "approx")
+
+
+@dataclass(frozen=True)
+class State:
+    """A continuous state, named for the variable whose derivative it is.
+
+    Attributes
+    ----------
+    variable : Variable
+        The state itself (e.g. ``delta``).
+    derivative : Variable
+        Its derivative (e.g. ``der(delta)``).
+    """
+
+    variable: Variable
+    derivative: Variable
+
+    @property
+    def name(self) -> str:
+        return self.variable.name
+
+    @property
+    def unit(self) -> str | None:
+        return self.variable.unit
+
+
+@dataclass(frozen=True)
+class InterfaceKind:
+    """One FMI interface (Model Exchange or Co-Simulation) of an FMU."""
+
+    model_identifier: str
+    provides_directional_derivatives: bool
+    can_get_and_set_fmu_state: bool = False
+
+
+@dataclass(frozen=True)
+class FmuInterface:
+    """Everything fmu-moda needs to know about an FMU before running it.
+
+    Attributes
+    ----------
+    source : str
+        The FMU's path, as given.
+    fmi_version : str
+    model_name : str
+    instantiation_token : str
+        The GUID (FMI 2.0) or instantiationToken (FMI 3.0).
+    model_exchange, co_simulation : InterfaceKind or None
+    platforms : tuple of str
+        Platforms with a binary in the FMU (``binaries/<platform>``).
+    has_sources : bool
+        Whether the FMU ships sources that fmpy can compile.
+    default_start_time : float
+        ``DefaultExperiment/@startTime``, 0 when not given.
+    states : tuple of State
+        The continuous states, in the order of the FMU's state vector.
+    inputs, outputs, parameters : tuple of Variable
+        Variables of causality input, output and parameter (any type).
+    variables : tuple of Variable
+        All model variables.
+    number_of_event_indicators : int
+    description, generation_tool, generation_date : str or None
+    problems : tuple of str
+        What fmpy's validation found wrong without preventing the reading.
+    """
+
+    source: str
+    fmi_version: str
+    model_name: str
+    instantiation_token: str
+    model_exchange: InterfaceKind | None
+    co_simulation: InterfaceKind | None
+    platforms: tuple[str, ...]
+    has_sources: bool
+    default_start_time: float
+    states: tuple[State, ...]
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    parameters: tuple[Variable, ...]
+    variables: tuple[Variable, ...] = field(repr=False)
+    number_of_event_indicators: int = 0
+    description: str | None = None
+    generation_tool: str | None = None
+    generation_date: str | None = None
+    problems: tuple[str, ...] = ()
+
+    @property
+    def major_version(self) -> int:
+        return int(self.fmi_version.split(".")[0])
+
+    @property
+    def real_inputs(self) -> tuple[Variable, ...]:
+        """The inputs that enter B and D: continuous scalar reals."""
+        return tuple(v for v in self.inputs if v.is_continuous_real)
+
+    @property
+    def real_outputs(self) -> tuple[Variable, ...]:
+        """The outputs that enter C and D: continuous scalar reals."""
+        return tuple(v for v in self.outputs if v.is_continuous_real)
+
+    @property
+    def binary_platform(self) -> str:
+        """The folder under ``binaries/`` that this machine's binary lives in."""
+        return fmpy.platform if self.major_version == 2 else fmpy.platform_tuple
+
+    def variable(self, name: str) -> Variable:
+        """The variable called ``name``; a :class:`UserError` naming close matches if none is."""
+        for variable in self.variables:
+            if variable.name == name:
+                return variable
+        import difflib
+
+        close = difflib.get_close_matches(name, [v.name for v in self.variables], n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UserError(f"{self.source}: the FMU has no variable '{name}'{hint}")
+
+
+def read_interface(path: str | Path) -> FmuInterface:
+    """Read an FMU's interface without instantiating (or unpacking) it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An ``.fmu`` archive or an unzipped FMU folder.
+
+    Returns
+    -------
+    FmuInterface
+
+    Raises
+    ------
+    UserError
+        For anything that makes the FMU unreadable: not a zip, a corrupt or
+        empty zip, a missing or malformed modelDescription.xml, FMI 1.0 or an
+        unknown FMI version.
+    """
+    source = archive.describe(path)
+    names = archive.listing(path)
+    xml = archive.read_model_description(path)
+    return parse_interface(xml, source, names)
+
+
+def parse_interface(xml: bytes, source: str, names: list[str] | tuple[str, ...] = ()) -> FmuInterface:
+    """Build the :class:`FmuInterface` from the bytes of a modelDescription.xml.
+
+    Parameters
+    ----------
+    xml : bytes
+        The model description (untrusted: parsed by :func:`archive.parse_xml`).
+    source : str
+        The FMU's path, for messages.
+    names : sequence of str
+        The FMU's file names, to find binaries and sources.
+    """
+    root = archive.parse_xml(xml, source).getroot()
+    if root.tag != "fmiModelDescription":
+        raise UserError(f"{source}: modelDescription.xml has root element <{root.tag}>, not "
+                        f"<fmiModelDescription>; this is not an FMU model description")
+    version = root.get("fmiVersion")
+    if version is None:
+        raise UserError(f"{source}: modelDescription.xml has no fmiVersion attribute; export the FMU again")
+    if version.startswith("1."):
+        raise UserError(f"{source}: FMI {version} is not supported; export the model as FMI 2.0 or 3.0")
+    if version != "2.0" and not (version.startswith("3.") and version.split(".")[0] == "3"):
+        raise UserError(f"{source}: unknown FMI version '{version}'; fmu-moda reads FMI 2.0 and 3.0")
+    description, problems = _read_with_fmpy(xml, source)
+    interfaces = {tag: _interface_kind(root, tag, version) for tag in ("ModelExchange", "CoSimulation")}
+    variables = tuple(_variable(v) for v in description.modelVariables)
+    by_name = {v.name: v for v in variables}
+    states = tuple(_state(unknown, by_name, source) for unknown in description.derivatives)
+    experiment = description.defaultExperiment
+    start_time = float(experiment.startTime) if experiment is not None and experiment.startTime else 0.0
+    return FmuInterface(
+        source=source,
+        fmi_version=version,
+        model_name=description.modelName or "",
+        instantiation_token=description.guid or "",
+        model_exchange=interfaces["ModelExchange"],
+        co_simulation=interfaces["CoSimulation"],
+        platforms=_platforms(names),
+        has_sources=_has_sources(version, description, names),
+        default_start_time=start_time,
+        states=states,
+        inputs=tuple(v for v in variables if v.causality == "input"),
+        outputs=tuple(v for v in variables if v.causality == "output"),
+        parameters=tuple(v for v in variables if v.causality in ("parameter", "structuralParameter")),
+        variables=variables,
+        number_of_event_indicators=description.numberOfEventIndicators,
+        description=description.description,
+        generation_tool=description.generationTool,
+        generation_date=description.generationDateAndTime,
+        problems=tuple(problems),
+    )
+
+
+def _read_with_fmpy(xml: bytes, source: str):
+    # fmpy reads an XML file by name; the bytes have passed parse_xml, so
+    # fmpy's own parser meets no DTD and no entity.
+    with tempfile.TemporaryDirectory(prefix="fmu-moda-") as folder:
+        path = Path(folder) / archive.MODEL_DESCRIPTION
+        path.write_bytes(xml)
+        try:
+            return fmpy.read_model_description(str(path), validate=True), []
+        except ValidationError as invalid:
+            problems = [" ".join(str(p).split()) for p in invalid.problems]
+        except Exception as problem:  # fmpy raises bare Exception for bad content
+            raise _malformed(source, problem) from None
+        try:
+            return fmpy.read_model_description(str(path), validate=False), problems
+        except Exception as problem:
+            raise _malformed(source, problem) from None
+
+
+def _malformed(source: str, problem: Exception) -> UserError:
+    detail = " ".join(str(problem).split()) or type(problem).__name__
+    return UserError(f"{source}: modelDescription.xml is malformed ({detail}); export the FMU again")
+
+
+def _interface_kind(root, tag: str, version: str) -> InterfaceKind | None:
+    element = root.find(tag)
+    if element is None:
+        return None
+    # The flag is spelt differently in the two versions; read the XML itself
+    # (fmpy 0.3.32 does not copy the FMI 3.0 spelling).
+    flag = "providesDirectionalDerivative" if version == "2.0" else "providesDirectionalDerivatives"
+    state = "canGetAndSetFMUstate" if version == "2.0" else "canGetAndSetFMUState"
+    return InterfaceKind(model_identifier=element.get("modelIdentifier") or "",
+                         provides_directional_derivatives=_boolean(element.get(flag)),
+                         can_get_and_set_fmu_state=_boolean(element.get(state)))
+
+
+def _boolean(text: str | None) -> bool:
+    return (text or "").strip() in ("true", "1")
+
+
+def _variable(v) -> Variable:
+    declared = v.declaredType
+    unit = v.unit or (declared.unit if declared is not None else None)
+    nominal = v.nominal if v.nominal is not None else (declared.nominal if declared is not None else None)
+    return Variable(name=v.name, type=v.type, value_reference=int(v.valueReference),
+                    causality=v.causality, variability=v.variability, initial=v.initial,
+                    start=_start(v), unit=unit or None,
+                    nominal=_float_or_none(nominal), description=v.description,
+                    shape=tuple(v.shape or ()))
+
+
+def _start(v):
+    if v.start is None or v.shape:
+        return v.start
+    text = str(v.start).strip()
+    try:
+        if v.type in ("Real", "Float32", "Float64"):
+            return float(text)
+        if v.type in _INTEGER_TYPES:
+            return int(text)
+        if v.type == "Boolean":
+            return text in ("true", "1")
+    except ValueError:
+        return v.start
+    return v.start
+
+
+def _float_or_none(text) -> float | None:
+    try:
+        return None if text is None else float(text)
+    except ValueError:
+        return None
+
+
+def _state(unknown, by_name: dict[str, Variable], source: str) -> State:
+    derivative = unknown.variable
+    state = derivative.derivative
+    if state is None:
+        raise UserError(f"{source}: modelDescription.xml lists '{derivative.name}' as a state derivative "
+                        f"but it names no state (derivative attribute missing); export the FMU again")
+    return State(variable=by_name[state.name], derivative=by_name[derivative.name])
+
+
+def _platforms(names) -> tuple[str, ...]:
+    found = set()
+    for name in names:
+        parts = name.split("/")
+        if len(parts) >= 3 and parts[0] == "binaries" and parts[2]:
+            found.add(parts[1])
+    return tuple(sorted(found))
+
+
+def _has_sources(version: str, description, names) -> bool:
+    if version == "2.0":
+        return bool(description.buildConfigurations) and any(n.startswith("sources/") for n in names)
+    return "sources/buildDescription.xml" in names

@@ -1,0 +1,429 @@
+"""Linearise a Model Exchange FMU about its operating point.
+
+With the continuous states x, the continuous real inputs u and outputs y of
+the FMU, the operating point is the state after initialisation (start values
+and start time, unless the user overrides them), and the result is
+
+    A = dẋ/dx,   B = dẋ/du,   C = dy/dx,   D = dy/du
+
+as a named :class:`~fmu_moda.linear_model.LinearModel`.
+
+The Jacobian comes from the FMU's directional derivatives where it declares
+them, one sweep per state and input, each checked against a cheap
+finite-difference probe (vendor FMUs ship wrong ones); otherwise, or when the
+probe disagrees, from central finite differences, 2(n_x + n_u) + 1 model
+evaluations. Every evaluation sets the states and inputs, then reads the
+derivatives and only then the outputs, since some FMUs refresh their outputs
+only when their derivatives are evaluated.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from time import perf_counter
+
+import numpy as np
+
+from ..errors import UserError
+from ..linear_model import LinearModel
+from . import archive, cache
+from .description import FmuInterface, Variable, parse_interface
+from .instance import ModelExchangeInstance
+
+#: Bumped when a change would give different matrices for the same key.
+ALGORITHM_VERSION = 1
+#: Relative step of central differences: the cube root of the machine
+#: epsilon balances the O(h²) truncation and the O(eps/h) rounding error.
+FD_STEP = float(np.finfo(float).eps) ** (1.0 / 3.0)
+#: Largest relative disagreement between the directional derivatives and the
+#: probe that is still accepted. Wrong directional derivatives are wrong by far
+#: more; the probe's own error is O(FD_STEP²) for smooth models but larger for
+#: FMUs that solve algebraic loops iteratively inside.
+PROBE_RTOL = 1e-4
+#: Rounding allowance of the probe, in units of eps times the size of the derivatives.
+PROBE_ROUNDING = 1e3
+#: Seed of the probe's pseudo-random directions, so results are reproducible.
+PROBE_SEED = 2000
+
+METHODS = ("auto", "directional_derivatives", "finite_differences")
+
+
+class FmuWarning(UserWarning):
+    """Something about an FMU that the user should know but that did not stop the work."""
+
+
+@dataclass(frozen=True)
+class LinearizationStats:
+    """How a linearisation was done and what it cost.
+
+    Attributes
+    ----------
+    method : str
+        ``"directional derivatives"`` or ``"finite differences"``: where the
+        matrices came from.
+    directional_derivatives_rejected : bool
+        The FMU's directional derivatives disagreed with the probe and were
+        replaced by finite differences.
+    directional_derivative_sweeps : int
+        Calls of the directional-derivative function (at most n_x + n_u).
+    evaluations : int
+        Model evaluations: set states and inputs, get derivatives and outputs.
+        Finite differences take 2 (n_x + n_u) + 1; directional derivatives
+        take one at the operating point plus two per probe.
+    fmi_calls : dict
+        Number of calls of each FMI function.
+    seconds : float
+        Wall time of the linearisation, unpacking and compiling included.
+    time : float
+        The time of the operating point.
+    state_values, input_values, output_values, derivative_values : tuple of float
+        The operating point, in the order of the model's names.
+    warnings : tuple of str
+        What went wrong without stopping the work (e.g. the fall-back).
+    cache : str
+        ``""`` when computed now, else ``"memory"`` or ``"disk"``; the counts
+        are those of the original computation.
+    """
+
+    method: str
+    directional_derivatives_rejected: bool
+    directional_derivative_sweeps: int
+    evaluations: int
+    fmi_calls: dict[str, int]
+    seconds: float
+    time: float
+    state_values: tuple[float, ...]
+    input_values: tuple[float, ...]
+    output_values: tuple[float, ...]
+    derivative_values: tuple[float, ...]
+    warnings: tuple[str, ...] = ()
+    cache: str = ""
+
+    @property
+    def total_fmi_calls(self) -> int:
+        return sum(self.fmi_calls.values())
+
+    def to_dict(self) -> dict:
+        """JSON-ready data."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "LinearizationStats":
+        data = dict(data)
+        for name in ("state_values", "input_values", "output_values", "derivative_values", "warnings"):
+            data[name] = tuple(data.get(name, ()))
+        return cls(**data)
+
+
+def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | None = None,
+              time: float | None = None, *, method: str = "auto",
+              use_cache: bool = True) -> tuple[LinearModel, LinearizationStats]:
+    """Linearise the FMU at ``path`` about its operating point.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An ``.fmu`` archive or an unzipped FMU folder, FMI 2.0 or 3.0, with a
+        Model Exchange interface.
+    parameters : dict, optional
+        Values by variable name, set before initialisation: parameters, and
+        start values of other variables that have one (e.g. of states).
+        Values may be numbers, booleans or strings (converted to the type).
+    inputs : dict, optional
+        Input values by name for the operating point; the others keep their
+        start values.
+    time : float, optional
+        The time of the operating point; default the FMU's default start time.
+    method : {"auto", "directional_derivatives", "finite_differences"}
+        ``"auto"`` uses the directional derivatives where the FMU declares
+        them, checked by a probe, and finite differences otherwise.
+    use_cache : bool
+        Reuse (and store) the result in the in-memory and on-disk cache.
+
+    Returns
+    -------
+    model : LinearModel
+        A, B, C, D over the continuous states (named for the variable whose
+        derivative they are), the continuous real inputs and outputs.
+    stats : LinearizationStats
+
+    Raises
+    ------
+    UserError
+        For an unreadable or unusable FMU, an unknown variable or a bad
+        value, an FMI call that fails, or a derivative that is NaN or infinite.
+    """
+    started = perf_counter()
+    if method not in METHODS:
+        raise UserError(f"unknown linearisation method '{method}'; use one of {', '.join(METHODS)}")
+    source = archive.describe(path)
+    digest = archive.content_digest(path)
+    names = archive.listing(path)
+    interface = parse_interface(archive.read_model_description(path), source, names)
+    _require_model_exchange(interface)
+    _require_scalars(interface)
+    start_values = _start_values(interface, parameters or {}, inputs or {})
+    t0 = interface.default_start_time if time is None else _finite(time, "time", source)
+    key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
+                                  {v.name: value for v, value in start_values if v.causality == "input"},
+                                  t0, method, ALGORITHM_VERSION)
+    if use_cache:
+        found = cache.load(key)
+        if found is not None:
+            record, where = found
+            model = LinearModel.from_dict(record["model"], source)
+            return model, replace(LinearizationStats.from_dict(record["stats"]), cache=where)
+    folder = cache.runnable_folder(path, interface, digest, names)
+    with ModelExchangeInstance(folder, interface) as fmu:
+        fmu.initialize(t0, start_values)
+        model, stats = linearize_instance(fmu, interface, t0, method)
+    stats = replace(stats, fmi_calls=dict(fmu.calls), seconds=perf_counter() - started)
+    for message in stats.warnings:
+        warnings.warn(message, FmuWarning, stacklevel=2)
+    if use_cache:
+        cache.store(key, {"model": model.to_dict(), "stats": stats.to_dict()})
+    return model, stats
+
+
+def linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time: float,
+                       method: str = "auto") -> tuple[LinearModel, LinearizationStats]:
+    """Linearise an initialised instance in continuous-time mode at its current point."""
+    states = interface.states
+    inputs, outputs = interface.real_inputs, interface.real_outputs
+    evaluate = _Evaluation(fmu, interface)
+    x0 = fmu.get_states()
+    u0 = fmu.get_reals([v.value_reference for v in inputs])
+    z0 = np.concatenate([x0, u0])
+    scale = _scales(fmu, interface, z0)
+    f0 = evaluate(z0)
+
+    provided = interface.model_exchange.provides_directional_derivatives
+    if method == "directional_derivatives" and not provided:
+        raise UserError(f"{interface.source}: does not provide directional derivatives "
+                        f"(providesDirectionalDerivative{'s' if interface.major_version == 3 else ''} "
+                        f"is not true); linearise with finite differences")
+    jacobian, notes, rejected = None, [], False
+    sweeps = 0
+    used = method == "directional_derivatives" or (method == "auto" and provided)
+    if used:
+        jacobian = _directional_jacobian(fmu, interface)
+        sweeps = jacobian.shape[1] if jacobian.size else 0
+        disagreeing = _probe(evaluate, jacobian, z0, scale, len(states))
+        if disagreeing:
+            rows, error = disagreeing
+            notes.append(f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} disagree "
+                         f"with finite differences (relative error {error:.2g}); using central finite "
+                         f"differences instead")
+            jacobian, rejected = None, True
+    if jacobian is None:
+        jacobian = _finite_difference_jacobian(evaluate, z0, scale)
+
+    n = len(states)
+    model = LinearModel(A=jacobian[:n, :n], B=jacobian[:n, n:], C=jacobian[n:, :n], D=jacobian[n:, n:],
+                        states=[s.name for s in states], inputs=[v.name for v in inputs],
+                        outputs=[v.name for v in outputs],
+                        state_units=[s.unit for s in states], input_units=[v.unit for v in inputs],
+                        output_units=[v.unit for v in outputs], name=interface.model_name)
+    stats = LinearizationStats(
+        method="directional derivatives" if used and not rejected else "finite differences",
+        directional_derivatives_rejected=rejected, directional_derivative_sweeps=sweeps,
+        evaluations=evaluate.count, fmi_calls=dict(fmu.calls), seconds=0.0, time=float(time),
+        state_values=tuple(x0.tolist()), input_values=tuple(u0.tolist()),
+        output_values=tuple(f0[n:].tolist()), derivative_values=tuple(f0[:n].tolist()),
+        warnings=tuple(notes))
+    return model, stats
+
+
+class _Evaluation:
+    """F(z) = [ẋ; y] at z = [x; u], counted, with the derivatives read before the outputs."""
+
+    def __init__(self, fmu: ModelExchangeInstance, interface: FmuInterface):
+        self.fmu = fmu
+        self.interface = interface
+        self.n = len(interface.states)
+        self.inputs = [v.value_reference for v in interface.real_inputs]
+        self.outputs = [v.value_reference for v in interface.real_outputs]
+        self.count = 0
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        self.count += 1
+        self.fmu.set_states(z[:self.n])
+        self.fmu.set_reals(self.inputs, z[self.n:])
+        derivatives = self.fmu.get_derivatives()  # first: some FMUs refresh outputs only here
+        outputs = self.fmu.get_reals(self.outputs)
+        values = np.concatenate([derivatives, outputs])
+        if not np.all(np.isfinite(values)):
+            self._refuse(values, z)
+        return values
+
+    def _refuse(self, values: np.ndarray, z: np.ndarray):
+        bad = int(np.flatnonzero(~np.isfinite(values))[0])
+        if bad < self.n:
+            what = f"the derivative {self.interface.states[bad].derivative.name}"
+        else:
+            what = f"the output {self.interface.real_outputs[bad - self.n].name}"
+        point = ", ".join(f"{name}={value:.6g}" for name, value in
+                          zip([s.name for s in self.interface.states] +
+                              [v.name for v in self.interface.real_inputs], z))
+        raise UserError(f"{self.interface.source}: {what} is {values[bad]} at the operating point"
+                        f"{' (' + point + ')' if point else ''}; check the parameters, inputs and start values")
+
+
+def _directional_jacobian(fmu: ModelExchangeInstance, interface: FmuInterface) -> np.ndarray:
+    # One sweep per known: column j of [A B; C D] is J e_j.
+    unknowns = ([s.derivative.value_reference for s in interface.states]
+                + [v.value_reference for v in interface.real_outputs])
+    knowns = ([s.variable.value_reference for s in interface.states]
+              + [v.value_reference for v in interface.real_inputs])
+    jacobian = np.zeros((len(unknowns), len(knowns)))
+    if not unknowns:
+        return jacobian
+    for j, known in enumerate(knowns):
+        jacobian[:, j] = fmu.directional_derivative(unknowns, [known], [1.0])
+    return jacobian
+
+
+def _finite_difference_jacobian(evaluate: _Evaluation, z0: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    columns = []
+    for j in range(len(z0)):
+        step = FD_STEP * scale[j]
+        up, down = z0.copy(), z0.copy()
+        up[j] += step
+        down[j] -= step
+        # Divide by the steps actually taken, which rounding may have changed.
+        columns.append((evaluate(up) - evaluate(down)) / (up[j] - down[j]))
+    rows = evaluate.n + len(evaluate.outputs)
+    return np.column_stack(columns) if columns else np.zeros((rows, 0))
+
+
+def _probe(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, scale: np.ndarray,
+           n: int) -> tuple[list[str], float] | None:
+    """Compare J v with a central difference along a random v, once for the
+    state columns and once for the input columns (their scales differ).
+
+    Returns the rows that disagree and the worst relative error, or None.
+    """
+    if not np.all(np.isfinite(jacobian)):
+        bad = np.flatnonzero(~np.all(np.isfinite(jacobian), axis=1))
+        return [_row_name(evaluate.interface, i) for i in bad[:5]], math.inf
+    if jacobian.shape[0] == 0:
+        return None
+    rng = np.random.default_rng(PROBE_SEED)
+    bad_rows: set[int] = set()
+    worst = 0.0
+    eps = float(np.finfo(float).eps)
+    for block in (slice(0, n), slice(n, len(z0))):
+        size = len(range(*block.indices(len(z0))))
+        if size == 0:
+            continue
+        direction = np.zeros(len(z0))
+        direction[block] = scale[block] * rng.uniform(0.5, 1.0, size) * rng.choice([-1.0, 1.0], size)
+        up, down = z0 + FD_STEP * direction, z0 - FD_STEP * direction
+        f_up, f_down = evaluate(up), evaluate(down)
+        measured = f_up - f_down
+        predicted = jacobian @ (up - down)
+        allowed = (PROBE_RTOL * (np.abs(jacobian) @ np.abs(up - down) + np.abs(measured))
+                   + PROBE_ROUNDING * eps * np.maximum(np.abs(f_up), np.abs(f_down)))
+        error = np.abs(measured - predicted)
+        bad_rows.update(np.flatnonzero(error > allowed).tolist())
+        relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
+        worst = max(worst, float(np.max(np.where(error > allowed, relative, 0.0))))
+    if not bad_rows:
+        return None
+    return [_row_name(evaluate.interface, i) for i in sorted(bad_rows)[:5]], worst
+
+
+def _row_name(interface: FmuInterface, row: int) -> str:
+    n = len(interface.states)
+    return interface.states[row].derivative.name if row < n else interface.real_outputs[row - n].name
+
+
+def _scales(fmu: ModelExchangeInstance, interface: FmuInterface, z0: np.ndarray) -> np.ndarray:
+    # Steps scale with the larger of the nominal value and the magnitude (FMI nominals default to 1).
+    nominals = []
+    runtime = fmu.get_nominals() if interface.states else np.zeros(0)
+    for state, value in zip(interface.states, runtime):
+        nominals.append(value if np.isfinite(value) and value > 0 else _declared_nominal(state.variable))
+    nominals += [_declared_nominal(v) for v in interface.real_inputs]
+    return np.maximum(np.abs(z0), np.array(nominals, dtype=float))
+
+
+def _declared_nominal(variable: Variable) -> float:
+    nominal = variable.nominal
+    return abs(nominal) if nominal is not None and math.isfinite(nominal) and nominal != 0 else 1.0
+
+
+def _require_model_exchange(interface: FmuInterface) -> None:
+    if interface.model_exchange is None:
+        kinds = "Co-Simulation only" if interface.co_simulation is not None else "without any FMI interface"
+        raise UserError(f"{interface.source}: is {kinds}; linearisation needs the Model Exchange interface "
+                        f"(continuous states and their derivatives): export the FMU with Model Exchange")
+
+
+def _require_scalars(interface: FmuInterface) -> None:
+    for variable in ([s.variable for s in interface.states] + list(interface.inputs) + list(interface.outputs)):
+        if variable.shape:
+            raise UserError(f"{interface.source}: '{variable.name}' is an array; fmu-moda linearises "
+                            f"FMUs with scalar states, inputs and outputs only")
+
+
+def _start_values(interface: FmuInterface, parameters: dict, inputs: dict) -> list[tuple[Variable, object]]:
+    values = []
+    for name, value in parameters.items():
+        variable = interface.variable(name)
+        if variable.causality == "input":
+            raise UserError(f"{interface.source}: '{name}' is an input; give its value as an input, "
+                            f"not as a parameter")
+        if not variable.settable_before_initialization:
+            raise UserError(f"{interface.source}: '{name}' (causality {variable.causality}, variability "
+                            f"{variable.variability}) cannot be set; only parameters and variables with "
+                            f"an exact or approximate start value can")
+        values.append((variable, _convert(variable, value, interface.source)))
+    for name, value in inputs.items():
+        variable = interface.variable(name)
+        if variable.causality != "input":
+            known = ", ".join(v.name for v in interface.inputs) or "none"
+            raise UserError(f"{interface.source}: '{name}' is not an input of the FMU (its inputs: {known})")
+        values.append((variable, _convert(variable, value, interface.source)))
+    return values
+
+
+def _convert(variable: Variable, value, source: str):
+    text = str(value).strip()
+    name, kind = variable.name, variable.type
+    if kind in ("Real", "Float64", "Float32"):
+        if isinstance(value, bool):
+            raise UserError(f"{source}: '{name}' is a real variable; {value!r} is not a number")
+        return _finite(value, f"'{name}'", source)
+    if kind in ("Boolean",):
+        if isinstance(value, bool):
+            return value
+        if text.lower() in ("true", "1"):
+            return True
+        if text.lower() in ("false", "0"):
+            return False
+        raise UserError(f"{source}: '{name}' is a Boolean; {value!r} is neither true nor false")
+    if kind == "String":
+        return text
+    if kind == "Binary" or kind == "Clock":
+        raise UserError(f"{source}: '{name}' is of type {kind}, which fmu-moda cannot set")
+    try:
+        number = float(value) if not isinstance(value, bool) else math.nan
+        if number != int(number):
+            raise ValueError
+        return int(number)
+    except (TypeError, ValueError, OverflowError):
+        raise UserError(f"{source}: '{name}' is an integer variable ({kind}); {value!r} is not an integer") from None
+
+
+def _finite(value, what: str, source: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{source}: {what} must be a number, not {value!r}") from None
+    if not math.isfinite(number):
+        raise UserError(f"{source}: {what} must be finite, not {value!r}")
+    return number
