@@ -10,9 +10,8 @@
  *   jacobian(r, t, J)         exact d(derivatives, outputs)/d(states, inputs).
  * Every real variable is r[value reference].
  *
- * Co-simulation integrates with an embedded Dormand-Prince 5(4) method with
- * error control, inputs held over the communication step. It is written here
- * because an FMU must be self-contained C; no solver library is bundled.
+ * Co-simulation integrates with the method in model_runtime.h, inputs held
+ * over the communication step.
  */
 
 #include <float.h>
@@ -23,11 +22,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "model.h"
-
-#define ARRAY_SIZE(n) ((n) > 0 ? (n) : 1)
-
-enum { KIND_PARAMETER, KIND_CALCULATED, KIND_STATE, KIND_DERIVATIVE, KIND_INPUT, KIND_OUTPUT, KIND_LOCAL };
+#include "model_runtime.h"
 
 typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_EVENT, MODE_CONTINUOUS, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
 
@@ -71,12 +66,6 @@ static void refresh(Instance *instance) {
         evaluate(instance->now.r, instance->now.time);
         instance->now.dirty = 0;
     }
-}
-
-static int all_finite(const double *values, size_t n) {
-    size_t i;
-    for (i = 0; i < n; i++) if (!isfinite(values[i])) return 0;
-    return 1;
 }
 
 /* ---------------------------------------------------------------- common */
@@ -282,28 +271,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 
 /* ---------------------------------------------------- exact derivatives */
 
-static int row_of(fmi2ValueReference vr) {
-    int i;
-    for (i = 0; i < N_STATES; i++) if (DERIVATIVE_VR[i] == vr) return i;
-    for (i = 0; i < N_OUTPUTS; i++) if (OUTPUT_VR[i] == vr) return N_STATES + i;
-    return -1;
-}
-
-static int column_of(fmi2ValueReference vr) {
-    int i;
-    for (i = 0; i < N_STATES; i++) if (STATE_VR[i] == vr) return i;
-    for (i = 0; i < N_INPUTS; i++) if (INPUT_VR[i] == vr) return N_STATES + i;
-    return -1;
-}
-
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     Instance *instance = (Instance *)c;
-    static const int rows = N_STATES + N_OUTPUTS, columns = N_STATES + N_INPUTS;
-    double J[ARRAY_SIZE((N_STATES + N_OUTPUTS) * (N_STATES + N_INPUTS))];
+    double J[ARRAY_SIZE(N_ROWS * N_COLUMNS)];
     size_t i, j;
-    (void)rows;
     jacobian(instance->now.r, instance->now.time, J);
     for (i = 0; i < nUnknown; i++) {
         int row = row_of(vUnknown_ref[i]);
@@ -312,7 +285,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
         for (j = 0; j < nKnown; j++) {
             int column = column_of(vKnown_ref[j]);
             if (column < 0) return fail(instance, "fmi2GetDirectionalDerivative", "%s is not a state or an input", vKnown_ref[j] < N_REALS ? NAME[vKnown_ref[j]] : "?");
-            dvUnknown[i] += J[row * columns + column] * dvKnown[j];
+            dvUnknown[i] += J[row * N_COLUMNS + column] * dvKnown[j];
         }
     }
     return fmi2OK;
@@ -397,75 +370,14 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 
 /* --------------------------------------------------------- co-simulation */
 
-/* Derivatives at (t, x) with inputs and parameters as they are in r. */
-static void derivatives_at(Instance *instance, double t, const double *x, double *dx) {
-    int i;
-    for (i = 0; i < N_STATES; i++) instance->now.r[STATE_VR[i]] = x[i];
-    evaluate(instance->now.r, t);
-    for (i = 0; i < N_STATES; i++) dx[i] = instance->now.r[DERIVATIVE_VR[i]];
-}
-
-/* Dormand-Prince 5(4) over [t0, t0 + h], adaptive, first-same-as-last. */
-static int integrate(Instance *instance, double t0, double h_total) {
-    static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
-    static const double a21 = 1.0 / 5;
-    static const double a31 = 3.0 / 40, a32 = 9.0 / 40;
-    static const double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
-    static const double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561, a54 = -212.0 / 729;
-    static const double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176, a65 = -5103.0 / 18656;
-    static const double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784, b6 = 11.0 / 84;
-    static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
-    double x[ARRAY_SIZE(N_STATES)], y[ARRAY_SIZE(N_STATES)], xnew[ARRAY_SIZE(N_STATES)];
-    double k1[ARRAY_SIZE(N_STATES)], k2[ARRAY_SIZE(N_STATES)], k3[ARRAY_SIZE(N_STATES)], k4[ARRAY_SIZE(N_STATES)];
-    double k5[ARRAY_SIZE(N_STATES)], k6[ARRAY_SIZE(N_STATES)], k7[ARRAY_SIZE(N_STATES)];
-    double t = t0, t_end = t0 + h_total, h;
-    double rtol = instance->relative_tolerance, atol = rtol * 1e-2;
-    int i, steps = 0;
-    if (N_STATES == 0) return 1;
-    for (i = 0; i < N_STATES; i++) x[i] = instance->now.r[STATE_VR[i]];
-    h = instance->last_step_size > 0 ? instance->last_step_size : h_total;
-    if (h > h_total) h = h_total;
-    derivatives_at(instance, t, x, k1);
-    while (t < t_end - 1e-14 * fabs(t_end)) {
-        double error = 0;
-        if (t + h > t_end) h = t_end - t;
-        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * a21 * k1[i];
-        derivatives_at(instance, t + c2 * h, y, k2);
-        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a31 * k1[i] + a32 * k2[i]);
-        derivatives_at(instance, t + c3 * h, y, k3);
-        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
-        derivatives_at(instance, t + c4 * h, y, k4);
-        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
-        derivatives_at(instance, t + c5 * h, y, k5);
-        for (i = 0; i < N_STATES; i++) y[i] = x[i] + h * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i]);
-        derivatives_at(instance, t + h, y, k6);
-        for (i = 0; i < N_STATES; i++) xnew[i] = x[i] + h * (b1 * k1[i] + b3 * k3[i] + b4 * k4[i] + b5 * k5[i] + b6 * k6[i]);
-        derivatives_at(instance, t + h, xnew, k7);
-        for (i = 0; i < N_STATES; i++) {
-            double estimate = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]);
-            double scale = atol * STATE_NOMINAL[i] + rtol * fmax(fabs(x[i]), fabs(xnew[i]));
-            error = fmax(error, fabs(estimate) / scale);
-        }
-        if (!isfinite(error)) return 0;
-        if (error <= 1.0) {
-            t += h;
-            for (i = 0; i < N_STATES; i++) { x[i] = xnew[i]; k1[i] = k7[i]; }
-            if (t < t_end) instance->last_step_size = h;
-        }
-        h *= fmin(5.0, fmax(0.2, 0.9 * pow(error > 1e-10 ? error : 1e-10, -0.2)));
-        if (h < 1e-14 * fmax(1.0, fabs(t)) || ++steps > 10000000) return 0;
-    }
-    for (i = 0; i < N_STATES; i++) instance->now.r[STATE_VR[i]] = x[i];
-    return 1;
-}
-
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *instance = (Instance *)c;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (instance->now.mode != MODE_STEP) return fail(instance, "fmi2DoStep", "%s", "only allowed after initialization");
     if (communicationStepSize <= 0) return fail(instance, "fmi2DoStep", "%s", "the step size must be positive");
-    if (!integrate(instance, currentCommunicationPoint, communicationStepSize)) {
+    if (!integrate(instance->now.r, currentCommunicationPoint, communicationStepSize,
+                   instance->relative_tolerance, &instance->last_step_size)) {
         instance->now.mode = MODE_ERROR;
         return fail(instance, "fmi2DoStep", "%s", "the integration failed (non-finite values or step size too small)");
     }
