@@ -15,6 +15,7 @@ import os
 import shutil
 import stat
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 from lxml import etree
@@ -82,7 +83,7 @@ def read_model_description(path: str | Path) -> bytes:
     try:
         with zipfile.ZipFile(path) as archive:
             return archive.read(info)
-    except (zipfile.BadZipFile, OSError, EOFError) as problem:
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, NotImplementedError) as problem:
         raise UserError(f"{describe(path)}: is a corrupt zip archive ({problem}); export the FMU again") from None
 
 
@@ -106,18 +107,25 @@ def parse_xml(data: bytes, source: str, name: str = MODEL_DESCRIPTION) -> etree.
         raise UserError(f"{source}: {name} is {len(data)} bytes, more than the limit of {MAX_XML_BYTES}")
     if not data.strip():
         raise UserError(f"{source}: {name} is empty; export the FMU again")
+    # A model description never needs a DTD. Refusing any DOCTYPE rules out
+    # external and recursive entities for every later reader (fmpy included);
+    # the parser below resolves none either, whatever the encoding.
+    if b"<!DOCTYPE" in data:
+        raise _doctype(source, name)
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
                              dtd_validation=False, huge_tree=False, remove_pis=True)
     try:
         tree = etree.ElementTree(etree.fromstring(data, parser))
     except etree.XMLSyntaxError as problem:
         raise UserError(f"{source}: {name} is not well-formed XML ({problem}); export the FMU again") from None
-    # A model description never needs a DTD. Refusing any DOCTYPE rules out
-    # external and recursive entities for every later reader (fmpy included).
     if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:
-        raise UserError(f"{source}: {name} declares a DOCTYPE, which FMI does not use; "
-                        f"fmu-moda refuses it because it could define entities")
+        raise _doctype(source, name)
     return tree
+
+
+def _doctype(source: str, name: str) -> UserError:
+    return UserError(f"{source}: {name} declares a DOCTYPE, which FMI does not use; "
+                     f"fmu-moda refuses it because it could define entities")
 
 
 def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
@@ -166,8 +174,7 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
 def extract(path: str | Path, target: str | Path) -> Path:
     """Extract an FMU archive into the empty folder ``target``, safely.
 
-    Every member passes :func:`checked_members` first; while writing, no
-    member may yield more bytes than it declares, and every CRC is checked.
+    Every member passes :func:`checked_members` first, and every CRC is checked.
 
     Returns
     -------
@@ -189,15 +196,11 @@ def extract(path: str | Path, target: str | Path) -> Path:
                     destination.mkdir(parents=True, exist_ok=True)
                     continue
                 destination.parent.mkdir(parents=True, exist_ok=True)
-                written = 0
+                # zipfile yields at most the size a member declares (checked
+                # against the bomb limits above) and verifies its CRC.
                 with archive.open(info) as member, open(destination, "wb") as out:
-                    while chunk := member.read(_CHUNK):
-                        written += len(chunk)
-                        if written > info.file_size:
-                            raise UserError(f"{source}: archive member '{info.filename}' unpacks to more "
-                                            f"than the {info.file_size} bytes it declares; fmu-moda refuses it")
-                        out.write(chunk)
-    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError) as problem:
+                    shutil.copyfileobj(member, out, _CHUNK)
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, NotImplementedError, RuntimeError) as problem:
         raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
     return target
 
