@@ -18,8 +18,8 @@ equation
 end OscillatorR0;
 
 model OscillatorR1 "Oscillator, rank 1: spring k and damper c between the body below and the mass"
-  parameter Real k(unit="N/m") = 100 "Stiffness";
-  parameter Real c(unit="N.s/m") = 0.5 "Damping";
+  parameter Real k(unit="N/m") = 400 "Stiffness";
+  parameter Real c(unit="N.s/m") = 4 "Damping";
   parameter Real m(unit="kg") = 1 "Mass";
   Real delta(unit="m", start=0) "Deflection, compression positive";
   input Real v_base(unit="m/s") "Velocity of the body below";

@@ -6,7 +6,7 @@
 // Interface of every variant: inputs v_base, a_base (the ground), F_top_1 and
 // F_top_2 (the compressive forces of the two subsystems); outputs v, a, F_base.
 
-model SupportR0 "Support, rank 0: K_s rigid, the support moves with the ground"
+model CouplingR0 "Coupling, rank 0: K_s rigid, the support moves with the ground"
   parameter Real m_2(unit="kg") = 2 "Support mass";
   input Real v_base(unit="m/s") "Velocity of the ground";
   input Real a_base(unit="m/s2") "Acceleration of the ground";
@@ -19,11 +19,11 @@ equation
   v = v_base;
   a = a_base;
   F_base = F_top_1 + F_top_2 + m_2*a_base;
-end SupportR0;
+end CouplingR0;
 
-model SupportR1 "Support, rank 1: K_s compliant"
-  parameter Real K_s(unit="N/m") = 400 "Coupling stiffness";
-  parameter Real c_s(unit="N.s/m") = 1 "Coupling damping";
+model CouplingR1 "Coupling, rank 1: K_s compliant"
+  parameter Real K_s(unit="N/m") = 1000 "Coupling stiffness";
+  parameter Real c_s(unit="N.s/m") = 10 "Coupling damping";
   parameter Real m_2(unit="kg") = 2 "Support mass";
   Real delta(unit="m", start=0) "Deflection of K_s, compression positive";
   input Real v_base(unit="m/s") "Velocity of the ground";
@@ -38,4 +38,4 @@ equation
   m_2*der(v) = K_s*delta + c_s*(v_base - v) - F_top_1 - F_top_2;
   a = der(v);
   F_base = K_s*delta + c_s*(v_base - v);
-end SupportR1;
+end CouplingR1;

@@ -1,0 +1,157 @@
+"""Build a folder of Modelica sources into FMUs, rebuilding only what changed.
+
+Every model in every ``.mo`` file under a folder becomes ``<model>.fmu``
+beside its source. A stamp file per folder (``.fmu-moda-build.json``) records
+a content hash of each build: the source text, the model name, the FMI
+version and the exporter itself (its Python and C files, rumoca's and
+sympy's versions). A model whose hash matches and whose FMU exists is not
+rebuilt. Built FMUs are never committed; a fresh clone builds them on first
+use.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import sys
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+from .. import atomic
+from ..errors import UserError
+from .export import export_fmu
+
+STAMP_FILE = ".fmu-moda-build.json"
+
+
+@dataclass(frozen=True)
+class LibraryEntry:
+    """One model of the library and where its FMU goes."""
+
+    source: Path
+    model: str
+    fmu: Path
+
+
+@dataclass(frozen=True)
+class BuildOutcome:
+    entry: LibraryEntry
+    built: bool  # False: it was up to date
+    seconds: float
+
+
+def models_in(source: str | Path) -> list[str]:
+    """Names of the (non-partial) models and blocks declared in a ``.mo`` file."""
+    text = Path(source).read_text(encoding="utf-8", errors="replace")
+    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", text, flags=re.S)
+    return re.findall(r"^\s*(?:model|block)\s+(\w+)", text, flags=re.M)
+
+
+def entries(folder: str | Path) -> list[LibraryEntry]:
+    """Every model under ``folder``, in a stable order."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such folder of Modelica sources")
+    found = []
+    for source in sorted(folder.rglob("*.mo")):
+        for model in models_in(source):
+            found.append(LibraryEntry(source, model, source.with_name(f"{model}.fmu")))
+    return found
+
+
+def exporter_fingerprint() -> str:
+    """A hash of the exporter's own code and of the versions it depends on."""
+    import rumoca
+    import sympy
+
+    digest = hashlib.sha256(f"rumoca {rumoca.version()} sympy {sympy.__version__}".encode())
+    package = resources.files("fmu_moda.modelica")
+    for name in sorted(p.name for p in package.iterdir() if p.name.endswith(".py")):
+        digest.update(package.joinpath(name).read_bytes())
+    for name in sorted(p.name for p in package.joinpath("c").iterdir()):
+        digest.update(package.joinpath("c", name).read_bytes())
+    return digest.hexdigest()
+
+
+def build_key(entry: LibraryEntry, fmi_version: str, fingerprint: str) -> str:
+    digest = hashlib.sha256()
+    for part in (fingerprint, entry.model, fmi_version):
+        digest.update(part.encode() + b"\x00")
+    digest.update(entry.source.read_bytes())
+    return digest.hexdigest()
+
+
+def _read_stamps(folder: Path) -> dict:
+    try:
+        return json.loads((folder / STAMP_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = False,
+          progress: Callable[[str], None] | None = None) -> list[BuildOutcome]:
+    """Build the FMUs of ``selected`` that are missing or out of date.
+
+    Parameters
+    ----------
+    selected : list of LibraryEntry
+    fmi_version : {"2.0", "3.0"}
+    force : bool
+        Rebuild even what is up to date.
+    progress : callable, optional
+        Receives one line per model; by default lines go to stderr.
+
+    Returns
+    -------
+    list of BuildOutcome
+    """
+    report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
+    fingerprint = exporter_fingerprint()
+    outcomes = []
+    for number, entry in enumerate(selected, start=1):
+        key = build_key(entry, fmi_version, fingerprint)
+        stamps = _read_stamps(entry.source.parent)
+        counter = f"[{number}/{len(selected)}]"
+        if not force and entry.fmu.is_file() and stamps.get(entry.model) == key:
+            outcomes.append(BuildOutcome(entry, False, 0.0))
+            report(f"{counter} {entry.model}: up to date")
+            continue
+        report(f"{counter} {entry.model}: exporting {entry.source} ...")
+        started = time.perf_counter()
+        export_fmu(entry.source, entry.model, entry.fmu, fmi_version)
+        seconds = time.perf_counter() - started
+        stamps = _read_stamps(entry.source.parent)
+        stamps[entry.model] = key
+        atomic.write_text(entry.source.parent / STAMP_FILE, json.dumps(stamps, indent=1, sort_keys=True))
+        outcomes.append(BuildOutcome(entry, True, seconds))
+        report(f"{counter} {entry.model}: built {entry.fmu} in {seconds:.1f} s")
+    return outcomes
+
+
+def build_folder(folder: str | Path, fmi_version: str = "2.0", force: bool = False,
+                 progress: Callable[[str], None] | None = None) -> list[BuildOutcome]:
+    """Build every model under ``folder`` (see :func:`build`)."""
+    return build(entries(folder), fmi_version, force, progress)
+
+
+def ensure_fmu(fmu: str | Path, progress: Callable[[str], None] | None = None) -> bool:
+    """Build ``fmu`` from a Modelica source beside it if it is missing or stale.
+
+    Where ``<folder>/<Model>.fmu`` is asked for and a ``.mo`` file in
+    ``<folder>`` declares ``Model``, the FMU is (re)built as needed. Returns
+    False when no source is known for it (an FMU from elsewhere).
+    """
+    fmu = Path(fmu)
+    if not fmu.parent.is_dir():
+        return False
+    for source in sorted(fmu.parent.glob("*.mo")):
+        if fmu.stem in models_in(source):
+            report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
+            build([LibraryEntry(source, fmu.stem, fmu)],
+                  progress=lambda line: None if line.endswith("up to date") else report(line))
+            return True
+    return False
