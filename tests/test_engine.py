@@ -1,0 +1,274 @@
+"""Tests of the IO-MODA engine on the paper's examples, with the hand-derived
+models of ``quarter_car_models`` as the system."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fmu_moda.assembly import Interconnection, connect
+from fmu_moda.controllability import NotHurwitz
+from fmu_moda.engine import (ComponentVariants, Criteria, Options, critical_eigenvalues, cse_change, deduce)
+from fmu_moda.errors import UserError
+from fmu_moda.linear_model import LinearModel
+from quarter_car_models import (FIG1_COMPONENTS, QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS,
+                                compliant, fig1_connected, fig1_interconnection, quarter_car,
+                                quarter_car_interconnection)
+
+COMPONENTS = [ComponentVariants(name, max_rank) for name, max_rank in QUARTER_CAR_COMPONENTS]
+PAPER = Criteria(froi=100.0, alpha=0.1, epsilon=0.12)
+TIRE, HEAD, BOTH = ("tire_deflection",), ("head_acceleration",), ("tire_deflection", "head_acceleration")
+
+
+def run(outputs, criteria=PAPER, **options):
+    wiring = quarter_car_interconnection(outputs)
+    return deduce(COMPONENTS, lambda ranks: quarter_car(ranks, wiring), criteria, Options(**options))
+
+
+def ranks_of(result):
+    return [result.ranks[name] for name, _ in QUARTER_CAR_COMPONENTS]
+
+
+# The paper's four results (Section 4.2), and the epsilon = 0.10 case of the
+# example's notes, in the order Tire, Suspension, Seat, LowerBody, UpperBody.
+CASES = {
+    "tire deflection": (TIRE, PAPER, [1, 1, 0, 0, 0]),
+    "head acceleration": (HEAD, PAPER, [1, 1, 1, 1, 1]),
+    "both outputs": (BOTH, PAPER, [1, 1, 1, 1, 1]),
+    "tire deflection, epsilon 0.10": (TIRE, Criteria(100.0, 0.1, 0.10), [1, 1, 1, 1, 0]),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("order", ["forward", "reverse"])
+def test_io_moda_reproduces_the_paper(case, order):
+    outputs, criteria, expected = CASES[case]
+    result = run(outputs, criteria, order=order)
+    assert ranks_of(result) == expected
+    assert result.model.shape == (2 * sum(expected), 1, len(outputs))
+    assert result.system_rank == sum(expected)
+
+
+@pytest.mark.parametrize("outputs", [TIRE, HEAD, BOTH])
+def test_extended_moda_gives_the_full_model(outputs):
+    result = run(outputs, co_check=False)
+    assert ranks_of(result) == [1, 2, 1, 1, 1]
+    assert result.counters.co_checks == 0 and result.counters.balanced_realizations == 0
+    # Reading 4: the bushing candidate crosses the FROI and is kept, so its
+    # two real poles (the pair just outside 100 rad/s) join the CSEs.
+    outside = result.critical_eigenvalues[np.abs(result.critical_eigenvalues) > 100.0]
+    assert outside.size == 2 and np.all(np.abs(outside.imag) == 0)
+
+
+def passing(iteration):
+    return [candidate.component for candidate in iteration.candidates if candidate.passed]
+
+
+def test_tire_deflection_progression_matches_the_paper_iteration_by_iteration():
+    result = run(TIRE)
+    stage1 = [iteration for iteration in result.trace if iteration.stage == 1]
+    stage2 = [iteration for iteration in result.trace if iteration.stage == 2]
+    assert len(stage1) == 3
+    assert passing(stage1[0]) == ["Tire"] and stage1[0].chosen == "Tire"
+    assert [c.component for c in stage1[1].candidates] == ["Suspension", "Seat", "LowerBody", "UpperBody"]
+    assert passing(stage1[1]) == ["Suspension"] and stage1[1].chosen == "Suspension"
+    assert passing(stage1[2]) == [] and stage1[2].chosen is None
+    assert "stage 1 ends" in stage1[2].outcome
+    # Iteration 1 eliminates the rigid-tire candidates because the tire
+    # deflection sees none of their states (exact redundancy).
+    for candidate in stage1[0].candidates[1:]:
+        assert candidate.reason.startswith("uncontrollable or unobservable")
+    # Stage 2 adds nothing: one iteration, converged, nothing chosen.
+    assert len(stage2) == 1 and stage2[0].chosen is None and "converged" in stage2[0].outcome
+    assert all(c.delta_cse < PAPER.alpha for c in stage2[0].candidates)
+    assert result.stage1_ranks == result.ranks
+
+
+def test_seat_ratio_sits_just_below_ten_in_iteration_3():
+    result = run(TIRE, Criteria(100.0, 0.1, 0.10))
+    third = [iteration for iteration in result.trace if iteration.stage == 1][2]
+    seat = next(c for c in third.candidates if c.component == "Seat")
+    # The example's notes: about 9.99, just under 1/0.10 = 10; it passes.
+    assert 9.9 < seat.ratios.max() < 10.0 and seat.passed
+    # At epsilon = 0.12 (threshold 8.33) the same candidate fails with the
+    # same ratio: the threshold decides, not the numbers.
+    same = [iteration for iteration in run(TIRE).trace if iteration.stage == 1][2]
+    seat_at_012 = next(c for c in same.candidates if c.component == "Seat")
+    assert not seat_at_012.passed
+    np.testing.assert_allclose(seat_at_012.ratios, seat.ratios, rtol=0)  # identical computation
+
+
+def test_stage_2_steps_update_the_critical_eigenvalues():
+    # With epsilon = 0.10, stage 2 takes one step (LowerBody moves a CSE by
+    # ~80 %) and then converges; the CSEs of the second step are the chosen
+    # candidate's eigenvalues that were matched to the first step's CSEs.
+    result = run(TIRE, Criteria(100.0, 0.1, 0.10))
+    first, second = [iteration for iteration in result.trace if iteration.stage == 2]
+    chosen = next(c for c in first.candidates if c.chosen)
+    assert chosen.delta_cse >= 0.1 and chosen.delta_cse == max(c.delta_cse for c in first.candidates)
+    _, matched = cse_change(first.critical_eigenvalues, chosen.eigenvalues)
+    np.testing.assert_array_equal(second.critical_eigenvalues, matched)
+    assert "converged" in second.outcome and result.ranks == chosen.ranks
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_reverse_order_needs_no_more_balanced_realizations(case):
+    outputs, criteria, _ = CASES[case]
+    forward, reverse = run(outputs, criteria), run(outputs, criteria, order="reverse")
+    assert reverse.ranks == forward.ranks
+    assert reverse.counters.co_checks < forward.counters.co_checks
+    assert reverse.counters.balanced_realizations <= forward.counters.balanced_realizations
+    # It computes rho of every candidate instead.
+    assert reverse.counters.eigendecompositions > forward.counters.eigendecompositions
+
+
+def test_reverse_order_saves_balanced_realizations_where_a_passing_candidate_comes_early():
+    savings = {case: run(o, c).counters.balanced_realizations - run(o, c, order="reverse").counters.balanced_realizations
+               for case, (o, c, _) in CASES.items()}
+    assert savings["head acceleration"] > 0 and savings["both outputs"] > 0
+    assert savings["tire deflection, epsilon 0.10"] > 0
+    # For tire deflection at epsilon 0.12 both orders balance the same nine
+    # candidates: in iteration 2 the only passing candidate has the largest
+    # rho (so all four are checked), and in iteration 3 none passes.
+    reverse = run(TIRE, order="reverse")
+    second = [iteration for iteration in reverse.trace if iteration.stage == 1][1]
+    chosen = next(c for c in second.candidates if c.chosen)
+    assert chosen.rho == max(c.rho for c in second.candidates)
+    assert savings["tire deflection"] == 0
+
+
+def test_fig1_rigid_coupling_drops_subsystem_two():
+    # Section 2: with K_s rigid and the output on subsystem one, subsystem
+    # two is neither driven by F nor seen at the output.
+    components = [ComponentVariants("Subsystem1", 1), ComponentVariants("Coupling", 0),
+                  ComponentVariants("Subsystem2", 1)]
+    full = fig1_interconnection()
+    wiring = Interconnection(full.connections, full.inputs, {"v1": "Subsystem1.v"})
+    assemble = lambda ranks: fig1_connected(ranks, wiring)
+    result = deduce(components, assemble, PAPER)
+    assert result.ranks == {"Subsystem1": 1, "Coupling": 0, "Subsystem2": 0}
+    assert result.model.states == ("Subsystem1.delta", "Subsystem1.v")
+    # MODA and Extended MODA keep mass 3 too, as the paper says.
+    extended = deduce(components, assemble, PAPER, Options(co_check=False))
+    assert extended.ranks == {"Subsystem1": 1, "Coupling": 0, "Subsystem2": 1}
+
+
+def test_non_hurwitz_candidate_names_its_variants_and_eigenvalues():
+    # An upper body with negative damping makes every candidate that
+    # includes it unstable.
+    unstable = compliant(QUARTER_CAR["k_d"], -QUARTER_CAR["c_d"], QUARTER_CAR["m_d"], "UpperBody")
+    variants = dict(QUARTER_CAR_VARIANTS, UpperBody=lambda rank: (QUARTER_CAR_VARIANTS["UpperBody"](0), unstable)[rank])
+    wiring = quarter_car_interconnection(HEAD)
+
+    def assemble(ranks):
+        return connect({name: variant(ranks[name]) for name, variant in variants.items()}, wiring)
+
+    for order in ("forward", "reverse"):
+        with pytest.raises(NotHurwitz) as raised:
+            deduce(COMPONENTS, assemble, PAPER, Options(order=order))
+        assert "Tire=0, Suspension=0, Seat=0, LowerBody=0, UpperBody=1" in str(raised.value)
+        assert raised.value.eigenvalues.real.max() > 0
+        # The unstable pair: for a base held still, s² - (c_d/m_d) s + k_d/m_d.
+        expected = np.roots([1.0, -QUARTER_CAR["c_d"] / QUARTER_CAR["m_d"], QUARTER_CAR["k_d"] / QUARTER_CAR["m_d"]])
+        np.testing.assert_allclose(np.sort_complex(raised.value.eigenvalues), np.sort_complex(expected), rtol=1e-12)
+        assert f"{expected.real[0]:.6g}" in str(raised.value)
+
+
+def test_extended_moda_stage_2_catches_non_hurwitz_too():
+    def assemble(ranks):
+        if ranks["B"] == 1:
+            return LinearModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], ["B.x"], ["u"], ["y"])
+        return LinearModel([[-1.0]] if ranks["A"] else np.zeros((0, 0)), np.ones((ranks["A"], 1)),
+                           np.ones((1, ranks["A"])), [[0.0]], ["A.x"][:ranks["A"]], ["u"], ["y"])
+    with pytest.raises(NotHurwitz, match="A=0, B=1"):
+        deduce([ComponentVariants("A", 1), ComponentVariants("B", 1)], assemble, PAPER, Options(co_check=False))
+
+
+def test_not_keeping_the_crossing_candidate_stops_before_the_bushing():
+    result = run(HEAD, co_check=False, keep_crossing_candidate=False)
+    # Stage 1 stops at 1 1 1 1 1; the bushing then moves no CSE by 10 %.
+    assert ranks_of(result) == [1, 1, 1, 1, 1]
+    assert np.all(np.abs(result.critical_eigenvalues) <= 100.0)
+
+
+def test_critical_eigenvalues_take_the_pair_just_outside_the_froi():
+    inside = [-1 + 5j, -1 - 5j, -3.0]
+    # A real pair (an overdamped mode) just outside: both, not -300.
+    overdamped = critical_eigenvalues(np.array(inside + [-300.0, -120.0, -150.0]), froi=100.0)
+    np.testing.assert_array_equal(overdamped, inside + [-120.0, -150.0])
+    # A complex pair just outside: both halves, not the real one beyond.
+    complex_pair = critical_eigenvalues(np.array(inside + [-170.0, -20 + 150j, -20 - 150j]), froi=100.0)
+    np.testing.assert_array_equal(complex_pair, inside + [-20 + 150j, -20 - 150j])
+    # A real one, then a complex pair: the pair is not split.
+    mixed = critical_eigenvalues(np.array(inside + [-20 + 200j, -150.0, -20 - 200j]), froi=100.0)
+    np.testing.assert_array_equal(mixed, inside + [-150.0, -20 + 200j, -20 - 200j])
+    # Nothing outside: just the eigenvalues inside.
+    np.testing.assert_array_equal(critical_eigenvalues(np.array(inside), froi=100.0), inside)
+
+
+def test_cse_change_matches_by_optimal_assignment():
+    cses = np.array([-1 + 10j, -1 - 10j, -50.0])
+    # The candidate's eigenvalues in another order, each moved a little, and
+    # an extra one near a CSE that a greedy match could steal.
+    eigenvalues = np.array([-52.0, -1.1 - 10j, -1 + 10.5j, -49.0, -200.0])
+    delta, matched = cse_change(cses, eigenvalues)
+    # Optimal one-to-one: -1+10j -> -1+10.5j (0.5/|CSE|), -1-10j -> -1.1-10j,
+    # -50 -> -49 (1/50 = 0.02 beats 2/50).
+    np.testing.assert_array_equal(matched, [-1 + 10.5j, -1.1 - 10j, -49.0])
+    assert delta == pytest.approx(0.5 / abs(-1 + 10j), rel=1e-15)
+    absolute, _ = cse_change(cses, eigenvalues, change="absolute")
+    assert absolute == pytest.approx(1.0, rel=1e-15)
+
+
+def test_result_and_trace_are_json_ready():
+    result = run(BOTH)
+    data = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert data["ranks"] == result.ranks and data["system_rank"] == 5
+    assert data["critical_eigenvalues"] == [[v.real, v.imag] for v in result.critical_eigenvalues]
+    assert data["model"]["states"] == list(result.model.states)
+    first = data["trace"][0]
+    assert first["stage"] == 1 and first["chosen"] == "Tire"
+    assert {"ranks", "sigma", "ratios", "passed", "reason", "rho", "delta_cse", "chosen"} <= set(first["candidates"][0])
+    assert data["counters"]["balanced_realizations"] == result.counters.balanced_realizations
+
+
+def test_each_candidate_is_assembled_once():
+    calls = []
+    wiring = quarter_car_interconnection(HEAD)
+
+    def assemble(ranks):
+        calls.append(tuple(ranks.values()))
+        return quarter_car(ranks, wiring)
+
+    result = deduce(COMPONENTS, assemble, PAPER, Options(order="reverse"))
+    assert len(calls) == len(set(calls)) == result.counters.candidates_assembled
+    traced = {tuple(c.ranks.values()) for iteration in result.trace for c in iteration.candidates}
+    assert set(calls) == traced
+
+
+def test_no_candidate_passing_at_first_leaves_the_rank_0_model():
+    # A system whose every candidate has an output that sees no state.
+    def assemble(ranks):
+        n = ranks["A"]
+        return LinearModel(-np.eye(n), np.ones((n, 1)), np.zeros((1, n)), [[1.0]], [f"A.x{k}" for k in range(n)],
+                           ["u"], ["y"])
+    result = deduce([ComponentVariants("A", 1)], assemble, PAPER)
+    assert result.ranks == {"A": 0} and result.model.shape == (0, 1, 1)
+    assert result.critical_eigenvalues.size == 0
+
+
+@pytest.mark.parametrize("criteria", [dict(froi=0, alpha=0.1, epsilon=0.1), dict(froi=100, alpha=-1, epsilon=0.1),
+                                      dict(froi=100, alpha=0.1, epsilon=2.0),
+                                      dict(froi=float("nan"), alpha=0.1, epsilon=0.1)])
+def test_bad_criteria_are_user_errors(criteria):
+    with pytest.raises(UserError):
+        Criteria(**criteria)
+
+
+def test_bad_components_and_options_are_user_errors():
+    with pytest.raises(UserError, match="more than once"):
+        deduce([ComponentVariants("A", 1), ComponentVariants("A", 1)], lambda r: None, PAPER)
+    with pytest.raises(UserError, match="max_rank"):
+        deduce([ComponentVariants("A", -1)], lambda r: None, PAPER)
+    with pytest.raises(UserError, match="order"):
+        Options(order="sideways")
