@@ -31,6 +31,7 @@ typedef struct {
     double time;
     Mode mode;
     int dirty;
+    double last_step_size;   /* CS: last accepted internal step, the next one's first guess */
 } Snapshot;
 
 typedef struct {
@@ -40,7 +41,6 @@ typedef struct {
     fmi2CallbackFunctions callbacks;
     int logging;
     double relative_tolerance;
-    double last_step_size;   /* CS: last accepted internal step, reused as the next guess */
 } Instance;
 
 static void log_message(Instance *instance, fmi2Status status, const char *category, const char *format, ...) {
@@ -377,7 +377,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     if (instance->now.mode != MODE_STEP) return fail(instance, "fmi2DoStep", "%s", "only allowed after initialization");
     if (communicationStepSize <= 0) return fail(instance, "fmi2DoStep", "%s", "the step size must be positive");
     if (!integrate(instance->now.r, currentCommunicationPoint, communicationStepSize,
-                   instance->relative_tolerance, &instance->last_step_size)) {
+                   instance->relative_tolerance, &instance->now.last_step_size)) {
         instance->now.mode = MODE_ERROR;
         return fail(instance, "fmi2DoStep", "%s", "the integration failed (non-finite values or step size too small)");
     }

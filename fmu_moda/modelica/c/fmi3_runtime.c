@@ -22,6 +22,7 @@ typedef struct {
     double time;
     Mode mode;
     int dirty;
+    double last_step_size;   /* CS: last accepted internal step, the next one's first guess */
 } Snapshot;
 
 typedef struct {
@@ -32,7 +33,6 @@ typedef struct {
     fmi3LogMessageCallback logger;
     int logging;
     double relative_tolerance;
-    double last_step_size;
 } Instance;
 
 static fmi3Status fail(Instance *instance, const char *function, const char *format, const char *detail) {
@@ -488,7 +488,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
     if (instance->now.mode != MODE_STEP) return fail(instance, "fmi3DoStep", "%s", "only allowed in step mode");
     if (communicationStepSize <= 0) return fail(instance, "fmi3DoStep", "%s", "the step size must be positive");
     if (!integrate(instance->now.r, currentCommunicationPoint, communicationStepSize,
-                   instance->relative_tolerance, &instance->last_step_size)) {
+                   instance->relative_tolerance, &instance->now.last_step_size)) {
         instance->now.mode = MODE_ERROR;
         return fail(instance, "fmi3DoStep", "%s", "the integration failed (non-finite values or step size too small)");
     }
