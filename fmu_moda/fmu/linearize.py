@@ -139,7 +139,9 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
         The time of the operating point; default the FMU's default start time.
     method : {"auto", "directional_derivatives", "finite_differences"}
         ``"auto"`` uses the directional derivatives where the FMU declares
-        them, checked by a probe, and finite differences otherwise.
+        them, checked by a probe, and finite differences otherwise or where
+        the probe disagrees. ``"directional_derivatives"`` keeps them even
+        then (with a warning); ``"finite_differences"`` never uses them.
     use_cache : bool
         Reuse (and store) the result in the in-memory and on-disk cache.
 
@@ -214,10 +216,13 @@ def linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time
         disagreeing = _probe(evaluate, jacobian, z0, scale, len(states))
         if disagreeing:
             rows, error = disagreeing
+            demanded = method == "directional_derivatives"
             notes.append(f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} disagree "
-                         f"with finite differences (relative error {error:.2g}); using central finite "
-                         f"differences instead")
-            jacobian, rejected = None, True
+                         f"with finite differences (relative error {error:.2g}); "
+                         + ("keeping them as demanded" if demanded else
+                            "using central finite differences instead"))
+            if not demanded:
+                jacobian, rejected = None, True
     if jacobian is None:
         jacobian = _finite_difference_jacobian(evaluate, z0, scale)
 
