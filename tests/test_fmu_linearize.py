@@ -415,11 +415,12 @@ def test_source_only_fmu_is_compiled_once_and_cached(exported, tmp_path, private
     assert_matches(result, rank1(K_E, C_E, 20.0), EXACT)
 
 
-def test_folder_fmu_is_used_where_it_is(exported, tmp_path, private_cache):
+def test_folder_fmu_is_used_where_it_is(exported, tmp_path, private_cache, monkeypatch):
     folder = tmp_path / "TireR1"
     with zipfile.ZipFile(component(exported, "TireR1")) as archive:
         archive.extractall(folder)
-    result, _ = linearize(folder)
+    monkeypatch.chdir(tmp_path)
+    result, _ = linearize("TireR1")  # a relative path, as typed on a command line
     assert_matches(result, rank1(K_T, C_T, M_US, True), EXACT)
     assert not (private_cache / "fmus").exists()
 

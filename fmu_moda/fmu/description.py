@@ -12,6 +12,7 @@ share them.
 
 from __future__ import annotations
 
+import hashlib
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -232,7 +233,27 @@ def parse_interface(xml: bytes, source: str, names: list[str] | tuple[str, ...] 
         The FMU's path, for messages.
     names : sequence of str
         The FMU's file names, to find binaries and sources.
+
+    Notes
+    -----
+    The result is remembered per content: reading a model description with
+    fmpy costs milliseconds, more than a cached linearisation.
     """
+    key = (hashlib.sha256(xml).digest(), source, tuple(names))
+    interface = _parsed.get(key)
+    if interface is None:
+        interface = _parse_interface(xml, source, names)
+        if len(_parsed) >= _PARSED_LIMIT:
+            _parsed.pop(next(iter(_parsed)))
+        _parsed[key] = interface
+    return interface
+
+
+_PARSED_LIMIT = 256
+_parsed: dict[tuple, FmuInterface] = {}
+
+
+def _parse_interface(xml: bytes, source: str, names) -> FmuInterface:
     root = archive.parse_xml(xml, source).getroot()
     if root.tag != "fmiModelDescription":
         raise UserError(f"{source}: modelDescription.xml has root element <{root.tag}>, not "

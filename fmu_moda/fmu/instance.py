@@ -66,7 +66,11 @@ class ModelExchangeInstance:
     # -- lifetime -------------------------------------------------------
 
     def __enter__(self):
-        self.instantiate()
+        try:
+            self.instantiate()
+        except BaseException:
+            self.close()
+            raise
         return self
 
     def __exit__(self, *exc):
@@ -79,7 +83,8 @@ class ModelExchangeInstance:
 
         model = FMU2Model if self._version == 2 else FMU3Model
         try:
-            return model(guid=self.interface.instantiation_token, unzipDirectory=str(folder),
+            # fmpy turns the folder into a resources URI, which needs an absolute path.
+            return model(guid=self.interface.instantiation_token, unzipDirectory=str(folder.resolve()),
                          modelIdentifier=self.interface.model_exchange.model_identifier,
                          instanceName="fmu_moda")
         except Exception as problem:
@@ -95,11 +100,12 @@ class ModelExchangeInstance:
                 self._fmu.instantiate(callbacks=self._fmi2_callbacks())
             else:
                 self._fmu.instantiate(logMessage=self._log_fmi3)
-        except Exception:
+        except Exception as problem:
+            if "instantiate" not in str(problem).lower():  # not fmpy's word for a NULL instance
+                raise UserError(f"{source}: cannot instantiate the FMU ({' '.join(str(problem).split())})") from None
             token = "GUID" if self._version == 2 else "instantiationToken"
-            said = f"; the FMU said: {self._log[-1]}" if self._log else ""
             raise UserError(f"{source}: the FMU refused to instantiate (does the {token} in "
-                            f"modelDescription.xml match its binary?){said}") from None
+                            f"modelDescription.xml match its binary?){self._said()}") from None
         self._instantiated = True
 
     def close(self) -> None:

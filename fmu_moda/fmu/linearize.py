@@ -223,6 +223,9 @@ def linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time
                             "using central finite differences instead"))
             if not demanded:
                 jacobian, rejected = None, True
+            elif not np.all(np.isfinite(jacobian)):
+                raise UserError(f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} "
+                                f"are not finite; linearise with finite differences")
     if jacobian is None:
         jacobian = _finite_difference_jacobian(evaluate, z0, scale)
 
