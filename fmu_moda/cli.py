@@ -34,6 +34,63 @@ def _export(arguments) -> int:
     return EXIT_OK
 
 
+def _assignments(pairs: list[str], option: str) -> dict[str, object]:
+    """``NAME=VALUE`` arguments as a dict; numbers become floats."""
+    values = {}
+    for pair in pairs or []:
+        name, equals, text = pair.partition("=")
+        if not equals or not name.strip():
+            raise UserError(f"{option} {pair!r}: write it as NAME=VALUE, e.g. {option} k=1000")
+        try:
+            values[name.strip()] = float(text)
+        except ValueError:
+            values[name.strip()] = text
+    return values
+
+
+def _linearize(arguments) -> int:
+    import warnings
+
+    from . import atomic
+    from .fmu import FmuWarning, linearize
+    from .linear_model import format_text
+
+    if arguments.format == "npz" and not arguments.output:
+        raise UserError("--format npz writes a binary file: name it with -o FILE.npz")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FmuWarning)
+        model, stats = linearize(arguments.fmu, _assignments(arguments.param, "--param"),
+                                 _assignments(arguments.input, "--input"), arguments.time)
+    for warning in caught:
+        print(f"fmu-moda: warning: {warning.message}", file=sys.stderr)
+    if arguments.format == "npz":
+        atomic.write_bytes(arguments.output, model.to_npz_bytes())
+        return EXIT_OK
+    if arguments.format == "json":
+        import json
+
+        text = json.dumps({**model.to_dict(), "operating_point": {
+            "time": stats.time, "states": list(stats.state_values), "inputs": list(stats.input_values)},
+            "linearization": stats.to_dict()}, indent=2)
+    else:
+        how = stats.method + (f", {stats.directional_derivative_sweeps} sweeps"
+                              if stats.method == "directional derivatives" else "")
+        text = (f"{arguments.fmu} linearised at t = {stats.time:g} ({how}; {stats.evaluations} "
+                f"evaluations, {stats.total_fmi_calls} FMI calls)\n\n" + format_text(model))
+    if arguments.output:
+        atomic.write_text(arguments.output, text + "\n")
+    else:
+        print(text)
+    return EXIT_OK
+
+
+def _info(arguments) -> int:
+    from .fmu import info
+
+    print(info(arguments.fmu))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fmu-moda", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -47,6 +104,23 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--fmi-version", choices=("2.0", "3.0"), default="2.0")
     export.add_argument("--force", action="store_true", help="rebuild a folder even where up to date")
     export.set_defaults(run=_export)
+
+    linearize = commands.add_parser("linearize", help="linearise an FMU to named A, B, C, D",
+                                    description="Linearise an FMU (FMI 2.0 or 3.0, Model Exchange) after "
+                                                "initialisation about its operating point.")
+    linearize.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")
+    linearize.add_argument("--param", action="append", metavar="NAME=VALUE",
+                           help="set a parameter (or start value) before initialisation; repeatable")
+    linearize.add_argument("--input", action="append", metavar="NAME=VALUE",
+                           help="the value of an input at the operating point; repeatable")
+    linearize.add_argument("--time", type=float, help="time of the operating point (default: the FMU's start time)")
+    linearize.add_argument("--format", choices=("text", "json", "npz"), default="text")
+    linearize.add_argument("-o", "--output", help="write to this file instead of stdout")
+    linearize.set_defaults(run=_linearize)
+
+    info = commands.add_parser("info", help="show an FMU's interfaces, variables and capabilities")
+    info.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")
+    info.set_defaults(run=_info)
     return parser
 
 

@@ -167,3 +167,54 @@ class LinearModel:
                        outputs=data["outputs"].tolist(), state_units=units("state_units"),
                        input_units=units("input_units"), output_units=units("output_units"),
                        name=str(data["name"]))
+
+
+def format_text(model: LinearModel, digits: int = 6) -> str:
+    """The four matrices as labelled tables, for people.
+
+    Examples
+    --------
+    >>> print(format_text(LinearModel([[-1.0]], [[1.0]], [[2.0]], [[0.0]], ["x"], ["u"], ["y"])))
+    states:  x
+    inputs:  u
+    outputs: y
+    <BLANKLINE>
+    A (dx/dt by x)
+          x
+      x  -1
+    <BLANKLINE>
+    B (dx/dt by u)
+         u
+      x  1
+    <BLANKLINE>
+    C (y by x)
+         x
+      y  2
+    <BLANKLINE>
+    D (y by u)
+         u
+      y  0
+    """
+    def labelled(names, units):
+        return ", ".join(f"{n} [{u}]" if u else n for n, u in zip(names, units)) or "(none)"
+
+    def table(title, matrix, rows, columns):
+        if not rows or not columns:
+            return [f"{title}: empty ({len(rows)} x {len(columns)})"]
+        cells = [[f"{value:.{digits}g}" for value in row] for row in np.asarray(matrix)]
+        width = max([len(c) for c in columns] + [len(c) for row in cells for c in row]) + 2
+        label = max(len(r) for r in rows) + 2
+        lines = [title, " " * label + "".join(c.rjust(width) for c in columns)]
+        for name, row in zip(rows, cells):
+            lines.append(f"  {name}".ljust(label) + "".join(c.rjust(width) for c in row))
+        return lines
+
+    lines = [f"states:  {labelled(model.states, model.state_units)}",
+             f"inputs:  {labelled(model.inputs, model.input_units)}",
+             f"outputs: {labelled(model.outputs, model.output_units)}", ""]
+    for title, matrix, rows, columns in (("A (dx/dt by x)", model.A, model.states, model.states),
+                                         ("B (dx/dt by u)", model.B, model.states, model.inputs),
+                                         ("C (y by x)", model.C, model.outputs, model.states),
+                                         ("D (y by u)", model.D, model.outputs, model.inputs)):
+        lines += table(title, matrix, rows, columns) + [""]
+    return "\n".join(lines[:-1])

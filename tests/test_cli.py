@@ -1,0 +1,115 @@
+"""End-to-end tests of the ``fmu-moda`` command line: export, linearize, info."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quarter_car_models as oracle
+from fmu_moda.cli import main
+from fmu_moda.linear_model import LinearModel
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def run(capsys, *arguments):
+    code = main([str(a) for a in arguments])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_export_one_model(tmp_path, capsys):
+    output = tmp_path / "out" / "Tire.fmu"
+    code, out, err = run(capsys, "export", REPOSITORY / "fmus/quarter_car/Tire.mo", "--model", "TireR1", "-o", output)
+    assert code == 0 and err == ""
+    assert out.strip() == f"{output}: FMI 2.0 ME+CS, 2 states, 3 inputs, 4 outputs, 3 parameters"
+    assert "modelDescription.xml" in zipfile.ZipFile(output).namelist()
+
+
+def test_export_fmi3(tmp_path, capsys):
+    output = tmp_path / "Tire3.fmu"
+    code, out, _ = run(capsys, "export", REPOSITORY / "fmus/quarter_car/Tire.mo", "--model", "TireR1",
+                       "-o", output, "--fmi-version", "3.0")
+    assert code == 0 and "FMI 3.0" in out
+    assert b'fmiVersion="3.0"' in zipfile.ZipFile(output).read("modelDescription.xml")
+
+
+def test_export_folder_reports_progress_and_skips_what_is_current(tmp_path, capsys):
+    folder = tmp_path / "lib"
+    folder.mkdir()
+    (folder / "Oscillator.mo").write_text((REPOSITORY / "fmus/fig1/Oscillator.mo").read_text())
+    code, out, err = run(capsys, "export", folder)
+    assert code == 0
+    assert "[1/2] OscillatorR0: exporting" in err and "[2/2] OscillatorR1: built" in err
+    assert out.strip() == f"2 models in {folder}: 2 built, 0 up to date"
+    code, out, err = run(capsys, "export", folder)
+    assert out.strip() == f"2 models in {folder}: 0 built, 2 up to date"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("model M\n  Real x\nend M;\n", ":2: Modelica error in model M: unexpected `x`"),
+    ("model M\n  Real x(start=1);\nequation\n  der(x) = if x > 0 then -x else x;\nend M;\n",
+     ":4: an event"),
+])
+def test_export_errors_are_one_line_with_exit_code_2(tmp_path, capsys, text, expected):
+    source = tmp_path / "M.mo"
+    source.write_text(text)
+    code, out, err = run(capsys, "export", source, "--model", "M", "-o", tmp_path / "M.fmu")
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"fmu-moda: error: {source}") and expected in err
+    assert not (tmp_path / "M.fmu").exists()
+
+
+def test_export_without_model_names_the_models(capsys):
+    code, _, err = run(capsys, "export", REPOSITORY / "fmus/quarter_car/Suspension.mo")
+    assert code == 2
+    assert "--model NAME (the file defines SuspensionR0, SuspensionR1, SuspensionR2)" in err
+
+
+def test_bad_input_prints_no_traceback_from_the_installed_command(tmp_path):
+    not_a_zip = tmp_path / "broken.fmu"
+    not_a_zip.write_text("hello")
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "linearize", str(not_a_zip)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"fmu-moda: error: {not_a_zip}")
+
+
+def test_linearize_json_has_named_matrices(example_fmus, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FMU_MODA_CACHE", str(tmp_path / "cache"))
+    code, out, _ = run(capsys, "linearize", example_fmus["TireR1"], "--format", "json", "--param", "k_t=1000")
+    assert code == 0
+    data = json.loads(out)
+    assert {"A", "B", "C", "D", "states", "inputs", "outputs"} <= set(data)
+    model = LinearModel.from_dict(data)
+    expected = oracle.compliant(1000.0, oracle.QUARTER_CAR["c_t"], oracle.QUARTER_CAR["m_us"], deflection=True)
+    # Exact Jacobians in double precision: agreement to rounding.
+    for name in "ABCD":
+        np.testing.assert_allclose(getattr(model, name), getattr(expected, name), rtol=1e-12, atol=1e-12)
+    assert data["states"] == ["delta", "v"] and data["operating_point"]["time"] == 0.0
+
+
+def test_linearize_npz_and_text_to_files(example_fmus, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FMU_MODA_CACHE", str(tmp_path / "cache"))
+    npz = tmp_path / "tire.npz"
+    assert run(capsys, "linearize", example_fmus["TireR1"], "--format", "npz", "-o", npz)[0] == 0
+    model = LinearModel.from_npz(npz)
+    assert model.states == ("delta", "v") and model.output_units[-1] == "m"
+    text = tmp_path / "tire.txt"
+    assert run(capsys, "linearize", example_fmus["TireR1"], "-o", text)[0] == 0
+    assert "A (dx/dt by x)" in text.read_text()
+    code, _, err = run(capsys, "linearize", example_fmus["TireR1"], "--format", "npz")
+    assert code == 2 and "-o FILE.npz" in err
+
+
+def test_info_lists_interfaces_and_directional_derivatives(example_fmus, capsys):
+    code, out, _ = run(capsys, "info", example_fmus["SuspensionR2"])
+    assert code == 0
+    assert "Model Exchange, Co-Simulation" in out and "k_b" in out and "delta_s" in out
+    assert "Directional Derivatives  Model Exchange: yes" in out
