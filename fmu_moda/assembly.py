@@ -22,7 +22,7 @@ signals in it.
 
 from __future__ import annotations
 
-import warnings
+import weakref
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -70,16 +70,31 @@ class Interconnection:
 
 @dataclass(frozen=True, eq=False)
 class _Wiring:
-    """The interconnection as index maps, for one set of component interfaces."""
+    """The interconnection as index maps, for one set of component interfaces.
 
-    used_outputs: np.ndarray        # indices into the stacked y_c that are read
-    driven_inputs: np.ndarray       # indices into the stacked u_c that are driven
-    M: scipy.sparse.csr_matrix      # driven u_c <- used y_c
-    E: scipy.sparse.csr_matrix      # driven u_c <- system inputs
-    S: scipy.sparse.csr_matrix      # system outputs <- used y_c
-    output_names: tuple[str, ...]   # "component.output" of each used y_c
+    Signals are numbered as stacked over the components (all outputs, all
+    inputs). Only outputs that something reads ("used") and inputs that
+    something drives ("driven") take part; the rest drop out.
+    """
+
+    output_offsets: np.ndarray      # first stacked output of each component
+    input_offsets: np.ndarray       # first stacked input of each component
+    used_of_output: np.ndarray      # stacked output -> used position, or -1
+    driven_of_input: np.ndarray     # stacked input -> driven position, or -1
+    linked: np.ndarray              # driven positions fed by a connection ...
+    linked_source: np.ndarray       # ... and the used position of their source
+    fed: np.ndarray                 # driven positions fed by a system input ...
+    fed_by: np.ndarray              # ... and that system input's index
+    source_of_driven: np.ndarray    # driven position -> used position of its source, or -1
+    input_of_driven: np.ndarray     # driven position -> system input, or -1
+    system_output_rows: np.ndarray  # used position of each system output
+    output_names: tuple[str, ...]   # "component.output" of each used position
     input_units: tuple
     output_units: tuple
+
+    @property
+    def used(self) -> int:
+        return len(self.output_names)
 
 
 def _split(reference: str, interfaces: Mapping[str, tuple], kind: str, where: str) -> tuple[str, str]:
@@ -128,39 +143,50 @@ def _build_wiring(interconnection: Interconnection, interfaces: Mapping[str, tup
     feeds = [(k, drive(target, f"system input {name}", f"system input {name}"))
              for k, name in enumerate(system_inputs) for target in interconnection.inputs[name]]
     system_outputs = list(interconnection.outputs)
-    reads = [(k, output_index(interconnection.outputs[name], f"system output {name}"))
-             for k, name in enumerate(system_outputs)]
+    reads = [output_index(interconnection.outputs[name], f"system output {name}") for name in system_outputs]
 
-    used = np.array(sorted({j for j, _ in links} | {j for _, j in reads}), dtype=int)
-    driven = np.array(sorted(driver), dtype=int)
-    used_at = {j: k for k, j in enumerate(used)}
-    driven_at = {i: k for k, i in enumerate(driven)}
-
-    def sparse(entries, shape):
-        rows = [r for r, _ in entries]
-        cols = [c for _, c in entries]
-        return scipy.sparse.csr_matrix((np.ones(len(entries)), (rows, cols)), shape=shape)
-
-    M = sparse([(driven_at[i], used_at[j]) for j, i in links], (len(driven), len(used)))
-    E = sparse([(driven_at[i], k) for k, i in feeds], (len(driven), len(system_inputs)))
-    S = sparse([(k, used_at[j]) for k, j in reads], (len(system_outputs), len(used)))
+    used = sorted({j for j, _ in links} | set(reads))
+    driven = sorted(driver)
+    used_of_output = np.full(ny, -1)
+    used_of_output[used] = np.arange(len(used))
+    driven_of_input = np.full(nu, -1)
+    driven_of_input[driven] = np.arange(len(driven))
+    as_array = lambda values: np.array(values, dtype=int)
+    source_of_driven = np.full(len(driven), -1)
+    input_of_driven = np.full(len(driven), -1)
+    for j, i in links:
+        source_of_driven[driven_of_input[i]] = used_of_output[j]
+    for k, i in feeds:
+        input_of_driven[driven_of_input[i]] = k
 
     flat_outputs = [f"{name}.{signal}" for name, (_, outputs, _, _) in interfaces.items() for signal in outputs]
     flat_input_units = [unit for (_, _, units, _) in interfaces.values() for unit in units]
     flat_output_units = [unit for (_, _, _, units) in interfaces.values() for unit in units]
     input_units = tuple(flat_input_units[input_index(interconnection.inputs[name][0], "")]
                         if interconnection.inputs[name] else None for name in system_inputs)
-    output_units = tuple(flat_output_units[j] for _, j in reads)
-    return _Wiring(used, driven, M, E, S, tuple(flat_outputs[j] for j in used), input_units, output_units)
+    return _Wiring(
+        output_offsets=as_array([output_offset[name] for name in interfaces]),
+        input_offsets=as_array([input_offset[name] for name in interfaces]),
+        used_of_output=used_of_output, driven_of_input=driven_of_input,
+        linked=as_array([driven_of_input[i] for _, i in links]),
+        linked_source=as_array([used_of_output[j] for j, _ in links]),
+        fed=as_array([driven_of_input[i] for _, i in feeds]), fed_by=as_array([k for k, _ in feeds]),
+        source_of_driven=source_of_driven, input_of_driven=input_of_driven,
+        system_output_rows=as_array([used_of_output[j] for j in reads]),
+        output_names=tuple(flat_outputs[j] for j in used), input_units=input_units,
+        output_units=tuple(flat_output_units[j] for j in reads))
 
 
-def _block_diagonal(blocks: Sequence[np.ndarray], rows: int, cols: int) -> np.ndarray:
-    matrix = np.zeros((rows, cols))
-    r = c = 0
-    for block in blocks:
-        matrix[r:r + block.shape[0], c:c + block.shape[1]] = block
-        r, c = r + block.shape[0], c + block.shape[1]
-    return matrix
+#: The nonzero entries of each component model's D, kept while the model lives.
+_FEEDTHROUGH: "weakref.WeakKeyDictionary[LinearModel, tuple]" = weakref.WeakKeyDictionary()
+
+
+def _feedthrough(model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    entries = _FEEDTHROUGH.get(model)
+    if entries is None:
+        rows, columns = np.nonzero(model.D)
+        entries = _FEEDTHROUGH[model] = (rows, columns, model.D[rows, columns])
+    return entries
 
 
 def _singular_loop_error(K: np.ndarray, names: Sequence[str]) -> UserError:
@@ -171,6 +197,20 @@ def _singular_loop_error(K: np.ndarray, names: Sequence[str]) -> UserError:
     signals = ", ".join(name for name, flag in zip(names, involved) if flag)
     return UserError(f"the algebraic loop through {signals} has no unique solution (I - D M is singular); "
                      "make a component in it compliant or check the masses and signs of its rigid variants")
+
+
+def _solve_loop(K: scipy.sparse.csc_matrix, right: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """Solve K Y = right by sparse LU; a singular K is a singular algebraic loop."""
+    try:
+        factor = scipy.sparse.linalg.splu(K)
+    except RuntimeError:  # exactly singular
+        raise _singular_loop_error(K.toarray(), names) from None
+    pivots = np.abs(factor.U.diagonal())
+    # A pivot this small relative to the largest means the loop is singular
+    # to working precision (rigid masses that cancel, gains of exactly one).
+    if pivots.min() <= K.shape[0] * np.finfo(float).eps * pivots.max():
+        raise _singular_loop_error(K.toarray(), names)
+    return factor.solve(right)
 
 
 def connect(components: Mapping[str, LinearModel], interconnection: Interconnection,
@@ -208,40 +248,53 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
         wiring = interconnection._wirings[key] = _build_wiring(interconnection, interfaces)
 
     models = list(components.values())
-    nx = sum(model.A.shape[0] for model in models)
-    nu = sum(model.B.shape[1] for model in models)
-    ny = sum(model.C.shape[0] for model in models)
-    A_c = _block_diagonal([model.A for model in models], nx, nx)
-    B_c = _block_diagonal([model.B for model in models], nx, nu)[:, wiring.driven_inputs]
-    C_c = _block_diagonal([model.C for model in models], ny, nx)[wiring.used_outputs, :]
-    D_c = _block_diagonal([model.D for model in models], ny, nu)[np.ix_(wiring.used_outputs, wiring.driven_inputs)]
+    m, n_used = len(interconnection.inputs), wiring.used
+    state_offsets = np.cumsum([0] + [model.A.shape[0] for model in models])
+    nx = int(state_offsets[-1])
+
+    # The feedthrough of every component between used outputs and driven inputs.
+    entries = [(rows + yo, columns + uo, values) for model, yo, uo in
+               zip(models, wiring.output_offsets, wiring.input_offsets)
+               for rows, columns, values in [_feedthrough(model)] if values.size]
+    if entries:
+        rows, columns, values = (np.concatenate(parts) for parts in zip(*entries))
+        rows, columns = wiring.used_of_output[rows], wiring.driven_of_input[columns]
+        keep = (rows >= 0) & (columns >= 0)
+        rows, columns, values = rows[keep], columns[keep], values[keep]
+    else:
+        rows = columns = np.zeros(0, dtype=int)
+        values = np.zeros(0)
+    source, fed_by = wiring.source_of_driven, wiring.input_of_driven
+    in_loop = source[columns] >= 0
+    fed = fed_by[columns] >= 0
 
     # y = C_c x + D_c (M y + E u)  =>  (I - D_c M) y = C_c x + D_c E u
-    D_sparse = scipy.sparse.csr_matrix(D_c)
-    K = (scipy.sparse.identity(len(wiring.used_outputs), format="csc") - D_sparse @ wiring.M).tocsc()
-    right = np.hstack([C_c, (D_sparse @ wiring.E).toarray()])
-    if K.shape[0] == 0:
-        Y = right
-    else:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("error", scipy.sparse.linalg.MatrixRankWarning)
-                factor = scipy.sparse.linalg.splu(K)
-        except (RuntimeError, scipy.sparse.linalg.MatrixRankWarning):
-            raise _singular_loop_error(K.toarray(), wiring.output_names) from None
-        pivots = np.abs(factor.U.diagonal())
-        # A pivot this small relative to the largest means the loop is singular
-        # to working precision (rigid masses that cancel, gains of exactly one).
-        if pivots.min() <= K.shape[0] * np.finfo(float).eps * pivots.max():
-            raise _singular_loop_error(K.toarray(), wiring.output_names)
-        Y = factor.solve(right)
-    Y_x, Y_u = Y[:, :nx], Y[:, nx:]
+    diagonal = np.arange(n_used)
+    K = scipy.sparse.csc_matrix(
+        (np.concatenate([np.ones(n_used), -values[in_loop]]),
+         (np.concatenate([diagonal, rows[in_loop]]), np.concatenate([diagonal, source[columns[in_loop]]]))),
+        shape=(n_used, n_used))
+    right = np.zeros((n_used, nx + m))
+    np.add.at(right, (rows[fed], nx + fed_by[columns[fed]]), values[fed])
 
-    B_wired = B_c @ wiring.M
-    A = A_c + B_wired @ Y_x
-    B = B_wired @ Y_u + B_c @ wiring.E
-    C = wiring.S @ Y_x
-    D = wiring.S @ Y_u
+    A = np.zeros((nx, nx))
+    B_c = np.zeros((nx, len(source)))
+    for model, x0, yo, uo in zip(models, state_offsets, wiring.output_offsets, wiring.input_offsets):
+        n = model.A.shape[0]
+        if n:
+            A[x0:x0 + n, x0:x0 + n] = model.A
+            used = wiring.used_of_output[yo:yo + model.C.shape[0]]
+            right[used[used >= 0], x0:x0 + n] = model.C[used >= 0]
+            driven = wiring.driven_of_input[uo:uo + model.B.shape[1]]
+            B_c[x0:x0 + n, driven[driven >= 0]] = model.B[:, driven >= 0]
+
+    Y = _solve_loop(K, right, wiring.output_names) if n_used else right
+    Y_x, Y_u = Y[:, :nx], Y[:, nx:]
+    B_linked = B_c[:, wiring.linked]
+    A += B_linked @ Y_x[wiring.linked_source]
+    B = B_linked @ Y_u[wiring.linked_source]
+    np.add.at(B.T, wiring.fed_by, B_c[:, wiring.fed].T)
+    C, D = Y_x[wiring.system_output_rows], Y_u[wiring.system_output_rows]
     states = [f"{component}.{state}" for component, model in components.items() for state in model.states]
     state_units = [unit for model in models for unit in model.state_units]
     return LinearModel(A, B, C, D, states, list(interconnection.inputs), list(interconnection.outputs),

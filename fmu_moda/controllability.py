@@ -9,9 +9,9 @@ outputs. The steps, with the paper's equation numbers:
 2. Balance (Eq. 5-8): the diagonal of the balanced gramian W = diag(σ) holds
    the Hankel singular values. They are computed by the square-root method:
    Cholesky factors of both gramians straight from Hammarling's method
-   (SLICOT SB03OD through slycot), then the SVD of their product. This keeps
-   the small σ accurate to working precision relative to themselves, which
-   stiff systems need.
+   (SLICOT SB03OD through slycot), then the SVD of their product. Unlike
+   square roots of the eigenvalues of Wc·Wo, this keeps small σ accurate
+   well below 1e-8 of the largest, which the ratios of stiff systems need.
 3. Test (Eq. 9): eliminate the candidate if any adjacent ratio
    σ_k / σ_(k+1) exceeds 1/ε.
 
@@ -57,12 +57,15 @@ class NotHurwitz(UserError):
         self.label = label
         self.eigenvalues = np.asarray(eigenvalues, dtype=complex)
         margin = hurwitz_margin(self.eigenvalues.size, np.abs(self.eigenvalues).max(initial=0.0))
-        listed = ", ".join(f"{value.real:.6g}{value.imag:+.6g}j"
+        listed = ", ".join(f"{value.real + 0.0:.6g}{value.imag + 0.0:+.6g}j"
                            for value in self.eigenvalues[self.eigenvalues.real >= margin])
         super().__init__(
             f"{label or 'candidate'}: A is not Hurwitz, eigenvalues {listed} are not in the open left "
             "half-plane; IO-MODA applies to stable candidates only, so fix the parameters or the "
             "connections of these component variants")
+
+    def __reduce__(self):
+        return type(self), (self.label, self.eigenvalues)
 
 
 def hurwitz_margin(n: int, scale: float) -> float:
@@ -240,7 +243,7 @@ def hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, label: s
 
 def check_controllability_observability(
         model: LinearModel, epsilon: float, *, sigma: str = "hankel", normalise: bool = True,
-        redundancy: str = "basis_free", redundancy_rtol: float = 1e-10, zero_atol: float = 0.0,
+        redundancy: str = "basis_free", redundancy_rtol: float = 1e-12, zero_atol: float = 0.0,
         label: str = "") -> COCheck:
     """Decide whether a candidate passes the c/o check (Eq. 3-9).
 
@@ -264,9 +267,12 @@ def check_controllability_observability(
         rank-deficient gramian in the model's own coordinates; it depends on
         their scaling and is kept only for comparison.
     redundancy_rtol : float, optional
-        Relative tolerance of the basis-free test. The default 1e-10 lies far
-        above the rounding level of the square-root method (about 1e-15
-        relative to σ_1) and far below any σ ratio that could pass Eq. 9.
+        Relative tolerance of the basis-free test: a σ below this fraction
+        of σ_1 is zero to working precision. The SVD behind σ is accurate to
+        a small multiple of eps·σ_1; exactly redundant modes hidden in random,
+        badly conditioned bases came out between 1e-25 and about 1e-12 of
+        σ_1. The default 1e-12 (some 5000 eps) sits at the top of that range;
+        anything it misses is eliminated by Eq. 9 with any usual ε.
     zero_atol : float, optional
         A column of B or row of C whose norm is at most this counts as zero.
         Default 0 (exact zeros, as analytic models give); models linearised
@@ -291,6 +297,7 @@ def check_controllability_observability(
     zero_inputs = [name for name, column in zip(model.inputs, model.B.T) if np.linalg.norm(column) <= zero_atol]
     zero_outputs = [name for name, row in zip(model.outputs, model.C) if np.linalg.norm(row) <= zero_atol]
     if model.A.shape[0] and (zero_inputs or zero_outputs):
+        require_hurwitz(np.linalg.eigvals(model.A), label)  # Eq. 1 holds for every candidate
         what = ([f"input {name} drives no state" for name in zero_inputs]
                 + [f"output {name} sees no state" for name in zero_outputs])
         return COCheck(empty, empty, False, "uncontrollable or unobservable: " + "; ".join(what), False)
@@ -308,7 +315,8 @@ def check_controllability_observability(
         if hankel[-1] <= redundancy_rtol * hankel[0]:
             return COCheck(values, ratios, False,
                            f"uncontrollable or unobservable: Hankel singular value {hankel[-1]:.3g} is below "
-                           f"{redundancy_rtol:g} of the largest {hankel[0]:.3g}", True)
+                           f"{redundancy_rtol:g} of the largest {hankel[0]:.3g} (zero to working precision)",
+                           True)
     else:
         n = A.shape[0]
         rank_c = np.linalg.matrix_rank(Lc @ Lc.T, hermitian=True)

@@ -31,7 +31,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, COCheck,
+from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, COCheck, NotHurwitz,
                               check_controllability_observability, require_hurwitz)
 from .errors import UserError
 from .linear_model import LinearModel
@@ -127,7 +127,7 @@ class Options:
     sigma: str = "hankel"
     normalise: bool = True
     redundancy: str = "basis_free"
-    redundancy_rtol: float = 1e-10
+    redundancy_rtol: float = 1e-12
     zero_atol: float = 0.0
     keep_crossing_candidate: bool = True
     cse_change: str = "relative"
@@ -402,7 +402,10 @@ class _Candidates:
             values = np.linalg.eigvals(A) if A.size else np.zeros(0, dtype=complex)
             self.counters.seconds_eigenvalues += time.perf_counter() - start
             self.counters.eigendecompositions += 1
-            require_hurwitz(values, self.label(ranks))  # Eq. 1: A must be Hurwitz
+            try:
+                require_hurwitz(values)  # Eq. 1: A must be Hurwitz
+            except NotHurwitz as error:
+                raise NotHurwitz(self.label(ranks), error.eigenvalues) from None
             self.spectra[key] = values
         return self.spectra[key]
 
@@ -411,10 +414,13 @@ class _Candidates:
         model = self.model(candidate.ranks)
         options = self.options
         start = time.perf_counter()
-        outcome: COCheck = check_controllability_observability(
-            model, self.criteria.epsilon, sigma=options.sigma, normalise=options.normalise,
-            redundancy=options.redundancy, redundancy_rtol=options.redundancy_rtol,
-            zero_atol=options.zero_atol, label=self.label(candidate.ranks))
+        try:
+            outcome: COCheck = check_controllability_observability(
+                model, self.criteria.epsilon, sigma=options.sigma, normalise=options.normalise,
+                redundancy=options.redundancy, redundancy_rtol=options.redundancy_rtol,
+                zero_atol=options.zero_atol)
+        except NotHurwitz as error:  # name the candidate only when needed
+            raise NotHurwitz(self.label(candidate.ranks), error.eigenvalues) from None
         self.counters.co_checks += 1
         if outcome.balanced:
             self.counters.seconds_balancing += time.perf_counter() - start

@@ -170,6 +170,8 @@ def test_non_hurwitz_candidate_names_its_variants_and_eigenvalues():
         assert raised.value.eigenvalues.real.max() > 0
         # The unstable pair: for a base held still, s² - (c_d/m_d) s + k_d/m_d.
         expected = np.roots([1.0, -QUARTER_CAR["c_d"] / QUARTER_CAR["m_d"], QUARTER_CAR["k_d"] / QUARTER_CAR["m_d"]])
+        # Two eigenvalue solvers on a 2-by-2 problem agree to rounding; 1e-12
+        # allows for the assembly's loop solve in between.
         np.testing.assert_allclose(np.sort_complex(raised.value.eigenvalues), np.sort_complex(expected), rtol=1e-12)
         assert f"{expected.real[0]:.6g}" in str(raised.value)
 
@@ -182,6 +184,19 @@ def test_extended_moda_stage_2_catches_non_hurwitz_too():
                            np.ones((1, ranks["A"])), [[0.0]], ["A.x"][:ranks["A"]], ["u"], ["y"])
     with pytest.raises(NotHurwitz, match="A=0, B=1"):
         deduce([ComponentVariants("A", 1), ComponentVariants("B", 1)], assemble, PAPER, Options(co_check=False))
+
+
+def test_non_hurwitz_is_caught_even_where_an_output_sees_no_state():
+    # Candidate B=1 is unstable and invisible at the output: the forward order
+    # eliminates it without balancing, yet must still refuse it.
+    def assemble(ranks):
+        n = ranks["A"] + ranks["B"]
+        A = np.diag([-1.0] * ranks["A"] + [2.0] * ranks["B"])
+        C = np.array([[1.0] * ranks["A"] + [0.0] * ranks["B"]])
+        return LinearModel(A, np.ones((n, 1)), C.reshape(1, n), [[0.0]], [f"x{k}" for k in range(n)], ["u"], ["y"])
+    for order in ("forward", "reverse"):
+        with pytest.raises(NotHurwitz, match="A=0, B=1"):
+            deduce([ComponentVariants("A", 1), ComponentVariants("B", 1)], assemble, PAPER, Options(order=order))
 
 
 def test_not_keeping_the_crossing_candidate_stops_before_the_bushing():
@@ -208,16 +223,25 @@ def test_critical_eigenvalues_take_the_pair_just_outside_the_froi():
 
 def test_cse_change_matches_by_optimal_assignment():
     cses = np.array([-1 + 10j, -1 - 10j, -50.0])
-    # The candidate's eigenvalues in another order, each moved a little, and
-    # an extra one near a CSE that a greedy match could steal.
+    # The candidate's eigenvalues in another order, each moved a little, plus one more.
     eigenvalues = np.array([-52.0, -1.1 - 10j, -1 + 10.5j, -49.0, -200.0])
     delta, matched = cse_change(cses, eigenvalues)
-    # Optimal one-to-one: -1+10j -> -1+10.5j (0.5/|CSE|), -1-10j -> -1.1-10j,
-    # -50 -> -49 (1/50 = 0.02 beats 2/50).
+    # -1+10j -> -1+10.5j (0.5/|CSE|), -1-10j -> -1.1-10j, -50 -> -49 (1/50 beats 2/50).
     np.testing.assert_array_equal(matched, [-1 + 10.5j, -1.1 - 10j, -49.0])
-    assert delta == pytest.approx(0.5 / abs(-1 + 10j), rel=1e-15)
+    assert delta == pytest.approx(0.5 / abs(-1 + 10j), rel=1e-15)  # one subtraction and one division
     absolute, _ = cse_change(cses, eigenvalues, change="absolute")
-    assert absolute == pytest.approx(1.0, rel=1e-15)
+    assert absolute == 1.0  # |-50 - (-49)|, exact in binary
+
+
+def test_assignment_does_not_let_two_cses_share_one_eigenvalue():
+    # Both CSEs lie nearest to -10.4; one-to-one, -11 must take -20.
+    cses, eigenvalues = np.array([-10.0, -11.0]), np.array([-10.4, -20.0])
+    delta, matched = cse_change(cses, eigenvalues)
+    np.testing.assert_array_equal(matched, [-10.4, -20.0])
+    assert delta == pytest.approx(9.0 / 11.0, rel=1e-15)  # one subtraction and one division
+    nearest, shared = cse_change(cses, eigenvalues, matching="nearest")
+    np.testing.assert_array_equal(shared, [-10.4, -10.4])
+    assert nearest == pytest.approx(0.6 / 11.0, rel=1e-14)  # -10.4 is inexact in binary
 
 
 def test_result_and_trace_are_json_ready():

@@ -1,0 +1,190 @@
+"""Benchmark of the IO-MODA engine on long chains of components.
+
+A chain of N components in the quarter car's interface (each "a compliance
+to the body below plus the mass on top", variants rank 0 rigid and rank 1
+compliant), with varied parameters, is driven by a base velocity; the
+outputs are the top acceleration and the bottom deflection. For N in
+(10, 30, 100) it runs IO-MODA in the forward and the reverse order and
+prints, per run: the time of each stage, the numbers of candidates, c/o
+checks, balanced realizations and eigendecompositions, and the share of the
+engine's time spent in the LAPACK-level solvers (Schur factorisation,
+Hammarling's Lyapunov solver SB03OD and the SVD of the balanced realization;
+the eigenvalue solver). The aim is engine time <= 1.5 x solver time.
+
+The components come from a :class:`ComponentSource`; :class:`AnalyticChain`
+writes their models down directly. A source built from FMUs can replace it
+without touching the rest.
+
+Run:  python benchmarks/bench_engine.py [--sizes 10 30 100] [--froi 30] [--epsilon 0.01]
+(about ten seconds on a laptop-class machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import time
+from dataclasses import dataclass
+from typing import Mapping, Protocol, Sequence
+
+import numpy as np
+import scipy.linalg
+
+import fmu_moda.controllability as controllability
+import fmu_moda.engine as engine
+from fmu_moda.assembly import Interconnection, connect
+from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
+from fmu_moda.linear_model import LinearModel
+
+
+class ComponentSource(Protocol):
+    """Where the component models come from."""
+
+    components: Sequence[ComponentVariants]
+    interconnection: Interconnection
+
+    def variant(self, name: str, rank: int) -> LinearModel:
+        """The model of one variant of one component."""
+
+
+INPUTS, OUTPUTS = ("v_base", "a_base", "F_top"), ("v", "a", "F_base", "deflection")
+
+
+def compliant(k: float, c: float, m: float) -> LinearModel:
+    """Rank 1: der(delta) = v_base - v, m a = k delta + c (v_base - v) - F_top."""
+    return LinearModel([[0, -1], [k / m, -c / m]], [[1, 0, 0], [c / m, 0, -1 / m]],
+                       [[0, 1], [k / m, -c / m], [k, -c], [1, 0]],
+                       [[0, 0, 0], [c / m, 0, -1 / m], [c, 0, 0], [0, 0, 0]], ["delta", "v"], INPUTS, OUTPUTS)
+
+
+def rigid(m: float) -> LinearModel:
+    """Rank 0: v = v_base, a = a_base, F_base = F_top + m a_base."""
+    return LinearModel(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((4, 0)),
+                       [[1, 0, 0], [0, 1, 0], [0, m, 1], [0, 0, 0]], [], INPUTS, OUTPUTS)
+
+
+@dataclass
+class AnalyticChain:
+    """N components stacked bottom to top, with seeded random parameters.
+
+    Masses 1-10 kg; each compliance's own natural frequency sqrt(k/m) is
+    log-uniform over 3-3000 rad/s, its damping ratio 0.05-0.3.
+    """
+
+    size: int
+    seed: int = 0
+
+    def __post_init__(self):
+        rng = np.random.default_rng(self.seed)
+        self.names = [f"C{k:03d}" for k in range(self.size)]
+        self.mass = rng.uniform(1.0, 10.0, self.size)
+        omega = np.exp(rng.uniform(np.log(3.0), np.log(3000.0), self.size))
+        zeta = rng.uniform(0.05, 0.3, self.size)
+        self.stiffness = omega ** 2 * self.mass
+        self.damping = 2 * zeta * omega * self.mass
+        self.components = [ComponentVariants(name, 1) for name in self.names]
+        connections = []
+        for below, above in zip(self.names, self.names[1:]):
+            connections += [(f"{below}.v", f"{above}.v_base"), (f"{below}.a", f"{above}.a_base"),
+                            (f"{above}.F_base", f"{below}.F_top")]
+        self.interconnection = Interconnection(
+            connections, {"base_velocity": [f"{self.names[0]}.v_base"]},
+            {"top_acceleration": f"{self.names[-1]}.a"})
+
+    def variant(self, name: str, rank: int) -> LinearModel:
+        k = self.names.index(name)
+        return compliant(self.stiffness[k], self.damping[k], self.mass[k]) if rank else rigid(self.mass[k])
+
+
+def assembler(source: ComponentSource):
+    """``assemble(ranks)`` for the engine, with the variants memoised."""
+    variant = functools.lru_cache(maxsize=None)(source.variant)
+
+    def assemble(ranks: Mapping[str, int]) -> LinearModel:
+        return connect({c.name: variant(c.name, ranks[c.name]) for c in source.components}, source.interconnection)
+
+    return assemble
+
+
+class SolverClock:
+    """Wall-clock time inside the solvers the engine calls, by patching them."""
+
+    def __init__(self):
+        self.seconds = {"lyapunov": 0.0, "eigenvalues": 0.0}
+        self._saved = []
+
+    def _wrap(self, module, name, bucket):
+        original = getattr(module, name)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds[bucket] += time.perf_counter() - start
+
+        self._saved.append((module, name, original))
+        setattr(module, name, timed)
+
+    def __enter__(self):
+        # The balanced realization: Schur form, two SB03OD solves, one SVD.
+        self._wrap(controllability, "sb03od", "lyapunov")
+        self._wrap(scipy.linalg, "schur", "lyapunov")
+        self._wrap(scipy.linalg, "svdvals", "lyapunov")
+        self._wrap(engine.np.linalg, "eigvals", "eigenvalues")
+        return self
+
+    def __exit__(self, *exc):
+        for module, name, original in reversed(self._saved):
+            setattr(module, name, original)
+
+
+def run(source: ComponentSource, criteria: Criteria, order: str) -> dict:
+    assemble = assembler(source)
+    with SolverClock() as clock:
+        start = time.perf_counter()
+        result = deduce(source.components, assemble, criteria, Options(order=order))
+        total = time.perf_counter() - start
+    c = result.counters
+    solver = clock.seconds["lyapunov"] + clock.seconds["eigenvalues"]
+    engine_only = total - c.seconds_assembling
+    return dict(order=order, rank=result.system_rank, states=result.model.shape[0], stage1=c.seconds_stage1,
+                stage2=c.seconds_stage2, candidates=c.candidates_assembled, checks=c.co_checks,
+                balanced=c.balanced_realizations, eigen=c.eigendecompositions, total=total,
+                assembling=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
+                eigenvalues=clock.seconds["eigenvalues"], solver=solver,
+                ratio=engine_only / solver if solver else float("nan"), ranks=result.ranks)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 100])
+    # The random chains spread their sigma widely; epsilon = 0.01 lets stage 1
+    # run for a dozen iterations or so before no candidate passes.
+    parser.add_argument("--froi", type=float, default=30.0, help="rad/s")
+    parser.add_argument("--alpha", type=float, default=0.1)
+    parser.add_argument("--epsilon", type=float, default=0.01)
+    parser.add_argument("--seed", type=int, default=0)
+    arguments = parser.parse_args(argv)
+    criteria = Criteria(arguments.froi, arguments.alpha, arguments.epsilon)
+    print(f"FROI {criteria.froi:g} rad/s, alpha {criteria.alpha:g}, epsilon {criteria.epsilon:g}; times in "
+          "seconds.\nsolver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = total - assembly "
+          "(assembly is the caller's assemble(ranks), here analytic models and connect)")
+    header = ("N", "order", "rank", "stage1", "stage2", "cand.", "c/o", "balanced", "eig", "assembly",
+              "lyapunov", "eigvals", "total", "engine/solver", "total/solver")
+    print(("{:>4} {:>8} {:>4} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} {:>13} {:>12}")
+          .format(*header))
+    for size in arguments.sizes:
+        source = AnalyticChain(size, arguments.seed)
+        rows = [run(source, criteria, order) for order in ("forward", "reverse")]
+        for row in rows:
+            print(f"{size:>4} {row['order']:>8} {row['rank']:>4} {row['stage1']:>7.3f} {row['stage2']:>7.3f} "
+                  f"{row['candidates']:>6} {row['checks']:>5} {row['balanced']:>8} {row['eigen']:>5} "
+                  f"{row['assembling']:>8.3f} {row['lyapunov']:>8.3f} {row['eigenvalues']:>7.3f} "
+                  f"{row['total']:>7.3f} {row['ratio']:>13.2f} {row['total'] / row['solver']:>12.2f}")
+        if rows[0]["ranks"] != rows[1]["ranks"]:
+            print(f"{size:>5}  forward and reverse orders disagree: {rows[0]['ranks']} vs {rows[1]['ranks']}")
+
+
+if __name__ == "__main__":
+    main()
