@@ -167,6 +167,10 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     interface = parse_interface(archive.read_model_description(path), source, names)
     _require_model_exchange(interface)
     _require_scalars(interface)
+    if method == "directional_derivatives" and not interface.model_exchange.provides_directional_derivatives:
+        flag = "providesDirectionalDerivative" + ("s" if interface.major_version == 3 else "")
+        raise UserError(f"{source}: does not provide directional derivatives ({flag} is not true); "
+                        f"linearise with finite differences")
     start_values = _start_values(interface, parameters or {}, inputs or {})
     t0 = interface.default_start_time if time is None else _finite(time, "time", source)
     key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
@@ -181,7 +185,7 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     folder = cache.runnable_folder(path, interface, digest, names)
     with ModelExchangeInstance(folder, interface) as fmu:
         fmu.initialize(t0, start_values)
-        model, stats = linearize_instance(fmu, interface, t0, method)
+        model, stats = _linearize_instance(fmu, interface, t0, method)
     stats = replace(stats, fmi_calls=dict(fmu.calls), seconds=perf_counter() - started)
     for message in stats.warnings:
         warnings.warn(message, FmuWarning, stacklevel=2)
@@ -190,8 +194,8 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     return model, stats
 
 
-def linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time: float,
-                       method: str = "auto") -> tuple[LinearModel, LinearizationStats]:
+def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time: float,
+                        method: str) -> tuple[LinearModel, LinearizationStats]:
     """Linearise an initialised instance in continuous-time mode at its current point."""
     states = interface.states
     inputs, outputs = interface.real_inputs, interface.real_outputs
@@ -203,10 +207,6 @@ def linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time
     f0 = evaluate(z0)
 
     provided = interface.model_exchange.provides_directional_derivatives
-    if method == "directional_derivatives" and not provided:
-        raise UserError(f"{interface.source}: does not provide directional derivatives "
-                        f"(providesDirectionalDerivative{'s' if interface.major_version == 3 else ''} "
-                        f"is not true); linearise with finite differences")
     jacobian, notes, rejected = None, [], False
     sweeps = 0
     used = method == "directional_derivatives" or (method == "auto" and provided)
