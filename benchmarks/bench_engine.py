@@ -3,7 +3,7 @@
 A chain of N components in the quarter car's interface (each "a compliance
 to the body below plus the mass on top", variants rank 0 rigid and rank 1
 compliant), with varied parameters, is driven by a base velocity; the
-outputs are the top acceleration and the bottom deflection. For N in
+output is the top acceleration. For N in
 (10, 30, 100) it runs IO-MODA in the forward and the reverse order and
 prints, per run: the time of each stage, the numbers of candidates, c/o
 checks, balanced realizations and eigendecompositions, and the share of the
@@ -12,8 +12,8 @@ Hammarling's Lyapunov solver SB03OD and the SVD of the balanced realization;
 the eigenvalue solver). The aim is engine time <= 1.5 x solver time.
 
 The components come from a :class:`ComponentSource`; :class:`AnalyticChain`
-writes their models down directly. A source built from FMUs can replace it
-without touching the rest.
+takes the hand-derived models of ``tests/quarter_car_models.py``. A source
+built from FMUs can replace it without touching the rest.
 
 Run:  python benchmarks/bench_engine.py [--sizes 10 30 100] [--froi 30] [--epsilon 0.01]
 (about ten seconds on a laptop-class machine).
@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import argparse
 import functools
+import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
 import numpy as np
@@ -35,6 +37,10 @@ import fmu_moda.engine as engine
 from fmu_moda.assembly import Interconnection, connect
 from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
 from fmu_moda.linear_model import LinearModel
+
+# The hand-derived component models of the tests, with other parameters.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from quarter_car_models import chain_interconnection, compliant, rigid  # noqa: E402
 
 
 class ComponentSource(Protocol):
@@ -47,25 +53,13 @@ class ComponentSource(Protocol):
         """The model of one variant of one component."""
 
 
-INPUTS, OUTPUTS = ("v_base", "a_base", "F_top"), ("v", "a", "F_base", "deflection")
-
-
-def compliant(k: float, c: float, m: float) -> LinearModel:
-    """Rank 1: der(delta) = v_base - v, m a = k delta + c (v_base - v) - F_top."""
-    return LinearModel([[0, -1], [k / m, -c / m]], [[1, 0, 0], [c / m, 0, -1 / m]],
-                       [[0, 1], [k / m, -c / m], [k, -c], [1, 0]],
-                       [[0, 0, 0], [c / m, 0, -1 / m], [c, 0, 0], [0, 0, 0]], ["delta", "v"], INPUTS, OUTPUTS)
-
-
-def rigid(m: float) -> LinearModel:
-    """Rank 0: v = v_base, a = a_base, F_base = F_top + m a_base."""
-    return LinearModel(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((4, 0)),
-                       [[1, 0, 0], [0, 1, 0], [0, m, 1], [0, 0, 0]], [], INPUTS, OUTPUTS)
-
-
 @dataclass
 class AnalyticChain:
     """N components stacked bottom to top, with seeded random parameters.
+
+    Each is a rigid mass (rank 0) or a compliance plus mass (rank 1), like
+    the quarter car's Seat. The base velocity drives the bottom; the output
+    is the top acceleration.
 
     Masses 1-10 kg; each compliance's own natural frequency sqrt(k/m) is
     log-uniform over 3-3000 rad/s, its damping ratio 0.05-0.3.
@@ -83,17 +77,14 @@ class AnalyticChain:
         self.stiffness = omega ** 2 * self.mass
         self.damping = 2 * zeta * omega * self.mass
         self.components = [ComponentVariants(name, 1) for name in self.names]
-        connections = []
-        for below, above in zip(self.names, self.names[1:]):
-            connections += [(f"{below}.v", f"{above}.v_base"), (f"{below}.a", f"{above}.a_base"),
-                            (f"{above}.F_base", f"{below}.F_top")]
-        self.interconnection = Interconnection(
-            connections, {"base_velocity": [f"{self.names[0]}.v_base"]},
-            {"top_acceleration": f"{self.names[-1]}.a"})
+        self.interconnection = chain_interconnection(self.names, "base_velocity",
+                                                     {"top_acceleration": f"{self.names[-1]}.a"})
 
     def variant(self, name: str, rank: int) -> LinearModel:
         k = self.names.index(name)
-        return compliant(self.stiffness[k], self.damping[k], self.mass[k]) if rank else rigid(self.mass[k])
+        if rank:
+            return compliant(self.stiffness[k], self.damping[k], self.mass[k], name)
+        return rigid(self.mass[k], name)
 
 
 def assembler(source: ComponentSource):

@@ -373,8 +373,8 @@ def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relativ
 class _Candidates:
     """Memoised candidate models, eigenvalues and c/o checks, with counters."""
 
-    def __init__(self, components, assemble, criteria: Criteria, options: Options, counters: Counters):
-        self.components, self.assemble = components, assemble
+    def __init__(self, assemble, criteria: Criteria, options: Options, counters: Counters):
+        self.assemble = assemble
         self.criteria, self.options, self.counters = criteria, options, counters
         self.models: dict[tuple, LinearModel] = {}
         self.spectra: dict[tuple, np.ndarray] = {}
@@ -514,7 +514,7 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
     """
     _validate(components)
     counters = Counters()
-    engine = _Candidates(components, assemble, criteria, options, counters)
+    engine = _Candidates(assemble, criteria, options, counters)
     trace: list[IterationTrace] = []
     baseline = {component.name: 0 for component in components}
     baseline_eigenvalues = np.zeros(0, dtype=complex)
