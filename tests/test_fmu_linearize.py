@@ -389,6 +389,9 @@ def test_wrong_directional_derivatives_fall_back_to_finite_differences(exported,
     assert stats.evaluations == 1 + 2 * 2 + 2 * 5  # probes, then the whole finite-difference Jacobian
     assert len(stats.warnings) == 1
     assert_matches(result, rank1(K_T, C_T, M_US, deflection=True), LINEAR_FD)
+    with pytest.warns(FmuWarning, match="disagree with finite differences"):
+        _, again = linearize(path)  # a cached result still carries its warning
+    assert again.cache == "memory"
     with pytest.warns(FmuWarning, match="keeping them as demanded"):
         forced, kept = linearize(path, method="directional_derivatives")
     assert kept.method == "directional derivatives" and not kept.directional_derivatives_rejected
@@ -607,3 +610,26 @@ def test_directional_derivatives_demanded_but_not_provided(lazy_pendulum):
     with pytest.raises(UserError, match=r"does not provide directional derivatives \(providesDirectionalDerivatives "
                                         r"is not true\)"):
         linearize(lazy_pendulum, method="directional_derivatives")
+
+
+@pytest.mark.parametrize("kind, value, expected", [
+    ("Real", "2.5", 2.5), ("Float64", 3, 3.0), ("Integer", 3.0, 3), ("Int32", "-4", -4),
+    ("Boolean", "true", True), ("Boolean", 0.0, False), ("Boolean", True, True), ("String", 7, "7")])
+def test_values_are_converted_to_the_variable_type(kind, value, expected):
+    from fmu_moda.fmu.description import Variable
+    from fmu_moda.fmu.linearize import _convert
+
+    converted = _convert(Variable("p", kind, 0, "parameter", "fixed"), value, "m.fmu")
+    assert converted == expected and type(converted) is type(expected)
+
+
+@pytest.mark.parametrize("kind, value, message", [
+    ("Integer", 2.5, r"'p' is an integer variable \(Integer\); 2.5 is not an integer"),
+    ("Boolean", "maybe", "'p' is a Boolean; 'maybe' is neither true nor false"),
+    ("Binary", "00", "'p' is of type Binary, which fmu-moda cannot set")])
+def test_values_that_do_not_fit_the_type(kind, value, message):
+    from fmu_moda.fmu.description import Variable
+    from fmu_moda.fmu.linearize import _convert
+
+    with pytest.raises(UserError, match=message):
+        _convert(Variable("p", kind, 0, "parameter", "fixed"), value, "m.fmu")

@@ -181,17 +181,23 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
         if found is not None:
             record, where = found
             model = LinearModel.from_dict(record["model"], source)
-            return model, replace(LinearizationStats.from_dict(record["stats"]), cache=where)
+            stats = replace(LinearizationStats.from_dict(record["stats"]), cache=where)
+            _emit(stats)  # what was wrong with the FMU still is
+            return model, stats
     folder = cache.runnable_folder(path, interface, digest, names)
     with ModelExchangeInstance(folder, interface) as fmu:
         fmu.initialize(t0, start_values)
         model, stats = _linearize_instance(fmu, interface, t0, method)
     stats = replace(stats, fmi_calls=dict(fmu.calls), seconds=perf_counter() - started)
-    for message in stats.warnings:
-        warnings.warn(message, FmuWarning, stacklevel=2)
+    _emit(stats)
     if use_cache:
         cache.store(key, {"model": model.to_dict(), "stats": stats.to_dict()})
     return model, stats
+
+
+def _emit(stats: LinearizationStats) -> None:
+    for message in stats.warnings:
+        warnings.warn(message, FmuWarning, stacklevel=3)
 
 
 def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time: float,
@@ -406,9 +412,9 @@ def _convert(variable: Variable, value, source: str):
         if isinstance(value, bool):
             raise UserError(f"{source}: '{name}' is a real variable; {value!r} is not a number")
         return _finite(value, f"'{name}'", source)
-    if kind in ("Boolean",):
-        if isinstance(value, bool):
-            return value
+    if kind == "Boolean":
+        if isinstance(value, (bool, int, float)) and value in (0, 1):
+            return bool(value)
         if text.lower() in ("true", "1"):
             return True
         if text.lower() in ("false", "0"):
