@@ -11,7 +11,7 @@ from fmu_moda.controllability import NotHurwitz
 from fmu_moda.engine import (ComponentVariants, Criteria, Options, critical_eigenvalues, cse_change, deduce)
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
-from quarter_car_models import (FIG1_COMPONENTS, QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS,
+from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS,
                                 compliant, fig1_connected, fig1_interconnection, quarter_car,
                                 quarter_car_interconnection)
 
