@@ -64,7 +64,9 @@ def test_builtin_functions_translate_to_sympy(tmp_path):
     x = next(v.symbol for v in flat.variables if v.name == "x")
     y = next(v.symbol for v in flat.variables if v.name == "y")
     residual = flat.equations[1].residual
-    value = sympy.solve(residual, y)[0].subs(x, 0.3)
+    # The residual is y - f(x): linear in y, so f = -(residual at y = 0).
+    assert sympy.diff(residual, y) == 1
+    value = (-residual.subs(y, 0)).subs(x, 0.3)
     import math
     expected = (math.sin(0.3) + math.cos(0.6) + math.exp(-0.3) + math.log(2.3) + math.sqrt(1.09)
                 + math.atan2(0.3, 2) + math.tanh(0.3) + 0.3 + 0.5)
