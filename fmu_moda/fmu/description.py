@@ -76,7 +76,7 @@ class Variable:
 
     @property
     def settable_before_initialization(self) -> bool:
-        """Whether its start value may be set before initialisation (FMI 2.0 Table 2, FMI 3.0 Table 19)."""
+        """Whether its value may be set in the FMU's Instantiated state, before initialisation."""
         if self.variability == "constant" or self.causality == "independent":
             return False
         return self.causality in ("parameter", "structuralParameter", "input") or self.initial in ("exact", "approx")

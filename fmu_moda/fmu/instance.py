@@ -58,6 +58,7 @@ class ModelExchangeInstance:
         self._prefix = "fmi2" if self._version == 2 else "fmi3"
         self._log: deque[str] = deque(maxlen=20)
         self._instantiated = False
+        self._failure: str | None = None  # "error" or "fatal" once an FMI call has failed
         self._n = len(interface.states)
         self._x = np.zeros(max(self._n, 1))
         self._dx = np.zeros(max(self._n, 1))
@@ -117,11 +118,15 @@ class ModelExchangeInstance:
                 pass
             return
         self._instantiated = False
-        self.calls[f"{self._prefix}Terminate"] += 1
-        try:
-            self._fmu.terminate()
-        except Exception:
-            pass  # an instance in the error state may refuse; freeing still works
+        # FMI allows only freeing after an error, and nothing after a fatal error.
+        if self._failure == "fatal":
+            return
+        if self._failure is None:
+            self.calls[f"{self._prefix}Terminate"] += 1
+            try:
+                self._fmu.terminate()
+            except Exception:
+                pass  # freeing still works
         self.calls[f"{self._prefix}FreeInstance"] += 1
         self._fmu.freeInstance()
 
@@ -150,8 +155,8 @@ class ModelExchangeInstance:
         self._call("EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
 
     def _event_iteration(self) -> None:
-        # After initialisation the FMU is in event mode: iterate until the
-        # discrete states settle (FMI 2.0 section 3.2.3, FMI 3.0 section 3.2.2).
+        # Model Exchange leaves initialisation in event mode: iterate until
+        # the discrete states settle, as the FMI state machine requires.
         for _ in range(MAX_EVENT_ITERATIONS):
             if self._version == 2:
                 needed, terminate, *_ = self._call("NewDiscreteStates", self._fmu.newDiscreteStates)
@@ -250,6 +255,7 @@ class ModelExchangeInstance:
             return function(*args, **kwargs)
         except FMICallException as failed:
             status = _STATUS[failed.status] if 0 <= failed.status < len(_STATUS) else str(failed.status)
+            self._failure = "fatal" if status == "fatal" else "error"
             raise UserError(f"{self.interface.source}: {name} returned the status '{status}'"
                             f"{self._said()}") from None
 
