@@ -633,3 +633,16 @@ def test_values_that_do_not_fit_the_type(kind, value, message):
 
     with pytest.raises(UserError, match=message):
         _convert(Variable("p", kind, 0, "parameter", "fixed"), value, "m.fmu")
+
+
+def test_cache_folder_is_overridable_and_defaults_to_the_user_cache(monkeypatch, tmp_path):
+    import sys
+
+    monkeypatch.setenv("FMU_MODA_CACHE", str(tmp_path / "mine"))
+    assert cache.cache_root() == tmp_path / "mine"
+    monkeypatch.delenv("FMU_MODA_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("LOCALAPPDATA", str(tmp_path / "local"))
+    expected = {"win32": tmp_path / "local" / "fmu-moda" / "Cache",
+                "darwin": Path.home() / "Library" / "Caches" / "fmu-moda"}.get(sys.platform, tmp_path / "xdg" / "fmu-moda")
+    assert cache.cache_root() == expected
