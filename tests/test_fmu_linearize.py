@@ -442,6 +442,11 @@ def test_each_linearisation_is_computed_once(exported, private_cache):
     cache.clear_memory()
     _, from_disk = linearize(path)
     assert from_disk.cache == "disk"
+    cache.clear_memory()
+    stored.write_text('{"model": {"A": []}}')  # a damaged entry is computed again
+    repaired, recomputed = linearize(path)
+    assert recomputed.cache == "" and repaired.states == ("delta", "v")
+    assert json.loads(stored.read_text())["model"]["states"] == ["delta", "v"]
     _, other = linearize(path, parameters={"k_s": 1000.0})
     assert other.cache == ""
     _, forced = linearize(path, use_cache=False)

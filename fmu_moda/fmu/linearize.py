@@ -176,14 +176,10 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
                                   {v.name: value for v, value in start_values if v.causality == "input"},
                                   t0, method, ALGORITHM_VERSION)
-    if use_cache:
-        found = cache.load(key)
-        if found is not None:
-            record, where = found
-            model = LinearModel.from_dict(record["model"], source)
-            stats = replace(LinearizationStats.from_dict(record["stats"]), cache=where)
-            _emit(stats)  # what was wrong with the FMU still is
-            return model, stats
+    found = _from_cache(key, source) if use_cache else None
+    if found is not None:
+        _emit(found[1])  # what was wrong with the FMU still is
+        return found
     folder = cache.runnable_folder(path, interface, digest, names)
     with ModelExchangeInstance(folder, interface) as fmu:
         fmu.initialize(t0, start_values)
@@ -193,6 +189,18 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     if use_cache:
         cache.store(key, {"model": model.to_dict(), "stats": stats.to_dict()})
     return model, stats
+
+
+def _from_cache(key: str, source: str) -> tuple[LinearModel, LinearizationStats] | None:
+    found = cache.load(key)
+    if found is None:
+        return None
+    record, where = found
+    try:
+        model = LinearModel.from_dict(record["model"], source)
+        return model, replace(LinearizationStats.from_dict(record["stats"]), cache=where)
+    except (KeyError, TypeError, ValueError, UserError):
+        return None  # a damaged entry: compute it again (and overwrite it)
 
 
 def _emit(stats: LinearizationStats) -> None:
