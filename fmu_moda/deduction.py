@@ -1,0 +1,210 @@
+"""From a workflow to the deduced model, in one direction:
+
+    workflow -> component linear models -> candidate systems -> IO-MODA result
+
+:func:`deduce_workflow` validates the workflow (building missing example
+FMUs), linearises each distinct FMU-with-parameters once about its operating
+point, assembles a candidate for each set of component ranks the engine asks
+for, and runs the engine. Bad inputs and systems the method does not apply
+to (a candidate whose A is not Hurwitz) surface as
+:class:`~fmu_moda.errors.UserError`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping
+
+from .assembly import connect
+from .engine import DeductionResult, deduce
+from .fmu import LinearizationStats, linearize
+from .linear_model import LinearModel
+from .workflow import WorkflowSpec, load_workflow
+
+ALGORITHM_NAMES = {"io-moda": "IO-MODA", "extended-moda": "Extended MODA"}
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """One FMU linearised with one set of parameter values.
+
+    Attributes
+    ----------
+    fmu : pathlib.Path
+    parameters : dict
+    model : LinearModel
+    stats : LinearizationStats
+    variants : tuple of (str, int)
+        The (component, rank) pairs this linearisation serves.
+    """
+
+    fmu: Path
+    parameters: dict
+    model: LinearModel
+    stats: LinearizationStats
+    variants: tuple[tuple[str, int], ...]
+
+    def to_dict(self) -> dict:
+        return {"fmu": str(self.fmu), "parameters": dict(self.parameters),
+                "variants": [{"component": c, "rank": r} for c, r in self.variants],
+                "stats": self.stats.to_dict()}
+
+
+@dataclass(frozen=True, eq=False)
+class Deduction:
+    """Everything a deduction produced.
+
+    Attributes
+    ----------
+    spec : WorkflowSpec
+        The validated workflow.
+    result : DeductionResult
+        The engine's result: ranks, trace, counters.
+    model : LinearModel
+        The deduced model (the candidate of ``result.ranks``).
+    full_model : LinearModel
+        Every component at its highest rank.
+    component_models : dict of str to tuple of LinearModel
+        Each component's linear models, indexed by rank.
+    linearizations : tuple of Linearization
+        Each distinct linearisation, in the order they were done.
+    seconds_linearizing, seconds_deducing : float
+        Wall time of the linearisations and of the engine (assembly included).
+    """
+
+    spec: WorkflowSpec
+    result: DeductionResult
+    model: LinearModel
+    full_model: LinearModel
+    component_models: dict
+    linearizations: tuple[Linearization, ...]
+    seconds_linearizing: float
+    seconds_deducing: float
+
+    @property
+    def ranks(self) -> dict:
+        """The deduced rank of each component, in the workflow's order."""
+        return dict(self.result.ranks)
+
+    def variant(self, component: str):
+        """The chosen :class:`~fmu_moda.workflow.Variant` of ``component``."""
+        return self.spec.component(component).variants[self.result.ranks[component]]
+
+    def to_dict(self) -> dict:
+        """JSON-ready data: the workflow, the result and the linearisations."""
+        return {"workflow": self.spec.to_dict(), "result": self.result.to_dict(),
+                "full_model": self.full_model.to_dict(),
+                "chosen_fmus": {name: str(self.variant(name).fmu) for name in self.result.ranks},
+                "linearizations": [item.to_dict() for item in self.linearizations],
+                "seconds_linearizing": self.seconds_linearizing, "seconds_deducing": self.seconds_deducing}
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _linearization_key(variant) -> tuple:
+    """What makes two variants the same linearisation: the FMU file and the values set."""
+    return Path(os.path.abspath(variant.fmu)), tuple(sorted(variant.parameters.items()))
+
+
+def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | None = None
+                         ) -> tuple[dict, tuple[Linearization, ...]]:
+    """Linearise every variant of every component, each distinct
+    (FMU, parameter values) once.
+
+    Returns
+    -------
+    component_models : dict of str to tuple of LinearModel
+        By component, indexed by rank.
+    linearizations : tuple of Linearization
+    """
+    report = progress or _stderr
+    served: dict[tuple, list] = {}
+    for component in spec.components:
+        for variant in component.variants:
+            served.setdefault(_linearization_key(variant), []).append((component.name, variant))
+    done: dict[tuple, Linearization] = {}
+    for number, (key, users) in enumerate(served.items(), start=1):
+        path, parameters = users[0][1].fmu, dict(key[1])
+        model, stats = linearize(path, parameters)
+        done[key] = Linearization(path, parameters, model, stats,
+                                  tuple((name, variant.rank) for name, variant in users))
+        names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)
+        how = f"from the {stats.cache} cache" if stats.cache else f"{stats.seconds:.2f} s"
+        report(f"[{number}/{len(served)}] linearised {path.name} for {names}: {len(model.states)} states, "
+               f"{stats.method}, {how}")
+    models = {component.name: tuple(done[_linearization_key(v)].model for v in component.variants)
+              for component in spec.components}
+    return models, tuple(done.values())
+
+
+def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple]):
+    """``assemble(ranks) -> LinearModel`` for the engine, memoised by ranks."""
+    interconnection = spec.interconnection()
+    assembled: dict[tuple, LinearModel] = {}
+
+    def assemble(ranks: Mapping[str, int]) -> LinearModel:
+        key = tuple(ranks[c.name] for c in spec.components)
+        if key not in assembled:
+            parts = {c.name: component_models[c.name][ranks[c.name]] for c in spec.components}
+            assembled[key] = connect(parts, interconnection,
+                                     name=f"{spec.system} ranks {' '.join(map(str, key))}")
+        return assembled[key]
+
+    return assemble
+
+
+def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
+                    progress: Callable[[str], None] | None = None, *,
+                    base: str | os.PathLike | None = None) -> Deduction:
+    """Deduce the proper input-output model of a workflow's system.
+
+    Parameters
+    ----------
+    workflow : path-like, mapping or WorkflowSpec
+        A workflow file, its parsed content, or an already validated spec.
+    progress : callable, optional
+        Receives one line per step (FMU builds, linearisations, the
+        deduction); default: stderr.
+    base : path-like, optional
+        For a path or mapping: the folder FMU paths are relative to
+        (default the workflow file's folder, or the current folder).
+
+    Returns
+    -------
+    Deduction
+
+    Raises
+    ------
+    UserError
+        For an invalid workflow or FMU, a singular algebraic loop, or a
+        candidate that is not Hurwitz (:class:`~fmu_moda.controllability.NotHurwitz`).
+    """
+    report = progress or _stderr
+    spec = workflow if isinstance(workflow, WorkflowSpec) else load_workflow(workflow, base=base, progress=report)
+
+    start = time.perf_counter()
+    component_models, linearizations = linearize_components(spec, report)
+    seconds_linearizing = time.perf_counter() - start
+
+    assemble = candidate_assembler(spec, component_models)
+    report(f"deducing with {ALGORITHM_NAMES[spec.algorithm]} ({spec.options.order} order): "
+           f"{len(spec.components)} components, FROI {spec.criteria.froi:g} rad/s, "
+           f"alpha {spec.criteria.alpha:g}, epsilon {spec.criteria.epsilon:g}")
+    start = time.perf_counter()
+    result = deduce(spec.component_variants(), assemble, spec.criteria, spec.options)
+    seconds_deducing = time.perf_counter() - start
+    full_model = assemble({c.name: c.max_rank for c in spec.components})
+    counters = result.counters
+    report(f"deduced ranks {' '.join(f'{name}={rank}' for name, rank in result.ranks.items())} "
+           f"(system rank {result.system_rank}, {len(result.model.states)} states) from "
+           f"{counters.candidates_assembled} candidates, {counters.balanced_realizations} balanced "
+           f"realizations, in {seconds_deducing:.2f} s")
+    return Deduction(spec=spec, result=result, model=result.model, full_model=full_model,
+                     component_models=component_models, linearizations=linearizations,
+                     seconds_linearizing=seconds_linearizing, seconds_deducing=seconds_deducing)

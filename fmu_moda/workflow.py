@@ -1,0 +1,912 @@
+"""Workflow files: which FMUs make up a system, how they are wired, and what
+to deduce.
+
+A workflow is a YAML file. FMU paths are relative to the workflow file::
+
+    system: quarter car with driver
+    algorithm: io-moda                 # or extended-moda (no c/o check)
+    criteria:
+      froi: 100                        # rad/s; or {value: 15.9, unit: Hz}
+      alpha: 0.1
+      epsilon: 0.12
+    options:                           # optional; the engine's Options
+      order: reverse
+    components:                        # in order; variants by rank 0, 1, ...
+      - name: Tire
+        parameters: {m_us: 47}         # for every variant that has it
+        variants:
+          - fmu: ../fmus/quarter_car/TireR0.fmu
+          - fmu: ../fmus/quarter_car/TireR1.fmu
+            parameters: {k_t: 185549}  # this variant only; overrides the above
+      - ...
+    connections:                       # component output -> component input
+      - Tire.v -> Suspension.v_base
+      - {from: Suspension.F_base, to: Tire.F_top}
+    inputs:                            # system input -> the inputs it drives
+      road_velocity: Tire.v_base       # one, or a list
+    outputs:                           # system output -> one component output
+      tire_deflection: Tire.deflection
+    hold: [Tire.a_base]                # undriven on purpose
+
+:func:`load_workflow` validates the whole file before any FMU is
+instantiated: the YAML and its types first, then the interfaces of the FMUs
+(read from their model descriptions only). Every problem is a
+:class:`~fmu_moda.errors.UserError` of one line, ``file:line: key: what is
+wrong; what to do``. A component input that nothing drives and that is not
+listed under ``hold`` is held at its operating point; that is a warning
+(:class:`WorkflowWarning`, also kept in :attr:`WorkflowSpec.warnings`), not an
+error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import yaml
+
+from . import controllability, engine
+from .assembly import Interconnection
+from .engine import ComponentVariants, Criteria, Options
+from .errors import UserError
+from .fmu import FmuInterface, read_interface
+
+ALGORITHMS = ("io-moda", "extended-moda")
+FROI_UNITS = {"rad/s": 1.0, "hz": 2.0 * math.pi}
+
+TOP_LEVEL_KEYS = ("system", "description", "algorithm", "criteria", "options", "components",
+                  "connections", "inputs", "outputs", "hold")
+REQUIRED_KEYS = ("system", "criteria", "components", "inputs", "outputs")
+COMPONENT_KEYS = ("name", "parameters", "variants")
+VARIANT_KEYS = ("fmu", "parameters")
+CRITERIA_KEYS = ("froi", "alpha", "epsilon")
+
+#: The allowed values of the engine's text options.
+OPTION_CHOICES = {"order": engine.ORDERS, "sigma": controllability.SIGMA_READINGS,
+                  "redundancy": controllability.REDUNDANCY_TESTS, "cse_change": engine.CSE_CHANGES,
+                  "cse_matching": engine.CSE_MATCHINGS}
+
+#: Component names: no dots (they separate component and variable) and no spaces.
+COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
+ARROW = "->"
+
+
+class WorkflowWarning(UserWarning):
+    """Something about a workflow the user should know that does not stop it."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One variant (rank) of a component.
+
+    Attributes
+    ----------
+    rank : int
+        Its position among the component's variants, from 0.
+    fmu : pathlib.Path
+        The FMU, resolved against the workflow's folder.
+    fmu_as_written : str
+        The path as the workflow gives it.
+    parameters : dict of str to value
+        The values set before initialisation: the component's parameters
+        that this FMU has, overridden by the variant's own.
+    interface : FmuInterface
+        What the FMU's model description declares.
+    line : int or None
+        Line of the variant in the workflow file.
+    """
+
+    rank: int
+    fmu: Path
+    fmu_as_written: str
+    parameters: dict
+    interface: FmuInterface = field(repr=False, compare=False)
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class Component:
+    """A component with its variants, rank 0 up to :attr:`max_rank`.
+
+    Attributes
+    ----------
+    name : str
+    variants : tuple of Variant
+    inputs, outputs : tuple of str
+        The continuous real inputs and outputs, the same for every variant.
+    line : int or None
+    """
+
+    name: str
+    variants: tuple[Variant, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    line: int | None = None
+
+    @property
+    def max_rank(self) -> int:
+        return len(self.variants) - 1
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` (``component.output``) drives ``target`` (``component.input``)."""
+
+    source: str
+    target: str
+    line: int | None = None
+
+
+@dataclass(frozen=True)
+class WorkflowSpec:
+    """A validated workflow.
+
+    Attributes
+    ----------
+    source : str
+        The workflow file (or what stands for it in messages).
+    system : str
+        The system's name.
+    description : str
+    components : tuple of Component
+        In the workflow's order, the order of the engine's ranks.
+    connections : tuple of Connection
+    inputs : dict of str to tuple of str
+        System input -> the component inputs it drives.
+    outputs : dict of str to str
+        System output -> the component output it is.
+    hold : tuple of str
+        Component inputs the workflow holds at their operating point on purpose.
+    undriven : tuple of str
+        Every component input that nothing drives (``hold`` and the rest);
+        all of them are held at their operating point (zero perturbation).
+    criteria : Criteria
+        FROI in rad/s, α, ε.
+    froi_as_written : tuple of (float, str)
+        The FROI value and unit (``"rad/s"`` or ``"Hz"``) as written.
+    algorithm : {"io-moda", "extended-moda"}
+    options : Options
+        The engine's options; ``co_check`` follows from ``algorithm``.
+    warnings : tuple of str
+        The warnings of the validation, one line each.
+    """
+
+    source: str
+    system: str
+    description: str
+    components: tuple[Component, ...]
+    connections: tuple[Connection, ...]
+    inputs: dict
+    outputs: dict
+    hold: tuple[str, ...]
+    undriven: tuple[str, ...]
+    criteria: Criteria
+    froi_as_written: tuple
+    algorithm: str
+    options: Options
+    warnings: tuple[str, ...] = ()
+
+    def component(self, name: str) -> Component:
+        """The component called ``name``."""
+        for component in self.components:
+            if component.name == name:
+                return component
+        raise KeyError(name)
+
+    def component_variants(self) -> list[ComponentVariants]:
+        """The components as the engine sees them."""
+        return [ComponentVariants(c.name, c.max_rank) for c in self.components]
+
+    def interconnection(self) -> Interconnection:
+        """The wiring as :func:`~fmu_moda.assembly.connect` takes it."""
+        return Interconnection([(c.source, c.target) for c in self.connections], self.inputs, self.outputs)
+
+    def to_dict(self) -> dict:
+        """JSON-ready data: the workflow as validated, paths as written and resolved."""
+        return {
+            "source": self.source, "system": self.system, "description": self.description,
+            "algorithm": self.algorithm,
+            "criteria": {"froi": self.criteria.froi, "froi_unit": "rad/s",
+                         "froi_as_written": {"value": self.froi_as_written[0], "unit": self.froi_as_written[1]},
+                         "alpha": self.criteria.alpha, "epsilon": self.criteria.epsilon},
+            "options": dataclasses.asdict(self.options),
+            "components": [{"name": c.name, "inputs": list(c.inputs), "outputs": list(c.outputs),
+                            "variants": [{"rank": v.rank, "fmu": v.fmu_as_written, "path": str(v.fmu),
+                                          "model_name": v.interface.model_name,
+                                          "parameters": dict(v.parameters)} for v in c.variants]}
+                           for c in self.components],
+            "connections": [{"from": c.source, "to": c.target} for c in self.connections],
+            "inputs": {name: list(targets) for name, targets in self.inputs.items()},
+            "outputs": dict(self.outputs), "hold": list(self.hold), "undriven": list(self.undriven),
+            "warnings": list(self.warnings),
+        }
+
+
+# --------------------------------------------------------------------------- YAML with lines
+
+class _Mapping(dict):
+    """A YAML mapping that remembers its own line and the line of each key."""
+
+    line: int | None = None
+    key_lines: dict
+
+
+class _Sequence(list):
+    """A YAML sequence that remembers its own line and the line of each item."""
+
+    line: int | None = None
+    item_lines: list
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key, line):
+        self.key, self.line = key, line
+
+
+class _LineLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, building :class:`_Mapping` and :class:`_Sequence`
+    with the line numbers (1-based) of their nodes and refusing duplicate keys."""
+
+
+def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode):
+    data = _Mapping()
+    data.line, data.key_lines = node.start_mark.line + 1, {}
+    yield data
+    loader.flatten_mapping(node)  # merge keys (<<)
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        line = key_node.start_mark.line + 1
+        try:
+            hash(key)
+        except TypeError:
+            raise _DuplicateKey(None, line) from None
+        if key in data:
+            raise _DuplicateKey(key, line)
+        data[key] = loader.construct_object(value_node, deep=True)
+        data.key_lines[key] = line
+
+
+def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode):
+    data = _Sequence()
+    data.line = node.start_mark.line + 1
+    data.item_lines = [child.start_mark.line + 1 for child in node.value]
+    yield data
+    data.extend(loader.construct_object(child, deep=True) for child in node.value)
+
+
+_LineLoader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
+_LineLoader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
+
+
+def parse_yaml(text: str, source: str):
+    """Parse YAML text safely into mappings and lists that know their lines.
+
+    Raises
+    ------
+    UserError
+        For a syntax error or a duplicate key, with the line.
+    """
+    try:
+        return yaml.load(text, Loader=_LineLoader)  # a SafeLoader: no arbitrary objects
+    except _DuplicateKey as duplicate:
+        if duplicate.key is None:
+            raise UserError(f"{source}:{duplicate.line}: a mapping key must be a plain value (a name), "
+                            "not a list or mapping") from None
+        raise UserError(f"{source}:{duplicate.line}: key '{duplicate.key}' appears twice in the same "
+                        "mapping; keep one of them") from None
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        line = f":{mark.line + 1}" if mark is not None else ""
+        what = error.problem or str(error)
+        if error.context and error.context_mark is not None:
+            what += f" ({error.context} that starts at line {error.context_mark.line + 1})"
+        raise UserError(f"{source}{line}: YAML syntax error: {what}; fix the YAML there (mind the "
+                        "indentation, the ':' after each key and closing brackets and quotes)") from None
+    except yaml.YAMLError as error:
+        raise UserError(f"{source}: YAML error: {error}; fix the YAML") from None
+
+
+# --------------------------------------------------------------------------- validation helpers
+
+def _closest(word: str, choices) -> str:
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=3, cutoff=0.5)
+    return f" (did you mean {' or '.join(close)}?)" if close else ""
+
+
+class _Validator:
+    """Validation of one workflow: where things are, and the errors."""
+
+    def __init__(self, source: str, base: Path):
+        self.source, self.base = source, base
+        self.warnings: list[str] = []
+
+    def where(self, line: int | None) -> str:
+        return f"{self.source}:{line}" if line else self.source
+
+    def error(self, line: int | None, key: str, message: str) -> UserError:
+        return UserError(f"{self.where(line)}: {key}: {message}")
+
+    def warn(self, line: int | None, key: str, message: str) -> None:
+        self.warnings.append(" ".join(f"{self.where(line)}: {key}: {message}".split()))
+
+    # -- reading typed values, each at its line
+
+    def mapping(self, value, line, key, what="a mapping of names to values") -> Mapping:
+        if not isinstance(value, dict):
+            raise self.error(line, key, f"must be {what}, not {_kind(value)}")
+        return value
+
+    def sequence(self, value, line, key, what="a list") -> list:
+        if not isinstance(value, list):
+            raise self.error(line, key, f"must be {what} (one '- item' per line), not {_kind(value)}")
+        return value
+
+    def text(self, value, line, key, what="a text") -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(line, key, f"must be {what}, not {_kind(value)}")
+        return value.strip()
+
+    def number(self, value, line, key) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(line, key, f"must be a number, not {_kind(value)}")
+        if not math.isfinite(value):
+            raise self.error(line, key, f"must be a finite number, not {value!r}")
+        return float(value)
+
+    def keys(self, mapping, allowed, key, required=(), line=None) -> None:
+        """Refuse unknown keys (at their line) and missing ones (at ``line``,
+        by default the mapping's own)."""
+        for name in mapping:
+            if name not in allowed:
+                raise self.error(_key_line(mapping, name), f"{key}.{name}" if key else str(name),
+                                 f"unknown key{_closest(name, allowed)}; the keys here are "
+                                 f"{', '.join(allowed)}")
+        for name in required:
+            if name not in mapping:
+                raise self.error(line or _line(mapping), key or "workflow",
+                                 f"the key '{name}' is missing; add it")
+
+
+def _kind(value) -> str:
+    if value is None:
+        return "empty"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return type(value).__name__
+
+
+def _line(node) -> int | None:
+    return getattr(node, "line", None)
+
+
+def _key_line(mapping, key) -> int | None:
+    lines = getattr(mapping, "key_lines", None)
+    return lines.get(key) if lines else None
+
+
+def _item_line(sequence, index) -> int | None:
+    lines = getattr(sequence, "item_lines", None)
+    return lines[index] if lines and index < len(lines) else _line(sequence)
+
+
+# --------------------------------------------------------------------------- the parts of a workflow
+
+@dataclass
+class _VariantDraft:
+    rank: int
+    fmu: Path
+    fmu_as_written: str
+    parameters: Mapping
+    parameter_lines: Mapping
+    key: str
+    line: int | None
+
+
+@dataclass
+class _ComponentDraft:
+    name: str
+    parameters: Mapping
+    parameter_lines: Mapping
+    variants: list
+    key: str
+    line: int | None
+
+
+def _parameters(check: _Validator, value, line, key) -> tuple[dict, dict]:
+    """A mapping of parameter names to scalar values, and the line of each."""
+    if value is None:
+        return {}, {}
+    mapping = check.mapping(value, line, key, "a mapping of parameter names to values")
+    values, lines = {}, {}
+    for name, item in mapping.items():
+        item_line = _key_line(mapping, name) or line
+        if not isinstance(name, str):
+            raise check.error(item_line, key, f"parameter name {name!r} must be a text")
+        if isinstance(item, (dict, list)) or item is None:
+            raise check.error(item_line, f"{key}.{name}", f"must be a number, boolean or text, not {_kind(item)}")
+        if isinstance(item, float) and not math.isfinite(item):
+            raise check.error(item_line, f"{key}.{name}", f"must be a finite number, not {item!r}")
+        values[name], lines[name] = item, item_line
+    return values, lines
+
+
+def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
+    items = check.sequence(value, line, "components", "a list of components, each with a name and its variants")
+    if not items:
+        raise check.error(line, "components", "the list is empty; list every component with its variants")
+    drafts, seen = [], {}
+    for i, item in enumerate(items):
+        key, item_line = f"components[{i}]", _item_line(items, i)
+        item = check.mapping(item, item_line, key, "a mapping with 'name' and 'variants'")
+        check.keys(item, COMPONENT_KEYS, key, required=("name", "variants"))
+        name = check.text(item["name"], _key_line(item, "name"), f"{key}.name", "a component name")
+        if not COMPONENT_NAME.match(name):
+            raise check.error(_key_line(item, "name"), f"{key}.name",
+                              f"'{name}' is not a usable component name; use letters, digits, '_' and '-' "
+                              "only (no dots or spaces), starting with a letter")
+        if name in seen:
+            raise check.error(_key_line(item, "name"), f"{key}.name",
+                              f"component '{name}' is already defined at line {seen[name]}; give each "
+                              "component a name of its own")
+        seen[name] = _key_line(item, "name")
+        key = f"components[{i}] ({name})"
+        parameters, parameter_lines = _parameters(check, item.get("parameters"), _key_line(item, "parameters"),
+                                                  f"{key}.parameters")
+        variant_items = check.sequence(item["variants"], _key_line(item, "variants"), f"{key}.variants",
+                                       "a list of variants, rank 0 first, each with its fmu")
+        if not variant_items:
+            raise check.error(_key_line(item, "variants"), f"{key}.variants",
+                              "the list is empty; give at least the rank 0 variant")
+        variants = []
+        for rank, variant in enumerate(variant_items):
+            variant_key, variant_line = f"{key}.variants[{rank}]", _item_line(variant_items, rank)
+            if isinstance(variant, str):  # shorthand: the FMU path alone
+                variant = {"fmu": variant}
+            variant = check.mapping(variant, variant_line, variant_key, "a mapping with 'fmu' (and 'parameters')")
+            check.keys(variant, VARIANT_KEYS, variant_key, required=("fmu",))
+            fmu_line = _key_line(variant, "fmu") or variant_line
+            written = check.text(variant["fmu"], fmu_line, f"{variant_key}.fmu",
+                                 "the path of an .fmu, relative to the workflow file")
+            own, own_lines = _parameters(check, variant.get("parameters"),
+                                         _key_line(variant, "parameters") or variant_line,
+                                         f"{variant_key}.parameters")
+            resolved = Path(os.path.normpath(check.base / written))
+            variants.append(_VariantDraft(rank, resolved, written, own, own_lines, variant_key, variant_line))
+        drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, item_line))
+    return drafts
+
+
+def _reference(check: _Validator, text, line, key, components: Mapping[str, _ComponentDraft]) -> tuple[str, str]:
+    """Split ``component.variable``, checking that the component exists."""
+    text = check.text(text, line, key, "'component.variable'")
+    component, dot, variable = text.partition(".")
+    component, variable = component.strip(), variable.strip()
+    if not dot or not component or not variable:
+        raise check.error(line, key, f"'{text}' must be 'component.variable', e.g. "
+                                     f"'{next(iter(components))}.v'")
+    if component not in components:
+        raise check.error(line, key, f"'{text}' names no component '{component}'{_closest(component, components)}; "
+                                     f"the components are {', '.join(components)}")
+    return component, variable
+
+
+def _connections(check: _Validator, value, line, components) -> list[tuple[tuple, tuple, int | None, str]]:
+    if value is None:
+        return []
+    items = check.sequence(value, line, "connections", "a list of 'A.output -> B.input' connections")
+    connections = []
+    for i, item in enumerate(items):
+        key, item_line = f"connections[{i}]", _item_line(items, i)
+        if isinstance(item, str):
+            source, arrow, target = item.partition(ARROW)
+            if not arrow or ARROW in target:
+                raise check.error(item_line, key, f"'{item}' must read 'component.output -> component.input'")
+        elif isinstance(item, dict):
+            check.keys(item, ("from", "to"), key, required=("from", "to"))
+            source, target = item["from"], item["to"]
+            item_line = _key_line(item, "from") or item_line
+        else:
+            raise check.error(item_line, key, f"must be 'A.output -> B.input' or a mapping with 'from' and "
+                                              f"'to', not {_kind(item)}")
+        connections.append((_reference(check, source, item_line, key, components),
+                            _reference(check, target, item_line, key, components), item_line, key))
+    return connections
+
+
+def _inputs(check: _Validator, value, line, components) -> dict:
+    mapping = check.mapping(value, line, "inputs", "a mapping of system input names to the component inputs "
+                                                   "they drive")
+    if not mapping:
+        raise check.error(line, "inputs", "no system input; name at least one and the component input it drives")
+    inputs = {}
+    for name, targets in mapping.items():
+        key, item_line = f"inputs.{name}", _key_line(mapping, name) or line
+        if not isinstance(name, str):
+            raise check.error(item_line, "inputs", f"the input name {name!r} must be a text")
+        listed = targets if isinstance(targets, list) else [targets]
+        if not listed:
+            raise check.error(item_line, key, "drives nothing; name the component input(s) it drives")
+        inputs[name] = [(_reference(check, target, _item_line(targets, k) if isinstance(targets, list)
+                                    else item_line, key, components),
+                         _item_line(targets, k) if isinstance(targets, list) else item_line)
+                        for k, target in enumerate(listed)]
+    return inputs
+
+
+def _outputs(check: _Validator, value, line, components) -> dict:
+    mapping = check.mapping(value, line, "outputs", "a mapping of system output names to component outputs")
+    if not mapping:
+        raise check.error(line, "outputs", "no system output; name at least one and the component output it is")
+    outputs = {}
+    for name, source in mapping.items():
+        key, item_line = f"outputs.{name}", _key_line(mapping, name) or line
+        if not isinstance(name, str):
+            raise check.error(item_line, "outputs", f"the output name {name!r} must be a text")
+        if isinstance(source, list):
+            raise check.error(item_line, key, "must be one 'component.output'; a system output is one signal")
+        outputs[name] = (_reference(check, source, item_line, key, components), item_line)
+    return outputs
+
+
+def _hold(check: _Validator, value, line, components) -> list:
+    if value is None:
+        return []
+    items = check.sequence(value, line, "hold", "a list of component inputs held at their operating point")
+    return [(_reference(check, item, _item_line(items, i), f"hold[{i}]", components), _item_line(items, i))
+            for i, item in enumerate(items)]
+
+
+def _criteria(check: _Validator, value, line) -> tuple[Criteria, tuple]:
+    mapping = check.mapping(value, line, "criteria", "a mapping with froi, alpha and epsilon")
+    check.keys(mapping, CRITERIA_KEYS, "criteria", required=CRITERIA_KEYS, line=line)
+    froi_line = _key_line(mapping, "froi")
+    froi = mapping["froi"]
+    unit = "rad/s"
+    if isinstance(froi, dict):
+        check.keys(froi, ("value", "unit"), "criteria.froi", required=("value",), line=froi_line)
+        if "unit" in froi:
+            unit = check.text(froi["unit"], _key_line(froi, "unit"), "criteria.froi.unit", "rad/s or Hz")
+            if unit.lower() not in FROI_UNITS:
+                raise check.error(_key_line(froi, "unit"), "criteria.froi.unit",
+                                  f"unknown unit '{unit}'; write rad/s or Hz")
+            unit = "Hz" if unit.lower() == "hz" else "rad/s"
+        froi_line = _key_line(froi, "value") or froi_line
+        froi = froi["value"]
+    froi = check.number(froi, froi_line, "criteria.froi")
+    if froi <= 0:
+        raise check.error(froi_line, "criteria.froi", f"{froi:g} must be greater than 0; the frequency range "
+                                                      "of interest runs from 0 to this value")
+    alpha = check.number(mapping["alpha"], _key_line(mapping, "alpha"), "criteria.alpha")
+    if alpha <= 0:
+        raise check.error(_key_line(mapping, "alpha"), "criteria.alpha",
+                          f"{alpha:g} must be greater than 0 (the largest relative change of the critical "
+                          "eigenvalues still taken as converged, e.g. 0.1)")
+    epsilon = check.number(mapping["epsilon"], _key_line(mapping, "epsilon"), "criteria.epsilon")
+    if not 0 < epsilon <= 1:
+        raise check.error(_key_line(mapping, "epsilon"), "criteria.epsilon",
+                          f"{epsilon:g} must be in (0, 1]: a candidate is eliminated when a ratio of its "
+                          "sigma values exceeds 1/epsilon (e.g. 0.12)")
+    return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon), (froi, unit)
+
+
+def _options(check: _Validator, value, line, algorithm: str) -> Options:
+    defaults = Options()
+    known = [f.name for f in dataclasses.fields(Options) if f.name != "co_check"]
+    chosen = {}
+    if value is not None:
+        mapping = check.mapping(value, line, "options", "a mapping of option names to values")
+        for name, item in mapping.items():
+            key, item_line = f"options.{name}", _key_line(mapping, name) or line
+            if name == "co_check":
+                raise check.error(item_line, key, "is set by the algorithm; write 'algorithm: extended-moda' "
+                                                  "for no c/o check")
+            if name not in known:
+                raise check.error(item_line, key, f"unknown option{_closest(name, known)}; the options are "
+                                                  f"{', '.join(known)}")
+            default = getattr(defaults, name)
+            if isinstance(default, bool):
+                if not isinstance(item, bool):
+                    raise check.error(item_line, key, f"must be true or false, not {_kind(item)}")
+            elif isinstance(default, float):
+                item = check.number(item, item_line, key)
+                if item < 0:
+                    raise check.error(item_line, key, f"{item:g} must be at least 0")
+            elif isinstance(default, str):
+                choices = OPTION_CHOICES.get(name, ())
+                if not isinstance(item, str):
+                    raise check.error(item_line, key, f"must be a text, not {_kind(item)}")
+                if choices and item not in choices:
+                    raise check.error(item_line, key, f"'{item}' is not one of {', '.join(choices)}"
+                                                      f"{_closest(item, choices)}")
+            chosen[name] = item
+    try:
+        return Options(co_check=algorithm == "io-moda", **chosen)
+    except UserError as problem:  # a check the engine has and this file does not
+        raise check.error(line, "options", str(problem)) from None
+
+
+# --------------------------------------------------------------------------- FMU interfaces
+
+def _signals(interface: FmuInterface) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The inputs and outputs that a linearisation has: continuous scalar reals."""
+    return (tuple(v.name for v in interface.real_inputs), tuple(v.name for v in interface.real_outputs))
+
+
+def _settable(interface: FmuInterface) -> dict:
+    """Variables a workflow may give a value: those set before initialisation."""
+    return {v.name: v for v in interface.variables
+            if v.causality != "input" and v.settable_before_initialization}
+
+
+def _check_value(check: _Validator, variable, value, line, key) -> None:
+    kind = variable.type
+    if kind in ("Real", "Float64", "Float32"):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        wanted = "a number"
+    elif kind == "Boolean":
+        ok, wanted = isinstance(value, bool), "true or false"
+    elif kind == "String":
+        ok, wanted = isinstance(value, str), "a text"
+    else:  # the integer types and enumerations
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        wanted = "an integer"
+    if not ok:
+        raise check.error(line, key, f"is a {kind} parameter of the FMU; give {wanted}, not {_kind(value)}")
+
+
+def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
+                progress: Callable[[str], None] | None) -> dict[Path, FmuInterface]:
+    """Read each distinct FMU's interface once (building example FMUs first)."""
+    interfaces: dict[Path, FmuInterface] = {}
+    for component in drafts:
+        for variant in component.variants:
+            path = variant.fmu
+            if path in interfaces:
+                continue
+            fmu_line, key = variant.line, f"{variant.key}.fmu"
+            if build and path.suffix.lower() == ".fmu":
+                from .modelica import library  # the exporter loads only when an example needs it
+
+                try:
+                    library.ensure_fmu(path, progress=progress)
+                except UserError as problem:
+                    raise check.error(fmu_line, key, f"building {variant.fmu_as_written} from its Modelica "
+                                                     f"source failed: {problem}") from None
+            if not path.exists():
+                beside = sorted(p.name for p in path.parent.glob("*.fmu")) if path.parent.is_dir() else []
+                hint = (_closest(path.name, beside) if beside else
+                        f" (no folder {path.parent})" if not path.parent.is_dir() else "")
+                raise check.error(fmu_line, key, f"no FMU at {variant.fmu_as_written} (resolved to {path})"
+                                                 f"{hint}; the path is relative to the workflow file: "
+                                                 "correct it, or export the FMU there")
+            try:
+                interfaces[path] = read_interface(path)
+            except UserError as problem:
+                raise check.error(fmu_line, key, str(problem)) from None
+    return interfaces
+
+
+def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) -> Component:
+    """Check the variants' interfaces and parameters; merge the parameters."""
+    first = draft.variants[0]
+    inputs, outputs = _signals(interfaces[first.fmu])
+    for variant in draft.variants[1:]:
+        other_inputs, other_outputs = _signals(interfaces[variant.fmu])
+        for kind, mine, theirs in (("input", inputs, other_inputs), ("output", outputs, other_outputs)):
+            if set(mine) != set(theirs):
+                missing = [name for name in mine if name not in theirs]
+                extra = [name for name in theirs if name not in mine]
+                differences = "; ".join(
+                    part for part in (f"it lacks the {kind}s {', '.join(missing)}" if missing else "",
+                                      f"it has the {kind}s {', '.join(extra)} that rank 0 has not" if extra else "")
+                    if part)
+                raise check.error(variant.line, variant.key,
+                                  f"{variant.fmu_as_written} has other {kind}s than rank 0 "
+                                  f"({first.fmu_as_written}): {differences}; every variant of a component "
+                                  f"must have the same inputs and outputs, so that one wiring fits every rank")
+    settable = {variant.rank: _settable(interfaces[variant.fmu]) for variant in draft.variants}
+    for name, line in draft.parameter_lines.items():
+        if not any(name in names for names in settable.values()):
+            known = sorted({p.name for v in draft.variants for p in interfaces[v.fmu].parameters})
+            raise check.error(line, f"{draft.key}.parameters.{name}",
+                              f"no variant of {draft.name} has a parameter '{name}'{_closest(name, known)}; "
+                              f"its parameters are {', '.join(known) or 'none'}")
+    variants = []
+    for variant in draft.variants:
+        names = settable[variant.rank]
+        for name, line in variant.parameter_lines.items():
+            if name not in names:
+                known = [p.name for p in interfaces[variant.fmu].parameters]
+                raise check.error(line, f"{variant.key}.parameters.{name}",
+                                  f"{variant.fmu_as_written} has no parameter '{name}'{_closest(name, known)}; "
+                                  f"its parameters are {', '.join(known) or 'none'}")
+        values = {name: value for name, value in draft.parameters.items() if name in names}
+        values.update(variant.parameters)
+        for name, value in values.items():
+            line = variant.parameter_lines.get(name) or draft.parameter_lines.get(name)
+            key = variant.key if name in variant.parameters else draft.key
+            _check_value(check, names[name], value, line, f"{key}.parameters.{name}")
+        variants.append(Variant(variant.rank, variant.fmu, variant.fmu_as_written, values,
+                                interfaces[variant.fmu], variant.line))
+    return Component(draft.name, tuple(variants), inputs, outputs, draft.line)
+
+
+#: What each place that names a signal expects, said when it names the wrong kind.
+_ADVICE = {"connection": "a connection runs from a component output to a component input; swap its ends",
+           "inputs": "a system input drives component inputs",
+           "outputs": "a system output is one component output",
+           "hold": "only component inputs are held"}
+
+
+def _signal(check: _Validator, reference: tuple[str, str], kind: str, components: Mapping[str, Component],
+            line, key, role: str) -> str:
+    """``component.variable`` after checking that it is an ``kind`` ("input"
+    or "output") of the component; ``role`` is a key of :data:`_ADVICE`."""
+    name, variable = reference
+    component = components[name]
+    mine, other = ((component.inputs, component.outputs) if kind == "input"
+                   else (component.outputs, component.inputs))
+    text = f"{name}.{variable}"
+    if variable in mine:
+        return text
+    if variable in other:
+        opposite = "output" if kind == "input" else "input"
+        raise check.error(line, key, f"{text} is an {opposite} of {name}, not an {kind}; {_ADVICE[role]}")
+    raise check.error(line, key, f"{name} has no {kind} '{variable}'{_closest(variable, mine)}; its {kind}s are "
+                                 f"{', '.join(mine) or 'none'}")
+
+
+# --------------------------------------------------------------------------- loading
+
+def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathLike | None = None,
+                  build: bool = True, progress: Callable[[str], None] | None = None,
+                  source: str | None = None) -> WorkflowSpec:
+    """Read and validate a workflow, reading FMU interfaces but running no FMU.
+
+    Parameters
+    ----------
+    workflow : path-like or mapping
+        A workflow YAML file, or its content already parsed (a dict).
+    base : path-like, optional
+        The folder FMU paths are relative to. Default: the workflow file's
+        folder (the current folder for a dict).
+    build : bool, optional
+        Build example FMUs that are missing or stale from the Modelica source
+        beside them (:func:`fmu_moda.modelica.library.ensure_fmu`) before
+        reading them. Default True, so a fresh clone works.
+    progress : callable, optional
+        Receives the lines of any FMU build (default: stderr).
+    source : str, optional
+        How the workflow is named in messages; default its path.
+
+    Returns
+    -------
+    WorkflowSpec
+
+    Raises
+    ------
+    UserError
+        For the first problem found, in one line ``file:line: key: ...``.
+
+    Warns
+    -----
+    WorkflowWarning
+        For each component input that nothing drives and ``hold`` does not
+        list (also in :attr:`WorkflowSpec.warnings`).
+    """
+    if isinstance(workflow, Mapping):
+        label = source or "workflow"
+        folder = Path(base) if base is not None else Path.cwd()
+        data = workflow
+    else:
+        path = Path(workflow)
+        label = source or os.fspath(workflow)
+        folder = Path(base) if base is not None else path.parent
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise UserError(f"{label}: no such workflow file; check the path") from None
+        except (OSError, UnicodeDecodeError) as problem:
+            raise UserError(f"{label}: cannot read the workflow ({problem})") from None
+        data = parse_yaml(text, label)
+    check = _Validator(label, folder)
+    if data is None:
+        raise check.error(None, "workflow", "the file is empty; write the system, components, inputs, "
+                                            "outputs and criteria")
+    data = check.mapping(data, 1, "workflow", "a mapping of the keys system, components, inputs, outputs, criteria")
+
+    # 1. Everything the YAML says, without any FMU.
+    check.keys(data, TOP_LEVEL_KEYS, "", required=REQUIRED_KEYS)
+    at = lambda key: _key_line(data, key)
+    system = check.text(data["system"], at("system"), "system", "the system's name")
+    description = data.get("description") or ""
+    if not isinstance(description, str):
+        raise check.error(at("description"), "description", f"must be a text, not {_kind(description)}")
+    algorithm = data.get("algorithm", "io-moda")
+    if algorithm not in ALGORITHMS:
+        raise check.error(at("algorithm"), "algorithm",
+                          f"{_kind(algorithm)} is not an algorithm{_closest(algorithm, ALGORITHMS)}; "
+                          f"use {' or '.join(ALGORITHMS)}")
+    criteria, froi_as_written = _criteria(check, data["criteria"], at("criteria"))
+    options = _options(check, data.get("options"), at("options"), algorithm)
+    drafts = _components(check, data["components"], at("components"))
+    by_name = {draft.name: draft for draft in drafts}
+    connections = _connections(check, data.get("connections"), at("connections"), by_name)
+    inputs = _inputs(check, data["inputs"], at("inputs"), by_name)
+    outputs = _outputs(check, data["outputs"], at("outputs"), by_name)
+    hold = _hold(check, data.get("hold"), at("hold"), by_name)
+
+    # 2. The FMUs' interfaces, read from their model descriptions.
+    interfaces = _interfaces(check, drafts, build, progress)
+    components = {draft.name: _resolve_component(check, draft, interfaces) for draft in drafts}
+
+    # 3. The wiring against the interfaces: each input driven at most once.
+    driven: dict[str, str] = {}
+
+    def drive(target: str, by: str, line, key):
+        if target in driven:
+            raise check.error(line, key, f"{target} is already driven by {driven[target]}; drive each component "
+                                         "input from one source")
+        driven[target] = by
+
+    resolved_connections = []
+    for source_ref, target_ref, line, key in connections:
+        source_signal = _signal(check, source_ref, "output", components, line, key, "connection")
+        target_signal = _signal(check, target_ref, "input", components, line, key, "connection")
+        drive(target_signal, f"the connection at line {line}" if line else source_signal, line, key)
+        resolved_connections.append(Connection(source_signal, target_signal, line))
+    resolved_inputs = {}
+    for name, targets in inputs.items():
+        signals = []
+        for reference, line in targets:
+            signal = _signal(check, reference, "input", components, line, f"inputs.{name}", "inputs")
+            drive(signal, f"system input {name}", line, f"inputs.{name}")
+            signals.append(signal)
+        resolved_inputs[name] = tuple(signals)
+    resolved_outputs = {name: _signal(check, reference, "output", components, line, f"outputs.{name}", "outputs")
+                        for name, (reference, line) in outputs.items()}
+    held = []
+    for i, (reference, line) in enumerate(hold):
+        signal = _signal(check, reference, "input", components, line, f"hold[{i}]", "hold")
+        if signal in driven:
+            raise check.error(line, f"hold[{i}]", f"{signal} is driven by {driven[signal]}, so it cannot be "
+                                                  "held; remove it from hold or from what drives it")
+        if signal in held:
+            raise check.error(line, f"hold[{i}]", f"{signal} is listed twice; list it once")
+        held.append(signal)
+
+    # 4. Undriven inputs are held at their operating point; say so unless meant.
+    undriven = []
+    for draft, component in zip(drafts, components.values()):
+        for variable in component.inputs:
+            signal = f"{component.name}.{variable}"
+            if signal in driven:
+                continue
+            undriven.append(signal)
+            if signal not in held:
+                check.warn(component.line, draft.key,
+                           f"input {signal} is driven by nothing, so it is held at its operating point "
+                           "(zero perturbation); connect it, or list it under 'hold' if that is meant")
+    for message in check.warnings:
+        warnings.warn(message, WorkflowWarning, stacklevel=2)
+
+    return WorkflowSpec(source=label, system=system, description=description.strip(),
+                        components=tuple(components.values()), connections=tuple(resolved_connections),
+                        inputs=resolved_inputs, outputs=resolved_outputs, hold=tuple(held),
+                        undriven=tuple(undriven), criteria=criteria, froi_as_written=froi_as_written,
+                        algorithm=algorithm, options=options, warnings=tuple(check.warnings))

@@ -1,0 +1,227 @@
+"""From workflow files to deduced models (fmu_moda.deduction): the shipped
+workflows run on FMUs exported from the example Modelica sources, linearised
+and assembled, reproduce the paper; the FMU-based models match the
+hand-derived oracles of ``quarter_car_models``."""
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fmu_moda.deduction as deduction_module
+from fmu_moda.controllability import NotHurwitz
+from fmu_moda.deduction import deduce_workflow
+from fmu_moda.errors import UserError
+from fmu_moda.fmu import cache
+from fmu_moda.linear_model import LinearModel
+from fmu_moda.workflow import load_workflow
+from quarter_car_models import fig1_system, quarter_car, quarter_car_interconnection
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+QUARTER_CAR = ["Tire", "Suspension", "Seat", "LowerBody", "UpperBody"]
+
+# The paper's results (Section 4.2), ranks in the order above.
+PAPER = {
+    "quarter_car_tire_deflection.yaml": [1, 1, 0, 0, 0],
+    "quarter_car_head_acceleration.yaml": [1, 1, 1, 1, 1],
+    "quarter_car_both_outputs.yaml": [1, 1, 1, 1, 1],
+    "quarter_car_extended_moda.yaml": [1, 2, 1, 1, 1],
+}
+
+
+@pytest.fixture(scope="module")
+def project(example_library, tmp_path_factory) -> Path:
+    """The repository's layout with built FMUs: ``fmus/`` beside ``workflows/``,
+    and a linearisation cache of its own."""
+    root = tmp_path_factory.mktemp("project")
+    shutil.copytree(example_library, root / "fmus")
+    shutil.copytree(REPOSITORY / "workflows", root / "workflows")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(cache.ENVIRONMENT_VARIABLE, str(root / "cache"))
+        cache.clear_memory()
+        yield root
+    cache.clear_memory()
+
+
+@pytest.fixture(scope="module")
+def deduced(project):
+    """``deduced(name, order)``: the deduction of a shipped workflow, computed once."""
+    done = {}
+
+    def deduced(name, order="forward"):
+        if (name, order) not in done:
+            spec = load_workflow(project / "workflows" / name)
+            spec = dataclasses.replace(spec, options=dataclasses.replace(spec.options, order=order))
+            done[name, order] = deduce_workflow(spec, progress=lambda line: None)
+        return done[name, order]
+
+    return deduced
+
+
+def ranks_of(deduction):
+    return [deduction.ranks[name] for name in QUARTER_CAR]
+
+
+def same_model(model: LinearModel, oracle: LinearModel):
+    """Compare two models whose states may be listed in another order."""
+    assert sorted(model.states) == sorted(oracle.states)
+    assert (model.inputs, model.outputs) == (oracle.inputs, oracle.outputs)
+    order = [model.states.index(name) for name in oracle.states]
+    A, B, C = model.A[np.ix_(order, order)], model.B[order], model.C[:, order]
+    for ours, theirs in ((A, oracle.A), (B, oracle.B), (C, oracle.C), (model.D, oracle.D)):
+        # The exporter's directional derivatives are exact symbolic Jacobians:
+        # the FMU and the oracle differ by rounding only, amplified a little by
+        # solving the rigid variants' loops (masses over 1e5 N/m stiffnesses).
+        scale = max(np.abs(theirs).max(initial=0.0), 1.0)
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-10 * scale)
+
+
+# --------------------------------------------------------------------------- the paper's results
+
+@pytest.mark.parametrize("order", ["forward", "reverse"])
+@pytest.mark.parametrize("name", PAPER)
+def test_workflows_reproduce_the_paper(deduced, name, order):
+    result = deduced(name, order)
+    expected = PAPER[name]
+    assert ranks_of(result) == expected
+    outputs = len(result.spec.outputs)
+    assert result.model.shape == (2 * sum(expected), 1, outputs)
+    assert result.model is result.result.model
+
+
+def test_tire_deflection_progression_matches_section_4_2_1(deduced):
+    trace = deduced("quarter_car_tire_deflection.yaml").result.trace
+    stage1 = [iteration for iteration in trace if iteration.stage == 1]
+    stage2 = [iteration for iteration in trace if iteration.stage == 2]
+    passing = lambda iteration: [c.component for c in iteration.candidates if c.passed]
+    # Iteration 1: only the Tire candidate passes the c/o check.
+    assert [c.component for c in stage1[0].candidates] == QUARTER_CAR
+    assert passing(stage1[0]) == ["Tire"] and stage1[0].chosen == "Tire"
+    # Iteration 2: only the Suspension candidate passes.
+    assert [c.component for c in stage1[1].candidates] == QUARTER_CAR[1:]
+    assert passing(stage1[1]) == ["Suspension"] and stage1[1].chosen == "Suspension"
+    # Iteration 3: none passes, and stage 1 ends.
+    assert len(stage1) == 3 and passing(stage1[2]) == [] and stage1[2].chosen is None
+    assert "stage 1 ends" in stage1[2].outcome
+    # Stage 2 adds nothing.
+    assert len(stage2) == 1 and stage2[0].chosen is None and "converged" in stage2[0].outcome
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_reverse_order_needs_fewer_balanced_realizations(deduced, name):
+    forward = deduced(name).result.counters
+    reverse = deduced(name, "reverse").result.counters
+    if name == "quarter_car_extended_moda.yaml":  # no c/o check at all
+        assert forward.balanced_realizations == reverse.balanced_realizations == 0
+    elif name == "quarter_car_tire_deflection.yaml":
+        # In iteration 2 the only passing candidate has the largest rho and in
+        # iteration 3 none passes, so the reverse order checks every candidate
+        # there too: no saving, and no extra cost.
+        assert reverse.balanced_realizations == forward.balanced_realizations
+        assert reverse.co_checks < forward.co_checks
+    else:
+        assert reverse.balanced_realizations < forward.balanced_realizations
+
+
+def test_fig1_with_a_rigid_coupling_drops_subsystem_two(deduced):
+    result = deduced("fig1_rigid_coupling.yaml")
+    assert result.ranks == {"Subsystem1": 1, "Coupling": 0, "Subsystem2": 0}
+    assert result.model.states == ("Subsystem1.delta", "Subsystem1.v")
+    # The full model holds subsystem two with its own parameters (k2 = 250,
+    # c2 = 3, m3 = 1.5 from the same FMU as subsystem one), as in the oracle.
+    for model, ranks in ((result.full_model, 1), (result.model, 0)):
+        oracle = fig1_system({"Subsystem1": 1, "Coupling": 0, "Subsystem2": ranks})
+        same_model(model, LinearModel(oracle.A, oracle.B, oracle.C[:1], oracle.D[:1], oracle.states,
+                                      oracle.inputs, ["v1"]))
+
+
+# --------------------------------------------------------------------------- the models against the oracles
+
+def test_full_fmu_model_matches_the_analytic_assembly(deduced):
+    result = deduced("quarter_car_both_outputs.yaml")
+    wiring = quarter_car_interconnection(("tire_deflection", "head_acceleration"))
+    oracle = quarter_car({"Tire": 1, "Suspension": 2, "Seat": 1, "LowerBody": 1, "UpperBody": 1}, wiring)
+    assert result.full_model.shape == (12, 1, 2)
+    same_model(result.full_model, oracle)
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_deduced_fmu_models_match_the_analytic_assembly(deduced, name):
+    result = deduced(name)
+    wiring = quarter_car_interconnection(tuple(result.spec.outputs))
+    same_model(result.model, quarter_car(result.ranks, wiring))
+
+
+# --------------------------------------------------------------------------- the pipeline
+
+def test_each_distinct_fmu_and_parameters_is_linearised_once(project, monkeypatch):
+    calls = []
+    real = deduction_module.linearize
+
+    def counted(path, parameters=None, *args, **kwargs):
+        calls.append((Path(path).name, dict(parameters or {})))
+        return real(path, parameters, *args, **kwargs)
+
+    monkeypatch.setattr(deduction_module, "linearize", counted)
+    spec = load_workflow(project / "workflows" / "fig1_rigid_coupling.yaml")
+    result = deduce_workflow(spec, progress=lambda line: None)
+    assert len(calls) == len(set(map(repr, calls))) == 5  # two subsystems x two ranks, and the coupling
+    assert len(result.linearizations) == 5
+    # Two subsystems with the same parameters share their linearisations.
+    one = spec.component("Subsystem1")
+    twins = dataclasses.replace(spec, components=(one, spec.components[1],
+                                                  dataclasses.replace(one, name="Subsystem2")))
+    calls.clear()
+    shared = deduce_workflow(twins, progress=lambda line: None)
+    assert len(calls) == 3
+    assert {item.variants for item in shared.linearizations} == {
+        (("Subsystem1", 0), ("Subsystem2", 0)), (("Subsystem1", 1), ("Subsystem2", 1)), (("Coupling", 0),)}
+    assert shared.component_models["Subsystem1"][1] is shared.component_models["Subsystem2"][1]
+
+
+def test_component_models_and_stats_are_returned(deduced):
+    result = deduced("quarter_car_tire_deflection.yaml")
+    assert [len(result.component_models[name]) for name in QUARTER_CAR] == [2, 3, 2, 2, 2]
+    assert [m.shape[0] for m in result.component_models["Suspension"]] == [0, 2, 4]
+    assert all(item.stats.method == "directional derivatives" for item in result.linearizations)
+    assert result.variant("Suspension").fmu.name == "SuspensionR1.fmu"
+    assert result.full_model.shape == (12, 1, 1)
+    data = json.loads(json.dumps(result.to_dict()))
+    assert data["result"]["ranks"] == result.ranks
+
+
+def test_progress_goes_to_the_callback(project, capsys):
+    lines = []
+    deduce_workflow(project / "workflows" / "fig1_rigid_coupling.yaml", progress=lines.append)
+    assert capsys.readouterr().err == ""
+    assert [line.split("]")[0] for line in lines[:5]] == [f"[{k}/5" for k in range(1, 6)]
+    assert "linearised OscillatorR1.fmu for Subsystem1 rank 1" in lines[1]
+    assert lines[-2].startswith("deducing with IO-MODA")
+    assert lines[-1].startswith("deduced ranks Subsystem1=1 Coupling=0 Subsystem2=0")
+
+
+def test_a_bad_workflow_fails_before_any_linearisation(project, monkeypatch, tmp_path):
+    monkeypatch.setattr(deduction_module, "linearize", lambda *a, **k: pytest.fail("linearised"))
+    text = (project / "workflows" / "fig1_rigid_coupling.yaml").read_text()
+    path = tmp_path / "bad.yaml"
+    path.write_text(text.replace("v1: Subsystem1.v", "v1: Subsystem1.velocity"))
+    with pytest.raises(UserError, match=r"bad\.yaml:\d+: outputs\.v1: Subsystem1 has no output 'velocity'"):
+        deduce_workflow(path, base=project / "workflows", progress=lambda line: None)
+
+
+def test_an_unstable_system_is_a_user_error_naming_the_candidate(project):
+    data = load_workflow(project / "workflows" / "fig1_rigid_coupling.yaml").to_dict()
+    workflow = {"system": "unstable", "criteria": {"froi": 100, "alpha": 0.1, "epsilon": 0.12},
+                "components": [{"name": c["name"], "variants": [{"fmu": v["fmu"], "parameters": v["parameters"]}
+                                                               for v in c["variants"]]}
+                               for c in data["components"]],
+                "connections": data["connections"], "inputs": data["inputs"], "outputs": data["outputs"],
+                "hold": data["hold"]}
+    workflow["components"][0]["variants"][1]["parameters"]["c"] = -4.0  # negative damping
+    with pytest.raises(NotHurwitz) as raised:
+        deduce_workflow(workflow, base=project / "workflows", progress=lambda line: None)
+    assert isinstance(raised.value, UserError)
+    assert "Subsystem1=1, Coupling=0, Subsystem2=0: A is not Hurwitz" in str(raised.value)

@@ -1,0 +1,378 @@
+"""Workflow files (fmu_moda.workflow): the paper's workflows as shipped, and
+every kind of bad workflow, each a one-line error naming file, line and key."""
+
+import json
+import math
+import shutil
+import warnings
+from pathlib import Path
+
+import pytest
+
+from fmu_moda.engine import Options
+from fmu_moda.errors import UserError
+from fmu_moda.modelica import library
+from fmu_moda.workflow import WorkflowWarning, load_workflow, parse_yaml
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+WORKFLOWS = REPOSITORY / "workflows"
+QUARTER_CAR = ["Tire", "Suspension", "Seat", "LowerBody", "UpperBody"]
+
+
+@pytest.fixture(scope="module")
+def project(example_library, tmp_path_factory) -> Path:
+    """A folder laid out as the repository: ``fmus/`` (built) beside ``workflows/``."""
+    root = tmp_path_factory.mktemp("project")
+    shutil.copytree(example_library, root / "fmus")
+    shutil.copytree(WORKFLOWS, root / "workflows")
+    return root
+
+
+def shipped(project, name, **keywords):
+    return load_workflow(project / "workflows" / name, **keywords)
+
+
+# --------------------------------------------------------------------------- the shipped workflows
+
+PAPER_WORKFLOWS = {
+    "quarter_car_tire_deflection.yaml": ("io-moda", {"tire_deflection": "Tire.deflection"}),
+    "quarter_car_head_acceleration.yaml": ("io-moda", {"head_acceleration": "UpperBody.a"}),
+    "quarter_car_both_outputs.yaml": ("io-moda", {"tire_deflection": "Tire.deflection",
+                                                   "head_acceleration": "UpperBody.a"}),
+    "quarter_car_extended_moda.yaml": ("extended-moda", {"head_acceleration": "UpperBody.a"}),
+}
+
+
+@pytest.mark.parametrize("name", PAPER_WORKFLOWS)
+def test_paper_workflows_describe_the_quarter_car(project, name):
+    algorithm, outputs = PAPER_WORKFLOWS[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the held inputs are declared: no warning
+        spec = shipped(project, name)
+    assert spec.warnings == ()
+    assert [c.name for c in spec.components] == QUARTER_CAR
+    assert [c.max_rank for c in spec.components] == [1, 2, 1, 1, 1]
+    assert (spec.criteria.froi, spec.criteria.alpha, spec.criteria.epsilon) == (100.0, 0.1, 0.12)
+    assert spec.algorithm == algorithm and spec.options.co_check == (algorithm == "io-moda")
+    assert spec.inputs == {"road_velocity": ("Tire.v_base",)} and spec.outputs == outputs
+    assert spec.hold == spec.undriven == ("Tire.a_base", "UpperBody.F_top")
+    assert len(spec.connections) == 12
+    suspension = spec.component("Suspension")
+    assert [v.fmu.name for v in suspension.variants] == ["SuspensionR0.fmu", "SuspensionR1.fmu", "SuspensionR2.fmu"]
+    assert all(v.fmu.parent == project / "fmus" / "quarter_car" for v in suspension.variants)
+    assert suspension.inputs == ("v_base", "a_base", "F_top")
+    assert set(spec.component("Tire").outputs) == {"v", "a", "F_base", "deflection"}
+    json.dumps(spec.to_dict())  # ready for a report
+
+
+def test_fig1_workflow_serves_two_components_from_one_fmu(project):
+    spec = shipped(project, "fig1_rigid_coupling.yaml")
+    one, coupling, two = spec.components
+    assert [v.fmu for v in one.variants] == [v.fmu for v in two.variants]
+    # Component parameters reach each variant that has them: the rigid
+    # variant has only the mass.
+    assert one.variants[0].parameters == {"m": 1}
+    assert one.variants[1].parameters == {"k": 400, "c": 4, "m": 1}
+    assert two.variants[0].parameters == {"m": 1.5}
+    assert two.variants[1].parameters == {"k": 250, "c": 3, "m": 1.5}
+    assert coupling.max_rank == 0 and coupling.variants[0].parameters == {"m_2": 2}
+    assert coupling.inputs == ("v_base", "a_base", "F_top_1", "F_top_2")
+    assert spec.inputs == {"F": ("Subsystem1.F_top",)} and spec.outputs == {"v1": "Subsystem1.v"}
+    assert spec.warnings == ()
+
+
+def test_both_connection_forms_and_a_dict_with_a_base_folder(project):
+    spec = shipped(project, "fig1_rigid_coupling.yaml")
+    as_dict = {
+        "system": "Fig. 1", "criteria": {"froi": 100, "alpha": 0.1, "epsilon": 0.12},
+        "components": [{"name": c.name, "variants": [{"fmu": v.fmu_as_written, "parameters": v.parameters}
+                                                     for v in c.variants]} for c in spec.components],
+        "connections": [{"from": c.source, "to": c.target} if k % 2 else f"{c.source} -> {c.target}"
+                        for k, c in enumerate(spec.connections)],
+        "inputs": {"F": ["Subsystem1.F_top"]}, "outputs": {"v1": "Subsystem1.v"}, "hold": list(spec.hold)}
+    again = load_workflow(as_dict, base=project / "workflows")
+    assert [(c.source, c.target) for c in again.connections] == [(c.source, c.target) for c in spec.connections]
+    assert again.interconnection().connections == spec.interconnection().connections
+    assert [v.parameters for c in again.components for v in c.variants] == \
+        [v.parameters for c in spec.components for v in c.variants]
+    assert again.source == "workflow"
+
+
+# --------------------------------------------------------------------------- a small valid workflow and its edits
+
+BASE = """\
+system: two bodies
+criteria:
+  froi: 100
+  alpha: 0.1
+  epsilon: 0.12
+components:
+  - name: Tire
+    variants:
+      - fmu: ../fmus/quarter_car/TireR0.fmu
+      - fmu: ../fmus/quarter_car/TireR1.fmu
+        parameters: {k_t: 185549}
+  - name: Suspension
+    parameters: {m_s: 420.28, k_s: 15555}
+    variants:
+      - ../fmus/quarter_car/SuspensionR0.fmu
+      - ../fmus/quarter_car/SuspensionR1.fmu
+connections:
+  - Tire.v -> Suspension.v_base
+  - Tire.a -> Suspension.a_base
+  - {from: Suspension.F_base, to: Tire.F_top}
+inputs:
+  road_velocity: Tire.v_base
+outputs:
+  tire_deflection: Tire.deflection
+hold: [Tire.a_base, Suspension.F_top]
+"""
+
+
+def edited(old: str, new: str) -> tuple[str, int]:
+    """BASE with ``old`` replaced by ``new``, and the line where ``new`` starts."""
+    assert BASE.count(old) == 1, old
+    text = BASE.replace(old, new)
+    return text, BASE[:BASE.index(old)].count("\n") + 1 + new[:len(new) - len(new.lstrip("\n"))].count("\n")
+
+
+@pytest.fixture
+def load(project, tmp_path):
+    """Load a workflow text written to a file of its own; FMU paths as in ``workflows/``."""
+    def load(text, **keywords):
+        path = tmp_path / "workflow.yaml"
+        path.write_text(text)
+        return load_workflow(path, base=project / "workflows", **keywords)
+    load.path = tmp_path / "workflow.yaml"
+    return load
+
+
+def test_the_base_workflow_is_valid(load):
+    spec = load(BASE)
+    tire, suspension = spec.components
+    assert tire.variants[1].parameters == {"k_t": 185549}
+    # The component's parameters go to each variant that has them.
+    assert suspension.variants[0].parameters == {"m_s": 420.28}
+    assert suspension.variants[1].parameters == {"m_s": 420.28, "k_s": 15555}
+    assert spec.options == Options()
+
+
+def test_variant_parameters_override_the_components(load):
+    text, _ = edited("      - ../fmus/quarter_car/SuspensionR1.fmu\n",
+                     "      - fmu: ../fmus/quarter_car/SuspensionR1.fmu\n        parameters: {m_s: 400}\n")
+    suspension = load(text).components[1]
+    assert suspension.variants[0].parameters == {"m_s": 420.28}
+    assert suspension.variants[1].parameters == {"m_s": 400, "k_s": 15555}
+
+
+def test_froi_in_hertz_is_converted_to_rad_per_s(load):
+    text, _ = edited("  froi: 100\n", "  froi: {value: 15.9, unit: Hz}\n")
+    spec = load(text)
+    assert spec.criteria.froi == pytest.approx(2 * math.pi * 15.9, rel=1e-15)  # one multiplication
+    assert spec.froi_as_written == (15.9, "Hz")
+
+
+def test_options_reach_the_engine(load):
+    text = BASE + "algorithm: extended-moda\noptions:\n  order: reverse\n  cse_change: absolute\n"
+    spec = load(text)
+    assert spec.options == Options(co_check=False, order="reverse", cse_change="absolute")
+
+
+def test_an_undriven_input_is_held_with_a_warning(load):
+    text, line = edited("hold: [Tire.a_base, Suspension.F_top]\n", "hold: [Tire.a_base]\n")
+    with pytest.warns(WorkflowWarning) as caught:
+        spec = load(text)
+    (message,) = spec.warnings
+    assert [str(w.message) for w in caught] == [message]
+    suspension_line = BASE.splitlines().index("  - name: Suspension") + 1
+    assert message.startswith(f"{load.path}:{suspension_line}: components[1] (Suspension): ")
+    assert "input Suspension.F_top is driven by nothing, so it is held at its operating point" in message
+    assert "list it under 'hold'" in message
+    assert spec.undriven == ("Tire.a_base", "Suspension.F_top") and spec.hold == ("Tire.a_base",)
+
+
+# Each case: the edit, the key, and what the message must say. The line is
+# where the edit starts unless given.
+ERRORS = {
+    "unknown component": (
+        ("  - Tire.v -> Suspension.v_base\n", "  - Tire.v -> Suspenssion.v_base\n"),
+        "connections[0]", ["names no component 'Suspenssion'", "did you mean Suspension?"]),
+    "unknown variable": (
+        ("  - Tire.a -> Suspension.a_base\n", "  - Tire.acc -> Suspension.a_base\n"),
+        "connections[1]", ["Tire has no output 'acc'", "did you mean a?", "its outputs are v, a, F_base, deflection"]),
+    "unknown system output variable": (
+        ("  tire_deflection: Tire.deflection\n", "  tire_deflection: Tire.deflexion\n"),
+        "outputs.tire_deflection", ["Tire has no output 'deflexion'", "did you mean deflection?"]),
+    "connection into an output": (
+        ("  - Tire.v -> Suspension.v_base\n", "  - Tire.v -> Suspension.v\n"),
+        "connections[0]", ["Suspension.v is an output of Suspension, not an input",
+                           "a connection runs from a component output to a component input"]),
+    "connection from an input": (
+        ("  - Tire.v -> Suspension.v_base\n", "  - Tire.v_base -> Suspension.v_base\n"),
+        "connections[0]", ["Tire.v_base is an input of Tire, not an output"]),
+    "system output that is an input": (
+        ("  tire_deflection: Tire.deflection\n", "  tire_deflection: Tire.F_top\n"),
+        "outputs.tire_deflection", ["Tire.F_top is an input of Tire, not an output"]),
+    "system input driving an output": (
+        ("  road_velocity: Tire.v_base\n", "  road_velocity: Tire.v\n"),
+        "inputs.road_velocity", ["Tire.v is an output of Tire, not an input"]),
+    "input driven twice": (
+        ("  road_velocity: Tire.v_base\n", "  road_velocity: [Tire.v_base, Suspension.v_base]\n"),
+        "inputs.road_velocity", ["Suspension.v_base is already driven by the connection at line 18"]),
+    "held input that is driven": (
+        ("hold: [Tire.a_base, Suspension.F_top]\n", "hold: [Tire.a_base, Suspension.F_top, Tire.F_top]\n"),
+        "hold[2]", ["Tire.F_top is driven by", "cannot be held"]),
+    "variant interfaces differ": (
+        ("      - fmu: ../fmus/quarter_car/TireR1.fmu\n        parameters: {k_t: 185549}\n",
+         "      - fmu: ../fmus/quarter_car/SuspensionR1.fmu\n"),
+        "components[0] (Tire).variants[1]",
+        ["SuspensionR1.fmu has other outputs than rank 0 (../fmus/quarter_car/TireR0.fmu)",
+         "it lacks the outputs deflection", "every variant of a component must have the same inputs and outputs"]),
+    "unknown variant parameter": (
+        ("        parameters: {k_t: 185549}\n", "        parameters: {k_tire: 185549}\n"),
+        "components[0] (Tire).variants[1].parameters.k_tire",
+        ["has no parameter 'k_tire'", "did you mean k_t?", "its parameters are k_t, c_t, m_us"]),
+    "unknown component parameter": (
+        ("    parameters: {m_s: 420.28, k_s: 15555}\n", "    parameters: {m_s: 420.28, k_spring: 15555}\n"),
+        "components[1] (Suspension).parameters.k_spring", ["no variant of Suspension has a parameter 'k_spring'"]),
+    "parameter of the wrong type": (
+        ("        parameters: {k_t: 185549}\n", "        parameters: {k_t: stiff}\n"),
+        "components[0] (Tire).variants[1].parameters.k_t",
+        ["is a Real parameter of the FMU; give a number, not the text 'stiff'"]),
+    "parameters not a mapping": (
+        ("        parameters: {k_t: 185549}\n", "        parameters: [k_t, 185549]\n"),
+        "components[0] (Tire).variants[1].parameters", ["must be a mapping of parameter names to values, not a list"]),
+    "missing FMU": (
+        ("      - fmu: ../fmus/quarter_car/TireR1.fmu\n", "      - fmu: ../fmus/quarter_car/TireR2.fmu\n"),
+        "components[0] (Tire).variants[1].fmu",
+        ["no FMU at ../fmus/quarter_car/TireR2.fmu", "did you mean", "the path is relative to the workflow file"]),
+    "alpha not a number": (("  alpha: 0.1\n", "  alpha: small\n"), "criteria.alpha",
+                           ["must be a number, not the text 'small'"]),
+    "inputs not a mapping": (
+        ("inputs:\n  road_velocity: Tire.v_base\n", "inputs: [Tire.v_base]\n"),
+        "inputs", ["must be a mapping of system input names to the component inputs they drive, not a list"]),
+    "system name not a text": (("system: two bodies\n", "system: 42\n"), "system",
+                               ["must be the system's name, not the number 42"]),
+    "variants not a list": (
+        ("    variants:\n      - ../fmus/quarter_car/SuspensionR0.fmu\n      - ../fmus/quarter_car/SuspensionR1.fmu\n",
+         "    variants: ../fmus/quarter_car/SuspensionR0.fmu\n"),
+        "components[1] (Suspension).variants", ["must be a list of variants, rank 0 first"]),
+    "connection without an arrow": (
+        ("  - Tire.v -> Suspension.v_base\n", "  - Tire.v to Suspension.v_base\n"),
+        "connections[0]", ["must read 'component.output -> component.input'"]),
+    "froi zero": (("  froi: 100\n", "  froi: 0\n"), "criteria.froi", ["must be greater than 0"]),
+    "froi negative in Hz": (("  froi: 100\n", "  froi: {value: -2, unit: Hz}\n"), "criteria.froi",
+                            ["must be greater than 0"]),
+    "froi unit": (("  froi: 100\n", "  froi: {value: 2, unit: rpm}\n"), "criteria.froi.unit",
+                  ["unknown unit 'rpm'; write rad/s or Hz"]),
+    "epsilon zero": (("  epsilon: 0.12\n", "  epsilon: 0\n"), "criteria.epsilon", ["must be in (0, 1]"]),
+    "epsilon above one": (("  epsilon: 0.12\n", "  epsilon: 1.5\n"), "criteria.epsilon", ["must be in (0, 1]"]),
+    "alpha zero": (("  alpha: 0.1\n", "  alpha: 0\n"), "criteria.alpha", ["must be greater than 0"]),
+    "alpha negative": (("  alpha: 0.1\n", "  alpha: -0.1\n"), "criteria.alpha", ["must be greater than 0"]),
+    "missing criterion": (("criteria:\n  froi: 100\n  alpha: 0.1\n", "criteria:\n  froi: 100\n"), "criteria",
+                          ["the key 'alpha' is missing"]),
+    "unknown algorithm": (("criteria:\n", "algorithm: moda\ncriteria:\n"), "algorithm",
+                          ["the text 'moda' is not an algorithm", "use io-moda or extended-moda"]),
+    "unknown order": (("criteria:\n", "options: {order: backward}\ncriteria:\n"),
+                      "options.order", ["'backward' is not one of forward, reverse"]),
+    "unknown option": (("criteria:\n", "options: {ordr: reverse}\ncriteria:\n"),
+                       "options.ordr", ["unknown option; did you mean order?"]),
+    "c/o check as an option": (("criteria:\n", "options: {co_check: false}\ncriteria:\n"),
+                               "options.co_check", ["write 'algorithm: extended-moda'"]),
+    "option of the wrong type": (("criteria:\n", "options: {update_cses: 1}\ncriteria:\n"),
+                                 "options.update_cses", ["must be true or false"]),
+    "unknown top-level key": (("hold:", "hodl:"), "hodl", ["unknown key; did you mean hold?"]),
+    "misspelt required key": (("criteria:\n", "critera:\n"), "critera", ["unknown key; did you mean criteria?"]),
+    "duplicate component": (("  - name: Suspension\n", "  - name: Tire\n"), "components[1].name",
+                            ["component 'Tire' is already defined at line 7"]),
+    "component name with a dot": (("  - name: Suspension\n", "  - name: Sus.pension\n"), "components[1].name",
+                                  ["is not a usable component name"]),
+}
+
+
+@pytest.mark.parametrize("case", ERRORS)
+def test_errors_name_file_line_and_key(load, case):
+    (old, new), key, fragments = ERRORS[case]
+    text, line = edited(old, new)
+    with pytest.raises(UserError) as raised:
+        load(text)
+    message = str(raised.value)
+    assert "\n" not in message
+    assert message.startswith(f"{load.path}:{line}: {key}: "), message
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+def test_yaml_syntax_errors_give_their_line(load):
+    text, line = edited("  alpha: 0.1\n", "  alpha: 0.1: 2\n")
+    with pytest.raises(UserError) as raised:
+        load(text)
+    assert str(raised.value).startswith(f"{load.path}:{line}: YAML syntax error: mapping values are not "
+                                        "allowed here")
+    # An unclosed quote is noticed at the end of the file; the message says
+    # where it opened.
+    text, line = edited("  alpha: 0.1\n", '  alpha: "0.1\n')
+    with pytest.raises(UserError, match=f"quoted scalar that starts at line {line}\\)"):
+        load(text)
+
+
+def test_duplicate_keys_are_refused(load):
+    text, line = edited("  alpha: 0.1\n", "  alpha: 0.1\n  alpha: 0.2\n")
+    with pytest.raises(UserError, match=f"^{load.path}:{line + 1}: key 'alpha' appears twice"):
+        load(text)
+
+
+def test_empty_file_and_missing_key(load):
+    with pytest.raises(UserError, match=r"workflow\.yaml: workflow: the file is empty"):
+        load("# nothing yet\n")
+    text, _ = edited("outputs:\n  tire_deflection: Tire.deflection\n", "")
+    with pytest.raises(UserError, match=r"workflow\.yaml:1: workflow: the key 'outputs' is missing; add it"):
+        load(text)
+
+
+def test_missing_workflow_file(tmp_path):
+    with pytest.raises(UserError, match="no such workflow file"):
+        load_workflow(tmp_path / "absent.yaml")
+
+
+def test_yaml_tags_that_build_objects_are_refused(load):
+    # The safe loader builds no Python objects from tags.
+    with pytest.raises(UserError, match="YAML syntax error"):
+        load(BASE.replace("system: two bodies", "system: !!python/object/apply:os.system ['true']"))
+
+
+def test_parse_yaml_records_lines():
+    data = parse_yaml("a:\n  b: 1\n  c:\n    - x\n    - y\n", "t.yaml")
+    assert data.key_lines == {"a": 1} and data["a"].key_lines == {"b": 2, "c": 3}
+    assert data["a"]["c"].item_lines == [4, 5] and data["a"]["c"] == ["x", "y"]
+
+
+def test_validation_runs_no_fmu(load, monkeypatch):
+    # Interfaces come from the model descriptions alone: no FMU is instantiated.
+    from fmu_moda.fmu import instance
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("an FMU was instantiated during validation")
+
+    monkeypatch.setattr(instance.ModelExchangeInstance, "__init__", refuse)
+    assert len(load(BASE).components) == 2
+
+
+def test_a_missing_example_fmu_is_built_from_its_source(tmp_path):
+    # A fresh clone has the Modelica sources but no FMUs.
+    (tmp_path / "fmus" / "fig1").mkdir(parents=True)
+    shutil.copy(REPOSITORY / "fmus" / "fig1" / "Coupling.mo", tmp_path / "fmus" / "fig1")
+    (tmp_path / "workflows").mkdir()
+    path = tmp_path / "workflows" / "support.yaml"
+    path.write_text("system: support\ncriteria: {froi: 10, alpha: 0.1, epsilon: 0.1}\n"
+                    "components:\n  - name: Support\n    variants: [../fmus/fig1/CouplingR0.fmu]\n"
+                    "inputs: {ground: Support.v_base}\noutputs: {force: Support.F_base}\n"
+                    "hold: [Support.a_base, Support.F_top_1, Support.F_top_2]\n")
+    lines = []
+    with pytest.raises(UserError, match="no FMU at"):
+        load_workflow(path, build=False)
+    spec = load_workflow(path, progress=lines.append)
+    assert (tmp_path / "fmus" / "fig1" / "CouplingR0.fmu").is_file()
+    assert any("CouplingR0" in line and "built" in line for line in lines)
+    assert spec.component("Support").outputs == ("v", "a", "F_base")
+    assert library.STAMP_FILE in {p.name for p in (tmp_path / "fmus" / "fig1").iterdir()}
