@@ -24,16 +24,6 @@
 #include "fmi2Functions.h"
 #include "model_runtime.h"
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_EVENT, MODE_CONTINUOUS, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
-
-typedef struct {
-    double r[ARRAY_SIZE(N_REALS)];
-    double time;
-    Mode mode;
-    int dirty;
-    double last_step_size;   /* CS: last accepted internal step, the next one's first guess */
-} Snapshot;
-
 typedef struct {
     Snapshot now;
     fmi2Type type;
@@ -61,13 +51,6 @@ static fmi2Status fail(Instance *instance, const char *function, const char *for
     return fmi2Error;
 }
 
-static void refresh(Instance *instance) {
-    if (instance->now.dirty) {
-        evaluate(instance->now.r, instance->now.time);
-        instance->now.dirty = 0;
-    }
-}
-
 /* ---------------------------------------------------------------- common */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -83,7 +66,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     Instance *instance;
-    int i;
     (void)fmuResourceLocation; (void)visible;
     if (!functions || !instanceName) return NULL;
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
@@ -101,10 +83,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     instance->callbacks = *functions;
     instance->logging = loggingOn;
     instance->relative_tolerance = 1e-8;
-    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
-    calculate_parameters(instance->now.r);
-    instance->now.mode = MODE_INSTANTIATED;
-    instance->now.dirty = 1;
+    snapshot_start(&instance->now);
     return instance;
 }
 
@@ -141,7 +120,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         return fail(instance, "fmi2ExitInitializationMode", "%s", "only allowed in initialization mode");
     calculate_parameters(instance->now.r);
     instance->now.dirty = 1;
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     instance->now.mode = instance->type == fmi2ModelExchange ? MODE_EVENT : MODE_STEP;
     return fmi2OK;
 }
@@ -153,12 +132,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component c) {
     Instance *instance = (Instance *)c;
-    int i;
-    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
-    calculate_parameters(instance->now.r);
-    instance->now.time = 0;
-    instance->now.mode = MODE_INSTANTIATED;
-    instance->now.dirty = 1;
+    snapshot_start(&instance->now);
     return fmi2OK;
 }
 
@@ -167,7 +141,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     Instance *instance = (Instance *)c;
     size_t i;
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= N_REALS) return fail(instance, "fmi2GetReal", "unknown value reference %s", "");
         value[i] = instance->now.r[vr[i]];
@@ -177,21 +151,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     Instance *instance = (Instance *)c;
-    Mode mode = instance->now.mode;
     size_t i;
     for (i = 0; i < nvr; i++) {
-        int kind;
+        const char *problem;
         if (vr[i] >= N_REALS) return fail(instance, "fmi2SetReal", "unknown value reference %s", "");
-        kind = KIND[vr[i]];
-        if (kind == KIND_PARAMETER) {
-            if (mode == MODE_CONTINUOUS || mode == MODE_TERMINATED || mode == MODE_ERROR)
-                return fail(instance, "fmi2SetReal", "parameter %s cannot be set in this mode", NAME[vr[i]]);
-        } else if (kind == KIND_STATE) {
-            if (mode != MODE_INSTANTIATED && mode != MODE_INITIALIZATION)
-                return fail(instance, "fmi2SetReal", "state %s can only be set before initialization ends; use fmi2SetContinuousStates", NAME[vr[i]]);
-        } else if (kind != KIND_INPUT) {
-            return fail(instance, "fmi2SetReal", "variable %s is not settable", NAME[vr[i]]);
-        }
+        problem = not_settable(vr[i], instance->now.mode);
+        if (problem) return fail(instance, "fmi2SetReal", problem, NAME[vr[i]]);
         instance->now.r[vr[i]] = value[i];
     }
     calculate_parameters(instance->now.r);
@@ -331,20 +296,16 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi2SetContinuousStates", "%s", "wrong number of states");
-    for (i = 0; i < nx; i++) instance->now.r[STATE_VR[i]] = x[i];
-    instance->now.dirty = 1;
+    set_states(&instance->now, x);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi2GetDerivatives", "%s", "wrong number of states");
-    refresh(instance);
-    for (i = 0; i < nx; i++) derivatives[i] = instance->now.r[DERIVATIVE_VR[i]];
-    if (!all_finite(derivatives, nx)) return fail(instance, "fmi2GetDerivatives", "%s", "a derivative is not finite");
+    if (!get_derivatives(&instance->now, derivatives))
+        return fail(instance, "fmi2GetDerivatives", "%s", "a derivative is not finite");
     return fmi2OK;
 }
 
@@ -355,9 +316,8 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], s
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi2GetContinuousStates", "%s", "wrong number of states");
-    for (i = 0; i < nx; i++) x[i] = instance->now.r[STATE_VR[i]];
+    get_states(&instance->now, x);
     return fmi2OK;
 }
 
@@ -383,7 +343,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     }
     instance->now.time = currentCommunicationPoint + communicationStepSize;
     instance->now.dirty = 1;
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     return fmi2OK;
 }
 

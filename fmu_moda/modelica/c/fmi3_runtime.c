@@ -15,16 +15,6 @@
 #include "fmi3Functions.h"
 #include "model_runtime.h"
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_EVENT, MODE_CONTINUOUS, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
-
-typedef struct {
-    double r[ARRAY_SIZE(N_REALS)];
-    double time;
-    Mode mode;
-    int dirty;
-    double last_step_size;   /* CS: last accepted internal step, the next one's first guess */
-} Snapshot;
-
 typedef struct {
     Snapshot now;
     int model_exchange;
@@ -46,17 +36,9 @@ static fmi3Status fail(Instance *instance, const char *function, const char *for
     return fmi3Error;
 }
 
-static void refresh(Instance *instance) {
-    if (instance->now.dirty) {
-        evaluate(instance->now.r, instance->now.time);
-        instance->now.dirty = 0;
-    }
-}
-
 static Instance *instantiate(fmi3String instanceName, fmi3String instantiationToken, fmi3Boolean loggingOn,
                              fmi3InstanceEnvironment environment, fmi3LogMessageCallback logger, int model_exchange) {
     Instance *instance;
-    int i;
     if (!instanceName) return NULL;
     if (!instantiationToken || strcmp(instantiationToken, MODEL_GUID) != 0) {
         if (logger) {
@@ -77,10 +59,7 @@ static Instance *instantiate(fmi3String instanceName, fmi3String instantiationTo
     instance->logger = logger;
     instance->logging = loggingOn;
     instance->relative_tolerance = 1e-8;
-    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
-    calculate_parameters(instance->now.r);
-    instance->now.mode = MODE_INSTANTIATED;
-    instance->now.dirty = 1;
+    snapshot_start(&instance->now);
     return instance;
 }
 
@@ -150,7 +129,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
         return fail(instance, "fmi3ExitInitializationMode", "%s", "only allowed in initialization mode");
     calculate_parameters(instance->now.r);
     instance->now.dirty = 1;
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     instance->now.mode = instance->model_exchange ? MODE_EVENT : MODE_STEP;
     return fmi3OK;
 }
@@ -167,12 +146,7 @@ fmi3Status fmi3Terminate(fmi3Instance c) {
 
 fmi3Status fmi3Reset(fmi3Instance c) {
     Instance *instance = (Instance *)c;
-    int i;
-    for (i = 0; i < N_REALS; i++) instance->now.r[i] = START[i];
-    calculate_parameters(instance->now.r);
-    instance->now.time = 0;
-    instance->now.mode = MODE_INSTANTIATED;
-    instance->now.dirty = 1;
+    snapshot_start(&instance->now);
     return fmi3OK;
 }
 
@@ -182,7 +156,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     Instance *instance = (Instance *)c;
     size_t i;
     if (nValues != nvr) return fail(instance, "fmi3GetFloat64", "%s", "nValues must equal nValueReferences for scalars");
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     for (i = 0; i < nvr; i++) {
         if (vr[i] == 0) { values[i] = instance->now.time; continue; }
         if (vr[i] > N_REALS) return fail(instance, "fmi3GetFloat64", "unknown value reference %s", "");
@@ -193,22 +167,13 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[], size_t nValues) {
     Instance *instance = (Instance *)c;
-    Mode mode = instance->now.mode;
     size_t i;
     if (nValues != nvr) return fail(instance, "fmi3SetFloat64", "%s", "nValues must equal nValueReferences for scalars");
     for (i = 0; i < nvr; i++) {
-        int kind;
+        const char *problem;
         if (vr[i] == 0 || vr[i] > N_REALS) return fail(instance, "fmi3SetFloat64", "value reference %s is not settable", "");
-        kind = KIND[vr[i] - 1];
-        if (kind == KIND_PARAMETER) {
-            if (mode == MODE_CONTINUOUS || mode == MODE_TERMINATED || mode == MODE_ERROR)
-                return fail(instance, "fmi3SetFloat64", "parameter %s cannot be set in this mode", NAME[vr[i] - 1]);
-        } else if (kind == KIND_STATE) {
-            if (mode != MODE_INSTANTIATED && mode != MODE_INITIALIZATION)
-                return fail(instance, "fmi3SetFloat64", "state %s can only be set before initialization ends", NAME[vr[i] - 1]);
-        } else if (kind != KIND_INPUT) {
-            return fail(instance, "fmi3SetFloat64", "variable %s is not settable", NAME[vr[i] - 1]);
-        }
+        problem = not_settable(vr[i] - 1, instance->now.mode);
+        if (problem) return fail(instance, "fmi3SetFloat64", problem, NAME[vr[i] - 1]);
         instance->now.r[vr[i] - 1] = values[i];
     }
     calculate_parameters(instance->now.r);
@@ -423,20 +388,16 @@ fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi3SetContinuousStates", "%s", "wrong number of states");
-    for (i = 0; i < nx; i++) instance->now.r[STATE_VR[i]] = x[i];
-    instance->now.dirty = 1;
+    set_states(&instance->now, x);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi3GetContinuousStateDerivatives", "%s", "wrong number of states");
-    refresh(instance);
-    for (i = 0; i < nx; i++) derivatives[i] = instance->now.r[DERIVATIVE_VR[i]];
-    if (!all_finite(derivatives, nx)) return fail(instance, "fmi3GetContinuousStateDerivatives", "%s", "a derivative is not finite");
+    if (!get_derivatives(&instance->now, derivatives))
+        return fail(instance, "fmi3GetContinuousStateDerivatives", "%s", "a derivative is not finite");
     return fmi3OK;
 }
 
@@ -447,9 +408,8 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[],
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t nx) {
     Instance *instance = (Instance *)c;
-    size_t i;
     if (nx != N_STATES) return fail(instance, "fmi3GetContinuousStates", "%s", "wrong number of states");
-    for (i = 0; i < nx; i++) x[i] = instance->now.r[STATE_VR[i]];
+    get_states(&instance->now, x);
     return fmi3OK;
 }
 
@@ -495,7 +455,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
     instance->now.time = currentCommunicationPoint + communicationStepSize;
     *lastSuccessfulTime = instance->now.time;
     instance->now.dirty = 1;
-    refresh(instance);
+    snapshot_refresh(&instance->now);
     return fmi3OK;
 }
 

@@ -43,6 +43,67 @@ static int column_of(unsigned int vr) {
     return -1;
 }
 
+typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_EVENT, MODE_CONTINUOUS, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
+
+/* Everything an FMU state (get/set/serialise) must restore. */
+typedef struct {
+    double r[ARRAY_SIZE(N_REALS)];
+    double time;
+    Mode mode;
+    int dirty;               /* r's derivatives and outputs are stale */
+    double last_step_size;   /* CS: last accepted internal step, the next one's first guess */
+} Snapshot;
+
+/* The state right after instantiation (and after reset). */
+static void snapshot_start(Snapshot *now) {
+    int i;
+    for (i = 0; i < N_REALS; i++) now->r[i] = START[i];
+    calculate_parameters(now->r);
+    now->time = 0;
+    now->mode = MODE_INSTANTIATED;
+    now->dirty = 1;
+    now->last_step_size = 0;
+}
+
+/* Bring derivatives, outputs and locals up to date with states and inputs. */
+static void snapshot_refresh(Snapshot *now) {
+    if (now->dirty) {
+        evaluate(now->r, now->time);
+        now->dirty = 0;
+    }
+}
+
+/* Why r[index] cannot be set in the current mode, or NULL if it can. */
+static const char *not_settable(unsigned int index, Mode mode) {
+    int kind = KIND[index];
+    if (kind == KIND_PARAMETER)
+        return (mode == MODE_CONTINUOUS || mode == MODE_TERMINATED || mode == MODE_ERROR)
+                   ? "parameter %s cannot be set in this mode" : NULL;
+    if (kind == KIND_STATE)
+        return (mode != MODE_INSTANTIATED && mode != MODE_INITIALIZATION)
+                   ? "state %s can only be set before initialization ends; set continuous states instead" : NULL;
+    return kind == KIND_INPUT ? NULL : "variable %s is not settable";
+}
+
+static void set_states(Snapshot *now, const double *x) {
+    int i;
+    for (i = 0; i < N_STATES; i++) now->r[STATE_VR[i]] = x[i];
+    now->dirty = 1;
+}
+
+static void get_states(const Snapshot *now, double *x) {
+    int i;
+    for (i = 0; i < N_STATES; i++) x[i] = now->r[STATE_VR[i]];
+}
+
+/* Derivatives at the current point; 0 if one is not finite. */
+static int get_derivatives(Snapshot *now, double *dx) {
+    int i;
+    snapshot_refresh(now);
+    for (i = 0; i < N_STATES; i++) dx[i] = now->r[DERIVATIVE_VR[i]];
+    return all_finite(dx, N_STATES);
+}
+
 /* Derivatives at (t, x) with inputs and parameters as they are in r. */
 static void derivatives_at(double *r, double t, const double *x, double *dx) {
     int i;
