@@ -1,0 +1,814 @@
+"""Write a deduced system as an SSP 1.0 archive, and say whether fmpy's SSP
+master can simulate it.
+
+An SSP (System Structure and Parameterization, version 1.0) archive is a zip
+holding ``SystemStructure.ssd`` and the FMUs it uses under ``resources/``.
+:func:`write_ssp` writes one from plain data (:class:`SspSystem`):
+
+- one ``Component`` per chosen variant, its FMU stored once under
+  ``resources/`` however many components use it;
+- the component's connectors, read from the FMU's model description: every
+  Real output, and every Real input that something drives (see below);
+- its parameter values, as a ``ParameterBinding`` to an ``.ssv`` file under
+  ``resources/`` (fmpy's reader validates ``.ssv`` files against the SSV
+  schema; inline parameter sets are skipped by the SSD schema's lax wildcard);
+- every connection, with system-level connectors for the system inputs and
+  outputs, and the units of all connectors defined in SI base units;
+- the deduction's metadata as JSON in an ``ssc:Annotation`` of type
+  :data:`ANNOTATION_TYPE` on the ``SystemStructureDescription``.
+
+What fmpy 0.3.32 reads and runs (found by experiment, see the tests):
+
+- ``fmpy.ssp.ssd.read_ssd(path, validate=True)`` reads these archives.
+- ``fmpy.ssp.simulation.simulate_ssp`` ignores the SSD's parameter bindings;
+  :func:`simulate_with_fmpy` passes them as its ``parameter_set``.
+- It pairs every declared component input with a connection by a loop that
+  keeps the previous match when none is found, so an input that nothing
+  drives would silently be fed by another connection. Undriven inputs are
+  therefore left out of the connectors: they keep the FMU's start value,
+  the operating point, as in :mod:`fmu_moda.assembly`.
+- Its master is a fixed-step Jacobi scheme: every FMU steps with the inputs
+  of the previous step, so every connection is a one-step delay and an
+  algebraic loop is not solved but iterated once per step. The outputs then
+  follow ``y_k = D M y_(k-1) + ...`` (D the stacked feedthrough, M the
+  wiring), which settles only if the spectral radius of D M is below 1.
+  :func:`fmpy_master_support` finds the loops from the FMUs' ModelStructure
+  and, given the component models, that spectral radius.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+from lxml import etree
+
+from . import atomic
+from .errors import UserError
+from .fmu import archive
+from .fmu.description import FmuInterface, read_interface
+from .linear_model import LinearModel
+
+#: ``type`` of the annotation that carries the deduction's metadata.
+ANNOTATION_TYPE = "org.fmu-moda.deduction"
+#: Namespace of the element inside that annotation (its text is JSON).
+ANNOTATION_NAMESPACE = "urn:fmu-moda:deduction"
+
+_NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+_SSD = "SystemStructure.ssd"
+_RESOURCES = "resources"
+#: Every zip entry gets this time stamp, so equal input gives equal bytes.
+_ZIP_TIME = (2000, 1, 1, 0, 0, 0)
+
+
+# --------------------------------------------------------------------------- data
+
+
+@dataclass(frozen=True)
+class SspComponent:
+    """One component of the system: a chosen variant and its parameter values.
+
+    Parameters
+    ----------
+    name : str
+        The component's name in the system (no dots), e.g. ``"Tire"``.
+    fmu_path : str or path-like
+        The variant's ``.fmu`` archive.
+    parameters : mapping of str to float, optional
+        Values of the FMU's Real parameters, by variable name.
+    """
+
+    name: str
+    fmu_path: str | Path
+    parameters: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SspSystem:
+    """A system of FMU components, as plain data.
+
+    Parameters
+    ----------
+    name : str
+        The system's name; also the SSD's name.
+    components : sequence of SspComponent
+    connections : sequence of (str, str)
+        ``("component.output", "component.input")`` pairs.
+    inputs : mapping of str to sequence of str
+        System input name -> the ``"component.input"`` signals it drives.
+    outputs : mapping of str to str
+        System output name -> the ``"component.output"`` it is.
+    annotation : mapping, optional
+        JSON-ready metadata of the deduction (ranks, criteria, ...), stored in
+        the SSD's annotation of type :data:`ANNOTATION_TYPE`.
+    start_time, stop_time : float or None, optional
+        The SSD's ``DefaultExperiment``; left out when both are None.
+    """
+
+    name: str
+    components: Sequence[SspComponent]
+    connections: Sequence[tuple[str, str]] = ()
+    inputs: Mapping[str, Sequence[str]] = field(default_factory=dict)
+    outputs: Mapping[str, str] = field(default_factory=dict)
+    annotation: Mapping = field(default_factory=dict)
+    start_time: float | None = None
+    stop_time: float | None = None
+
+    @classmethod
+    def from_interconnection(cls, name: str, components: Sequence[SspComponent], interconnection,
+                             annotation: Mapping | None = None, **experiment) -> "SspSystem":
+        """The system of an :class:`~fmu_moda.assembly.Interconnection` (same wiring, same names)."""
+        return cls(name, tuple(components), tuple(interconnection.connections),
+                   {k: tuple(v) for k, v in interconnection.inputs.items()}, dict(interconnection.outputs),
+                   dict(annotation or {}), **experiment)
+
+
+# --------------------------------------------------------------------------- FMU facts
+
+
+@dataclass(frozen=True)
+class _Fmu:
+    """What the SSD needs from one FMU file."""
+
+    path: Path
+    interface: FmuInterface
+    feedthrough: dict            # output name -> set of the input names it depends on directly
+    base_units: dict             # unit name -> BaseUnit attributes declared in the FMU
+    digest: str
+
+
+def _read_fmu(path: Path, component: str) -> _Fmu:
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "missing"
+        raise UserError(f"component {component}: FMU {path} is {kind}; give the path of an .fmu archive")
+    interface = read_interface(path)
+    root = archive.parse_xml(archive.read_model_description(path), archive.describe(path)).getroot()
+    return _Fmu(path, interface, _feedthrough(root, interface), _declared_base_units(root),
+                archive.content_digest(path))
+
+
+def _feedthrough(root, interface: FmuInterface) -> dict[str, set[str]]:
+    """Which inputs each output depends on directly, from the ModelStructure.
+
+    An output without a ``dependencies`` attribute depends on every input
+    (FMI 2.0 section 3.3.4, FMI 3.0 section 2.4.8).
+    """
+    inputs = {v.name for v in interface.inputs}
+    if root.get("fmiVersion") == "2.0":
+        variables = [v.get("name") for v in root.findall("ModelVariables/ScalarVariable")]
+        unknowns = root.findall("ModelStructure/Outputs/Unknown")
+        name_of = lambda key: variables[int(key) - 1]
+        key = "index"
+    else:
+        by_reference = {}
+        for v in root.find("ModelVariables") if root.find("ModelVariables") is not None else ():
+            by_reference.setdefault(v.get("valueReference"), v.get("name"))
+        unknowns = root.findall("ModelStructure/Output")
+        name_of = by_reference.__getitem__
+        key = "valueReference"
+    result = {v.name: set(inputs) for v in interface.outputs}
+    for unknown in unknowns:
+        output = name_of(unknown.get(key))
+        dependencies = unknown.get("dependencies")
+        if dependencies is not None:
+            result[output] = {name_of(d) for d in dependencies.split()} & inputs
+    return result
+
+
+def _declared_base_units(root) -> dict[str, dict]:
+    units = {}
+    for unit in root.findall("UnitDefinitions/Unit"):
+        base = unit.find("BaseUnit")
+        if base is not None:
+            units[unit.get("name")] = dict(base.attrib)
+    return units
+
+
+# --------------------------------------------------------------------------- units
+
+_SI = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+# Units by symbol: exponents of (kg, m, s, A, K, mol, cd, rad) and a factor.
+_UNITS = {
+    "kg": ((1, 0, 0, 0, 0, 0, 0, 0), 1.0), "g": ((1, 0, 0, 0, 0, 0, 0, 0), 1e-3),
+    "m": ((0, 1, 0, 0, 0, 0, 0, 0), 1.0), "s": ((0, 0, 1, 0, 0, 0, 0, 0), 1.0),
+    "A": ((0, 0, 0, 1, 0, 0, 0, 0), 1.0), "K": ((0, 0, 0, 0, 1, 0, 0, 0), 1.0),
+    "mol": ((0, 0, 0, 0, 0, 1, 0, 0), 1.0), "cd": ((0, 0, 0, 0, 0, 0, 1, 0), 1.0),
+    "rad": ((0, 0, 0, 0, 0, 0, 0, 1), 1.0), "sr": ((0, 0, 0, 0, 0, 0, 0, 2), 1.0),
+    "deg": ((0, 0, 0, 0, 0, 0, 0, 1), math.pi / 180),
+    "Hz": ((0, 0, -1, 0, 0, 0, 0, 0), 1.0), "N": ((1, 1, -2, 0, 0, 0, 0, 0), 1.0),
+    "Pa": ((1, -1, -2, 0, 0, 0, 0, 0), 1.0), "bar": ((1, -1, -2, 0, 0, 0, 0, 0), 1e5),
+    "J": ((1, 2, -2, 0, 0, 0, 0, 0), 1.0), "W": ((1, 2, -3, 0, 0, 0, 0, 0), 1.0),
+    "C": ((0, 0, 1, 1, 0, 0, 0, 0), 1.0), "V": ((1, 2, -3, -1, 0, 0, 0, 0), 1.0),
+    "F": ((-1, -2, 4, 2, 0, 0, 0, 0), 1.0), "Ohm": ((1, 2, -3, -2, 0, 0, 0, 0), 1.0),
+    "S": ((-1, -2, 3, 2, 0, 0, 0, 0), 1.0), "Wb": ((1, 2, -2, -1, 0, 0, 0, 0), 1.0),
+    "T": ((1, 0, -2, -1, 0, 0, 0, 0), 1.0), "H": ((1, 2, -2, -2, 0, 0, 0, 0), 1.0),
+    "l": ((0, 3, 0, 0, 0, 0, 0, 0), 1e-3), "L": ((0, 3, 0, 0, 0, 0, 0, 0), 1e-3),
+    "min": ((0, 0, 1, 0, 0, 0, 0, 0), 60.0), "h": ((0, 0, 1, 0, 0, 0, 0, 0), 3600.0),
+    "d": ((0, 0, 1, 0, 0, 0, 0, 0), 86400.0),
+}
+_PREFIXES = {"Y": 1e24, "Z": 1e21, "E": 1e18, "P": 1e15, "T": 1e12, "G": 1e9, "M": 1e6, "k": 1e3,
+             "h": 1e2, "da": 1e1, "d": 1e-1, "c": 1e-2, "m": 1e-3, "u": 1e-6, "n": 1e-9, "p": 1e-12,
+             "f": 1e-15, "a": 1e-18, "z": 1e-21, "y": 1e-24}
+_FACTOR = re.compile(r"([A-Za-z]+)([+-]?[0-9]+)?$")
+
+
+def _parse_factors(text: str, sign: int, exponents: list, factor: float) -> float | None:
+    if text == "1":
+        return factor
+    for part in text.split("."):
+        match = _FACTOR.match(part)
+        if not match:
+            return None
+        symbol, power = match.group(1), sign * int(match.group(2) or 1)
+        if symbol in _UNITS:
+            known, scale = _UNITS[symbol]
+        else:
+            prefix = next((p for p in sorted(_PREFIXES, key=len, reverse=True)
+                           if symbol.startswith(p) and symbol[len(p):] in _UNITS and symbol[len(p):] != "kg"),
+                          None)
+            if prefix is None:
+                return None
+            known, scale = _UNITS[symbol[len(prefix):]]
+            scale *= _PREFIXES[prefix]
+        for k, e in enumerate(known):
+            exponents[k] += power * e
+        factor *= scale ** power
+    return factor
+
+
+def base_unit(unit: str) -> dict | None:
+    """The SI base unit of a unit string in Modelica's syntax, or None.
+
+    Modelica and FMI write units as factors joined by ``.``, each a symbol
+    with an optional SI prefix and integer exponent, and at most one ``/``:
+    ``"N.s/m"``, ``"m/s2"``, ``"kg.m2"``, ``"1/s"``. No library parses this
+    syntax, so it is read here for the SI units and the usual derived ones.
+    The result holds the SSP ``BaseUnit`` attributes that are not at their
+    defaults (exponents of kg, m, s, A, K, mol, cd, rad and ``factor``).
+
+    Examples
+    --------
+    >>> base_unit("N.s/m")
+    {'kg': 1, 's': -1}
+    >>> base_unit("km/h")
+    {'m': 1, 's': -1, 'factor': 0.2777777777777778}
+    """
+    text = unit.strip()
+    numerator, _, denominator = text.partition("/")
+    if denominator.startswith("(") and denominator.endswith(")"):
+        denominator = denominator[1:-1]
+    exponents = [0] * len(_SI)
+    factor = _parse_factors(numerator, 1, exponents, 1.0) if numerator else None
+    if factor is not None and denominator:
+        factor = _parse_factors(denominator, -1, exponents, factor)
+    if factor is None or "/" in denominator:
+        return None
+    attributes = {name: e for name, e in zip(_SI, exponents) if e}
+    if factor != 1.0:
+        attributes["factor"] = factor
+    return attributes
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _split(signal: str, where: str) -> tuple[str, str]:
+    component, dot, variable = signal.partition(".")
+    if not dot or not component or not variable:
+        raise UserError(f"{where}: '{signal}' is not 'component.variable'; name the component and its variable")
+    return component, variable
+
+
+@dataclass(frozen=True)
+class _Resolved:
+    """The system with every name checked against the FMUs."""
+
+    system: SspSystem
+    fmus: dict                   # component name -> _Fmu
+    resources: dict              # component name -> resources/<file>.fmu
+    driven: dict                 # component name -> set of driven input names
+
+
+def _resolve(system: SspSystem) -> _Resolved:
+    if not system.name or not str(system.name).strip():
+        raise UserError("SSP system: the name is empty; give the system a name")
+    if not system.components:
+        raise UserError(f"SSP system {system.name}: it has no components; give at least one")
+    fmus, by_file = {}, {}
+    for component in system.components:
+        name = component.name
+        if not name or "." in name or name != name.strip():
+            raise UserError(f"SSP system {system.name}: component name '{name}' must be non-empty, "
+                            "without dots or surrounding spaces")
+        if name in fmus:
+            raise UserError(f"SSP system {system.name}: component {name} is given twice; name each once")
+        path = Path(component.fmu_path)
+        key = path.resolve()
+        if key not in by_file:
+            by_file[key] = _read_fmu(path, name)
+        fmus[name] = by_file[key]
+        parameters = {v.name: v for v in fmus[name].interface.parameters}
+        for parameter, value in component.parameters.items():
+            variable = parameters.get(parameter)
+            if variable is None:
+                known = ", ".join(parameters) or "none"
+                raise UserError(f"component {name}: '{parameter}' is not a parameter of {path} "
+                                f"(its parameters: {known})")
+            if not variable.is_real:
+                raise UserError(f"component {name}: parameter '{parameter}' is of type {variable.type}; "
+                                "fmu-moda writes Real parameters only")
+            if not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+                raise UserError(f"component {name}: parameter '{parameter}' = {value!r} must be a finite number")
+
+    def variable(signal: str, causality: str, where: str):
+        component, name = _split(signal, where)
+        if component not in fmus:
+            raise UserError(f"{where}: '{signal}' names component {component}, which the system does not have "
+                            f"(it has {', '.join(fmus)})")
+        interface = fmus[component].interface
+        found = {v.name: v for v in (interface.inputs if causality == "input" else interface.outputs)}
+        if name not in found:
+            raise UserError(f"{where}: {component} has no {causality} '{name}' "
+                            f"(its {causality}s: {', '.join(found) or 'none'})")
+        if not found[name].is_real:
+            raise UserError(f"{where}: '{signal}' is of type {found[name].type}; fmu-moda connects Real "
+                            "signals only")
+        return component, name
+
+    driven: dict[str, set[str]] = {name: set() for name in fmus}
+    drivers: dict[str, str] = {}
+
+    def drive(target: str, source: str, where: str):
+        component, name = variable(target, "input", where)
+        if target in drivers:
+            raise UserError(f"{where}: '{target}' is driven by both {drivers[target]} and {source}; "
+                            "connect each input once")
+        drivers[target] = source
+        driven[component].add(name)
+
+    for source, target in system.connections:
+        where = f"SSP system {system.name}, connection {source} -> {target}"
+        variable(source, "output", where)
+        drive(target, source, where)
+    names = set()
+    for kind, mapping in (("input", system.inputs), ("output", system.outputs)):
+        for name in mapping:
+            if not name or "." in name:
+                raise UserError(f"SSP system {system.name}: system {kind} '{name}' must be non-empty, without dots")
+            if name in names:
+                raise UserError(f"SSP system {system.name}: '{name}' is both a system input and output; "
+                                "name them apart")
+            names.add(name)
+    for name, targets in system.inputs.items():
+        if isinstance(targets, str) or not targets:
+            raise UserError(f"SSP system {system.name}: system input {name} must drive a list of "
+                            "'component.input' signals")
+        for target in targets:
+            drive(target, name, f"SSP system {system.name}, system input {name}")
+    for name, source in system.outputs.items():
+        variable(source, "output", f"SSP system {system.name}, system output {name}")
+
+    # One resource per distinct FMU content; equal file names of different
+    # content get the content's digest appended.
+    resources, used = {}, {}
+    for component in system.components:
+        fmu = fmus[component.name]
+        stem, suffix = fmu.path.stem, fmu.path.suffix or ".fmu"
+        file = f"{stem}{suffix}"
+        if used.get(file, fmu.digest) != fmu.digest:
+            file = f"{stem}-{fmu.digest[:12]}{suffix}"
+        used.setdefault(file, fmu.digest)
+        resources[component.name] = f"{_RESOURCES}/{file}"
+    return _Resolved(system, fmus, resources, driven)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _element(parent, prefix: str, tag: str, **attributes):
+    return etree.SubElement(parent, f"{{{_NS[prefix]}}}{tag}",
+                            {k: v for k, v in attributes.items() if v is not None})
+
+
+def _number(value: float) -> str:
+    """The shortest text that reads back as the same double."""
+    return repr(float(value))
+
+
+class _Units:
+    """The units used in one file, each with its SI base unit."""
+
+    def __init__(self, declared: Mapping[str, dict]):
+        self.declared, self.used = declared, {}
+
+    def __call__(self, unit: str | None) -> str | None:
+        """``unit`` if it can be defined (then it is recorded), else None."""
+        if not unit:
+            return None
+        if unit not in self.used:
+            base = self.declared.get(unit)
+            base = dict(base) if base is not None else base_unit(unit)
+            if base is None:
+                return None  # a unit reference must name a defined unit: leave it out
+            self.used[unit] = base
+        return unit
+
+    def write(self, parent, prefix: str) -> None:
+        if not self.used:
+            return
+        units = _element(parent, prefix, "Units")
+        for name in sorted(self.used):
+            unit = _element(units, "ssc", "Unit", name=name)
+            base = self.used[name]
+            _element(unit, "ssc", "BaseUnit", **{k: (str(int(v)) if k in _SI else _number(float(v)))
+                                                  for k, v in sorted(base.items())})
+
+
+def _connector(parent, name: str, kind: str, unit: str | None):
+    connector = _element(parent, "ssd", "Connector", name=name, kind=kind)
+    _element(connector, "ssc", "Real", unit=unit)
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    if isinstance(value, complex):
+        return [value.real, value.imag]
+    raise TypeError(f"{type(value).__name__} is not JSON-ready")
+
+
+def _annotation_text(annotation: Mapping, system: str) -> str:
+    try:
+        return json.dumps(annotation, indent=2, allow_nan=False, default=_json_default)
+    except (TypeError, ValueError) as problem:
+        raise UserError(f"SSP system {system}: the annotation is not JSON-ready ({problem}); "
+                        "give numbers, strings, lists and dicts, with no NaN or infinity") from None
+
+
+def _xml(root) -> bytes:
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _parameter_set(component: SspComponent, fmu: _Fmu) -> bytes:
+    """The component's ``.ssv`` file: its parameter values with units."""
+    root = etree.Element(f"{{{_NS['ssv']}}}ParameterSet", nsmap={"ssv": _NS["ssv"], "ssc": _NS["ssc"]},
+                         version="1.0", name=component.name)
+    parameters = _element(root, "ssv", "Parameters")
+    units = _Units(fmu.base_units)
+    for name, value in component.parameters.items():
+        parameter = _element(parameters, "ssv", "Parameter", name=name)
+        _element(parameter, "ssv", "Real", value=_number(value), unit=units(fmu.interface.variable(name).unit))
+    units.write(root, "ssv")
+    return _xml(root)
+
+
+def _system_structure(resolved: _Resolved) -> bytes:
+    system = resolved.system
+    root = etree.Element(f"{{{_NS['ssd']}}}SystemStructureDescription", nsmap=_NS, version="1.0",
+                         name=system.name)
+    declared = {}
+    for fmu in resolved.fmus.values():
+        for unit, base in fmu.base_units.items():
+            declared.setdefault(unit, base)
+    units = _Units(declared)
+    top = _element(root, "ssd", "System", name=system.name)
+
+    def unit_of(signal: str, causality: str) -> str | None:
+        component, name = signal.split(".", 1)
+        interface = resolved.fmus[component].interface
+        return next(v.unit for v in (interface.inputs if causality == "input" else interface.outputs)
+                    if v.name == name)
+
+    if system.inputs or system.outputs:
+        connectors = _element(top, "ssd", "Connectors")
+        for name, targets in system.inputs.items():
+            _connector(connectors, name, "input", units(unit_of(targets[0], "input")))
+        for name, source in system.outputs.items():
+            _connector(connectors, name, "output", units(unit_of(source, "output")))
+
+    elements = _element(top, "ssd", "Elements")
+    for component in system.components:
+        fmu = resolved.fmus[component.name]
+        element = _element(elements, "ssd", "Component", name=component.name,
+                           type="application/x-fmu-sharedlibrary", source=resolved.resources[component.name],
+                           description=fmu.interface.description)
+        connectors = _element(element, "ssd", "Connectors")
+        for variable in fmu.interface.variables:
+            if not variable.is_real:
+                continue
+            if (variable.causality == "input" and variable.name in resolved.driven[component.name]) \
+                    or variable.causality == "output":
+                _connector(connectors, variable.name, variable.causality, units(variable.unit))
+        if component.parameters:
+            bindings = _element(element, "ssd", "ParameterBindings")
+            _element(bindings, "ssd", "ParameterBinding", type="application/x-ssp-parameter-set",
+                     source=_parameter_file(component.name))
+
+    connections = _element(top, "ssd", "Connections")
+    for source, target in system.connections:
+        (a, x), (b, y) = source.split(".", 1), target.split(".", 1)
+        _element(connections, "ssd", "Connection", startElement=a, startConnector=x, endElement=b, endConnector=y)
+    for name, targets in system.inputs.items():
+        for target in targets:
+            b, y = target.split(".", 1)
+            _element(connections, "ssd", "Connection", startConnector=name, endElement=b, endConnector=y)
+    for name, source in system.outputs.items():
+        a, x = source.split(".", 1)
+        _element(connections, "ssd", "Connection", startElement=a, startConnector=x, endConnector=name)
+    if not len(connections):
+        top.remove(connections)
+
+    units.write(root, "ssd")
+    if system.start_time is not None or system.stop_time is not None:
+        _element(root, "ssd", "DefaultExperiment",
+                 startTime=None if system.start_time is None else _number(system.start_time),
+                 stopTime=None if system.stop_time is None else _number(system.stop_time))
+    annotations = _element(root, "ssd", "Annotations")
+    annotation = _element(annotations, "ssc", "Annotation", type=ANNOTATION_TYPE)
+    payload = etree.SubElement(annotation, f"{{{ANNOTATION_NAMESPACE}}}Deduction",
+                               nsmap={"fmd": ANNOTATION_NAMESPACE}, encoding="application/json")
+    payload.text = _annotation_text(system.annotation, system.name)
+    return _xml(root)
+
+
+def _parameter_file(component: str) -> str:
+    return f"{_RESOURCES}/{component}.ssv"
+
+
+def _zip_entry(name: str, compress: bool) -> zipfile.ZipInfo:
+    info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
+    info.compress_type = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    info.external_attr = 0o644 << 16
+    info.create_system = 3
+    return info
+
+
+def write_ssp(system: SspSystem, path: str | Path) -> Path:
+    """Write ``system`` as an SSP 1.0 archive at ``path``, atomically.
+
+    The same system gives the same bytes: entries in a fixed order with a
+    fixed time stamp, and numbers written as the shortest text that reads
+    back exactly.
+
+    Parameters
+    ----------
+    system : SspSystem
+    path : str or path-like
+        The ``.ssp`` file to write (replaced whole if it exists).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    UserError
+        For a name that the FMUs do not have, an input driven twice, a
+        parameter that is not a Real parameter, a non-JSON annotation, an
+        FMU that cannot be read.
+    """
+    resolved = _resolve(system)
+    entries: list[tuple[str, bytes | Path, bool]] = [(_SSD, _system_structure(resolved), True)]
+    for name in sorted(set(resolved.resources.values())):
+        fmu = next(resolved.fmus[c] for c, r in resolved.resources.items() if r == name)
+        entries.append((name, fmu.path, False))
+    for component in sorted(system.components, key=lambda c: c.name):
+        if component.parameters:
+            entries.append((_parameter_file(component.name),
+                            _parameter_set(component, resolved.fmus[component.name]), True))
+    path = Path(path)
+    with atomic.staged_file(path) as staged:
+        with zipfile.ZipFile(staged, "w") as archive_file:
+            for name, content, compress in entries:
+                data = content.read_bytes() if isinstance(content, Path) else content
+                archive_file.writestr(_zip_entry(name, compress), data)
+    return path
+
+
+# --------------------------------------------------------------------------- reading back
+
+
+def _read_ssd_tree(path: str | Path):
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = zf.read(_SSD)
+    except (OSError, zipfile.BadZipFile, KeyError) as problem:
+        raise UserError(f"{path}: not an SSP archive with {_SSD} ({problem}); write it with fmu-moda") from None
+    return archive.parse_xml(data, str(path), _SSD).getroot()
+
+
+def read_annotation(path: str | Path, type: str = ANNOTATION_TYPE) -> dict:
+    """The JSON metadata stored by :func:`write_ssp` in the SSD's annotation ``type``."""
+    root = _read_ssd_tree(path)
+    for annotation in root.findall("ssd:Annotations/ssc:Annotation", _NS):
+        if annotation.get("type") == type:
+            payload = annotation.find(f"{{{ANNOTATION_NAMESPACE}}}Deduction")
+            if payload is None:
+                break
+            try:
+                return json.loads(payload.text or "{}")
+            except json.JSONDecodeError as problem:
+                raise UserError(f"{path}: the {type} annotation is not valid JSON ({problem})") from None
+    raise UserError(f"{path}: {_SSD} has no annotation of type {type}; write it with fmu-moda")
+
+
+def read_parameters(path: str | Path) -> dict[str, dict[str, float]]:
+    """The parameter values of every component, as fmpy's SSD reader finds them.
+
+    Returns
+    -------
+    dict
+        Component name -> {parameter name: value}; components without
+        parameter bindings are left out.
+    """
+    from fmpy.ssp.ssd import find_components, read_ssd
+
+    values = {}
+    for component in find_components(read_ssd(str(path), validate=True).system):
+        for binding in component.parameterBindings:
+            for parameter_set in binding.parameterValues:
+                for parameter in parameter_set.parameters:
+                    values.setdefault(component.name, {})[parameter.name] = float(parameter.value)
+    return values
+
+
+def fmpy_parameter_set(path: str | Path):
+    """The SSD's parameter bindings as the ``parameter_set`` fmpy's master takes.
+
+    ``fmpy.ssp.simulation.simulate_ssp`` applies only the parameter set it is
+    handed, with names ``<component>.<parameter>``; it does not read the
+    SSD's bindings itself.
+    """
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    parameters = [Parameter(name=f"{component}.{name}", type="Real", value=value)
+                  for component, values in read_parameters(path).items() for name, value in values.items()]
+    return ParameterSet(name="parameters", parameters=parameters)
+
+
+# --------------------------------------------------------------------------- fmpy's master
+
+
+def algebraic_loops(system: SspSystem) -> list[tuple[str, ...]]:
+    """The algebraic loops of the system, from the FMUs' ModelStructure.
+
+    A loop is a cycle of connections through outputs that depend directly
+    on inputs (direct feedthrough). Each is returned as the sorted signals
+    (``"component.variable"``) of one strongly connected part of the signal
+    graph; the list is sorted too. Empty when there is no loop.
+    """
+    import scipy.sparse
+    from scipy.sparse.csgraph import connected_components
+
+    resolved = _resolve(system)
+    edges = list(system.connections)
+    for component, fmu in resolved.fmus.items():
+        for output, inputs in fmu.feedthrough.items():
+            edges += [(f"{component}.{name}", f"{component}.{output}") for name in inputs]
+    signals = sorted({signal for edge in edges for signal in edge})
+    index = {signal: k for k, signal in enumerate(signals)}
+    rows, columns = zip(*((index[a], index[b]) for a, b in edges)) if edges else ((), ())
+    graph = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, columns)), shape=(len(signals),) * 2)
+    count, labels = connected_components(graph, directed=True, connection="strong")
+    loops = [tuple(s for s, label in zip(signals, labels) if label == k) for k in range(count)]
+    return sorted(loop for loop in loops if len(loop) > 1)
+
+
+def delayed_loop_gain(models: Mapping[str, LinearModel], connections: Sequence[tuple[str, str]]) -> float:
+    """Spectral radius of D M: how fmpy's master propagates an algebraic loop.
+
+    fmpy's master steps every FMU with the inputs set after the previous
+    step, so the component outputs of step k are y_k = C x_k + D M y_(k-1)
+    + ..., with D the block-diagonal feedthrough of the components and M the
+    0/1 matrix of the connections (u = M y). The loop settles to the exact
+    algebraic solution as the step size shrinks if this radius is below 1,
+    and grows without bound for any step size if it is above 1. Without a
+    loop D M is nilpotent and the radius is 0.
+
+    Parameters
+    ----------
+    models : mapping of str to LinearModel
+        The linear model of every component, by component name.
+    connections : sequence of (str, str)
+        ``("component.output", "component.input")`` pairs.
+    """
+    outputs = [f"{c}.{y}" for c, model in models.items() for y in model.outputs]
+    inputs = [f"{c}.{u}" for c, model in models.items() for u in model.inputs]
+    D = np.zeros((len(outputs), len(inputs)))
+    row = column = 0
+    for model in models.values():
+        p, m = len(model.outputs), len(model.inputs)
+        D[row:row + p, column:column + m] = model.D
+        row, column = row + p, column + m
+    M = np.zeros((len(inputs), len(outputs)))
+    for source, target in connections:
+        if source not in outputs or target not in inputs:
+            raise UserError(f"connection {source} -> {target}: no such component output or input among the models")
+        M[inputs.index(target), outputs.index(source)] = 1.0
+    return float(np.abs(np.linalg.eigvals(D @ M)).max()) if outputs else 0.0
+
+
+@dataclass(frozen=True)
+class MasterSupport:
+    """Whether fmpy's SSP master can simulate a system, and why.
+
+    Attributes
+    ----------
+    simulates : bool or None
+        True: it runs and, as the step size shrinks, approaches the system's
+        solution. False: it cannot (not FMI 2.0 Co-Simulation, or an
+        algebraic loop whose delayed iteration grows). None: it has
+        algebraic loops and no component models were given to judge them.
+    loops : tuple of tuple of str
+        The algebraic loops (:func:`algebraic_loops`).
+    loop_gain : float or None
+        :func:`delayed_loop_gain`, when the component models were given.
+    reason : str
+        One line for a report.
+    """
+
+    simulates: bool | None
+    loops: tuple
+    loop_gain: float | None
+    reason: str
+
+
+def fmpy_master_support(system: SspSystem, models: Mapping[str, LinearModel] | None = None) -> MasterSupport:
+    """Say whether ``fmpy.ssp.simulation.simulate_ssp`` can simulate ``system``.
+
+    Parameters
+    ----------
+    system : SspSystem
+    models : mapping of str to LinearModel, optional
+        The component models (e.g. the linearised variants), by component
+        name, to judge algebraic loops by :func:`delayed_loop_gain`.
+
+    Returns
+    -------
+    MasterSupport
+    """
+    resolved = _resolve(system)
+    unsupported = sorted(name for name, fmu in resolved.fmus.items()
+                         if fmu.interface.fmi_version != "2.0" or fmu.interface.co_simulation is None)
+    loops = tuple(algebraic_loops(system))
+    if unsupported:
+        return MasterSupport(False, loops, None, "fmpy's SSP master runs FMI 2.0 Co-Simulation FMUs only; "
+                             f"{', '.join(unsupported)} {'is' if len(unsupported) == 1 else 'are'} not")
+    if not loops:
+        return MasterSupport(True, loops, None, "no algebraic loop: fmpy's SSP master simulates it, every "
+                             "connection delayed by one step")
+    where = "; ".join(", ".join(loop) for loop in loops)
+    if models is None:
+        return MasterSupport(None, loops, None, f"{len(loops)} algebraic loop(s) ({where}); fmpy's SSP master "
+                             "does not solve them but delays them by one step; give the component models to "
+                             "judge whether that settles")
+    gain = delayed_loop_gain(models, system.connections)
+    if gain < 1:
+        return MasterSupport(True, loops, gain, f"algebraic loop(s) ({where}) with delayed loop gain {gain:.3g} < 1: "
+                             "fmpy's SSP master iterates them once per step and approaches the solution as "
+                             "the step shrinks")
+    return MasterSupport(False, loops, gain, f"algebraic loop(s) ({where}) with delayed loop gain {gain:.3g} >= 1: "
+                         "fmpy's SSP master, which delays every connection by one step, diverges at any step size")
+
+
+def simulate_with_fmpy(path: str | Path, stop_time: float, step_size: float,
+                       inputs: Mapping[str, Callable[[float], float]] | None = None, start_time: float = 0.0):
+    """Simulate an SSP written by :func:`write_ssp` with fmpy's SSP master.
+
+    The same as ``fmpy.ssp.simulation.simulate_ssp`` with the SSD's parameter
+    bindings passed as its ``parameter_set`` (:func:`fmpy_parameter_set`).
+
+    Parameters
+    ----------
+    path : str or path-like
+    stop_time, step_size : float
+        Fixed communication step; fmpy records one row per step.
+    inputs : mapping of str to callable, optional
+        System input name -> function of time.
+    start_time : float, optional
+
+    Returns
+    -------
+    numpy structured array
+        ``time`` and every connector by path (``"Tire.v"``,
+        ``"road_velocity"``). fmpy records each row after the step that
+        starts at its ``time``: outputs are those at ``time + step_size``.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+
+    return simulate_ssp(str(path), start_time=start_time, stop_time=stop_time, step_size=step_size,
+                        parameter_set=fmpy_parameter_set(path), input=dict(inputs or {}))
