@@ -328,7 +328,7 @@ def test_shared_fmu_simulates_with_its_two_parameter_sets(example_fmus, tmp_path
     result = simulate_with_fmpy(path, 2.0, step, {"F": force})
     reference = linear_response(model, result["time"] + step, force)
     for name in ("v1", "a1", "v3"):
-        # First order in the step, as above (measured below 1 %).
+        # First order in the step, as above (measured 1.0-1.4 % of the peak).
         assert relative_error(result[name], reference[name]) < 0.02, name
     # fmpy's own simulate_ssp ignores the SSD's parameter bindings: without
     # them Subsystem2 runs with the FMU's defaults (k 400, c 4, m 1, not

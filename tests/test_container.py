@@ -1,0 +1,116 @@
+"""Tests of the container FMU built with fmu-manipulation-toolbox.
+
+Oracles: fmpy's FMU validation, fmpy's SSP master running the same
+components (the same fixed-step scheme, so the same numbers), and the
+hand-derived linear models of ``quarter_car_models``.
+"""
+
+import math
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from fmu_moda.container import build_container
+from fmu_moda.errors import UserError
+from fmu_moda.ssp import simulate_with_fmpy, write_ssp
+from quarter_car_models import QUARTER_CAR_VARIANTS, fig1_system, quarter_car, quarter_car_interconnection
+from test_ssp import (BOTH, NAMES, fig1_ssp_system, linear_response, quarter_car_system, ranks_of,
+                      relative_error, road_velocity)
+
+pytest.importorskip("fmu_manipulation_toolbox", reason="fmu-manipulation-toolbox (a test dependency) is not installed")
+
+
+def simulate_container(path, stop_time, step, name, signal):
+    """fmpy simulation of the container with the system input sampled at every step."""
+    times = np.arange(0.0, stop_time + step / 2, step)
+    inputs = np.array([(t, signal(t)) for t in times], dtype=[("time", float), (name, float)])
+    return fmpy.simulate_fmu(str(path), stop_time=stop_time, output_interval=step, input=inputs)
+
+
+def models_of(digits):
+    return {name: QUARTER_CAR_VARIANTS[name](rank) for name, rank in zip(NAMES, digits)}
+
+
+def test_compliant_quarter_car_container(example_fmus, tmp_path):
+    digits = (1, 1, 1, 1, 1)
+    system = quarter_car_system(example_fmus, digits)
+    step = 1e-4
+    built = build_container(system, tmp_path / "QuarterCar.fmu", step)
+    assert built.path.is_file() and built.loop_gain is None
+    assert validate_fmu(str(built.path)) == []
+    description = fmpy.read_model_description(str(built.path))
+    assert {v.name for v in description.modelVariables if v.causality == "input"} == {"road_velocity"}
+    assert {v.name for v in description.modelVariables if v.causality == "output"} == set(BOTH)
+    # The two inputs nothing drives keep their start value; the toolbox says so.
+    assert any("Tire.fmu/a_base" in line and "not connected" in line for line in built.log)
+    result = simulate_container(built.path, 1.0, step, "road_velocity", road_velocity)
+    reference = linear_response(quarter_car(ranks_of(digits), quarter_car_interconnection(BOTH)),
+                                result["time"], road_velocity)
+    for name in BOTH:
+        # One internal step of delay per connection: first order in the
+        # step (measured 0.55-0.57 % of the peak at 0.1 ms).
+        assert relative_error(result[name], reference[name]) < 0.01
+
+
+def test_container_runs_the_same_scheme_as_fmpys_master(example_fmus, tmp_path):
+    # The container steps its FMUs like fmpy's SSP master (each with the
+    # inputs of the previous step), so at one step size the two give the
+    # same numbers up to rounding (measured 2e-14 m/s2 on a 3 m/s2 peak).
+    system = quarter_car_system(example_fmus, (1, 2, 1, 1, 1))
+    step = 1e-3
+    container = simulate_container(build_container(system, tmp_path / "q.fmu", step).path, 1.0, step,
+                                   "road_velocity", road_velocity)
+    master = simulate_with_fmpy(write_ssp(system, tmp_path / "q.ssp"), 1.0, step, {"road_velocity": road_velocity})
+    rows = len(master)
+    for name in BOTH:
+        np.testing.assert_allclose(container[name][:rows], master[name], rtol=0,
+                                   atol=1e-9 * np.abs(master[name]).max())
+
+
+def test_shared_fmu_container_keeps_both_parameter_sets(example_fmus, tmp_path):
+    step = 1e-4
+    built = build_container(fig1_ssp_system(example_fmus), tmp_path / "Fig1.fmu", step)
+    assert validate_fmu(str(built.path)) == []
+    force = lambda t: math.sin(math.pi * t / 0.5) ** 2 if t < 0.5 else 0.0
+    result = simulate_container(built.path, 2.0, step, "F", force)
+    reference = linear_response(fig1_system({"Subsystem1": 1, "Coupling": 1, "Subsystem2": 1}),
+                                result["time"], force)
+    for name in ("v1", "a1", "v3"):
+        # First order in the step, as above (measured 0.08-0.16 %); with the
+        # Oscillator's default parameters in Subsystem2 v3 would be off by
+        # more than 100 %.
+        assert relative_error(result[name], reference[name]) < 0.01, name
+
+
+def test_loop_with_gain_below_one_is_built_and_settles(example_fmus, tmp_path):
+    digits = (1, 1, 0, 0, 0)  # tire deflection's result
+    step = 1e-4
+    built = build_container(quarter_car_system(example_fmus, digits), tmp_path / "q.fmu", step, models_of(digits))
+    assert built.loop_gain == pytest.approx(0.544, abs=1e-3)
+    result = simulate_container(built.path, 1.0, step, "road_velocity", road_velocity)
+    reference = linear_response(quarter_car(ranks_of(digits), quarter_car_interconnection(BOTH)),
+                                result["time"], road_velocity)
+    for name in BOTH:
+        assert relative_error(result[name], reference[name]) < 0.02  # measured 0.57 % and 1.1 %
+
+
+def test_loop_without_models_is_refused_in_one_line(example_fmus, tmp_path):
+    with pytest.raises(UserError, match="algebraic loop .* give the component models") as raised:
+        build_container(quarter_car_system(example_fmus, (1, 1, 0, 0, 0)), tmp_path / "q.fmu", 1e-4)
+    assert "\n" not in str(raised.value)
+    assert not (tmp_path / "q.fmu").exists()
+
+
+@pytest.mark.parametrize("digits", [(1, 0, 0, 0, 0), (1, 1, 1, 0, 0)])
+def test_loop_with_gain_above_one_is_refused_in_one_line(example_fmus, tmp_path, digits):
+    with pytest.raises(UserError, match=r"delayed loop gain \d\.\d+ >= 1.*would diverge") as raised:
+        build_container(quarter_car_system(example_fmus, digits), tmp_path / "q.fmu", 1e-4, models_of(digits))
+    assert "\n" not in str(raised.value)
+    assert not (tmp_path / "q.fmu").exists()
+
+
+def test_bad_step_size_is_a_user_error(example_fmus, tmp_path):
+    with pytest.raises(UserError, match="step_size"):
+        build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "q.fmu", 0.0)
