@@ -1,0 +1,485 @@
+"""Figures of a deduction, drawn like the paper's, as PNG files.
+
+- :func:`progression_figure`: stage 1 of IO-MODA iteration by iteration
+  (the paper's Figs. 3, 6 and 9);
+- :func:`pole_zero_figure`: poles and zeros of the full and the deduced
+  model for one input-output pair (Figs. 4 and 7);
+- :func:`bode_figure`: their magnitude responses over the frequency range of
+  interest (FROI) and a decade beyond (Figs. 5 and 8);
+- :func:`magnitude_errors`: for every input-output pair, the largest relative
+  magnitude error of the deduced model over the FROI.
+
+Figures are drawn with matplotlib's Agg canvas (no display, no pyplot state)
+and written atomically; their pixel size is ``size`` times ``dpi``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
+
+from . import atomic
+from .errors import UserError
+from .linear_model import LinearModel
+
+#: Resolution of every figure, dots per inch.
+DPI = 150
+#: Number of frequencies of the grid of :func:`magnitude_errors` and :func:`bode_figure`.
+FREQUENCY_POINTS = 500
+#: The magnitude errors are taken from FROI / 10**ERROR_DECADES up to the FROI.
+ERROR_DECADES = 3
+
+_FULL, _DEDUCED = "#222222", "#e66100"          # black and orange: apart in colour and in grey
+_ELIMINATED, _SELECTED, _KEPT = "#c0392b", "#1a9850", "#555555"
+
+
+def _save(figure: Figure, path: str | Path, dpi: int) -> Path:
+    path = Path(path)
+    FigureCanvasAgg(figure)
+    with atomic.staged_file(path) as staged:
+        figure.savefig(staged, format="png", dpi=dpi)
+    return path
+
+
+# --------------------------------------------------------------------------- progression
+
+
+def _stage2_summary(trace, components: Sequence[str]) -> str:
+    """What stage 2 did, in a few words; empty if the trace has no stage 2."""
+    trace = trace.get("trace") if isinstance(trace, Mapping) else trace
+    iterations = sorted((it for it in trace if it.get("stage") == 2), key=lambda it: it["iteration"])
+    if not iterations:
+        return ""
+    added = [it["chosen"] for it in iterations if it.get("chosen")]
+    final = iterations[-1]["baseline"]
+    if iterations[-1].get("chosen"):
+        final = next(c["ranks"] for c in iterations[-1]["candidates"] if c["chosen"])
+    what = f"adds {', '.join(added)}" if added else "adds nothing"
+    return f"stage 2 then {what}: final system rank {sum(final[name] for name in components)}"
+
+
+def _stage1(trace) -> tuple[list[dict], float | None, bool]:
+    """The stage 1 iterations of a trace, the FROI if the trace says it, and whether the c/o check ran."""
+    froi, co_check = None, True
+    if isinstance(trace, Mapping):
+        froi = (trace.get("criteria") or {}).get("froi")
+        co_check = (trace.get("options") or {}).get("co_check", True)
+        trace = trace.get("trace")
+    if not isinstance(trace, Sequence) or not trace:
+        raise UserError("progression figure: the trace has no iterations; pass DeductionResult.to_dict() or its "
+                        "'trace' list")
+    iterations = [iteration for iteration in trace if iteration.get("stage") == 1]
+    if not iterations:
+        raise UserError("progression figure: the trace has no stage 1 iteration")
+    iterations = sorted(iterations, key=lambda it: it["iteration"])
+    checked = any(c.get("passed") is not None for it in iterations for c in it["candidates"])
+    return iterations, froi, co_check and (checked or not any(it["candidates"] for it in iterations))
+
+
+def _ratio_label(candidate: dict) -> str:
+    """Why the c/o check eliminated a candidate, in a few characters."""
+    ratios = candidate.get("ratios")
+    if candidate.get("reason", "").startswith("uncontrollable or unobservable") or not ratios:
+        return "redundant"
+    finite = [r for r in ratios if r != "inf"]
+    if len(finite) < len(ratios):
+        return "σ ratio ∞"
+    largest = max(finite)
+    return f"σ ratio {largest:.3g}" if largest < 1000 else f"σ ratio {largest:.0f}"
+
+
+def progression_figure(trace, component_order: Sequence[str], path: str | Path, title: str = "",
+                       froi: float | None = None, size: tuple[float, float] = (8.0, 6.4), dpi: int = DPI) -> Path:
+    """Draw stage 1 of IO-MODA, in the manner of the paper's Fig. 3.
+
+    One lane per component (in ``component_order``) and one for the system
+    rank, against the iteration index i. Iteration i runs from the baseline
+    of the previous iteration through the point marked c/o (the
+    controllability/observability check, Eq. 3-9) to the point marked ρ (the
+    spectral-radius check, Eq. 10-11). A dotted line is an interim rank (a
+    candidate being assembled and checked), a solid line a decided one: an
+    eliminated candidate drops back at c/o (×), a candidate that passes but
+    has a larger ρ drops back at ρ (○), the selected one stays up (●) and is
+    the next baseline. Each ρ is written beside its candidate, in red where
+    it exceeds the FROI; the subtitle says what stage 2 added.
+
+    Parameters
+    ----------
+    trace : dict or list of dict
+        ``DeductionResult.to_dict()`` (the FROI is then read from it), or its
+        ``"trace"`` list.
+    component_order : sequence of str
+        The components, top lane first.
+    path : str or path-like
+        The PNG file to write.
+    title : str, optional
+    froi : float, optional
+        The FROI in rad/s, if ``trace`` does not carry it.
+    size : (float, float), optional
+        Width and height in inches.
+    dpi : int, optional
+
+    Returns
+    -------
+    Path
+    """
+    iterations, traced_froi, co_check = _stage1(trace)
+    froi = froi if froi is not None else traced_froi
+    components = list(component_order)
+    baseline0 = iterations[0]["baseline"]
+    missing = [name for name in components if name not in baseline0]
+    if missing or not components:
+        raise UserError(f"progression figure: component(s) {', '.join(missing) or '(none)'} are not in the trace "
+                        f"(it has {', '.join(baseline0)})")
+    top = {name: max([it["baseline"][name] for it in iterations] +
+                     [c["ranks"][name] for it in iterations for c in it["candidates"]]) for name in components}
+    system_top = max(sum(it["baseline"][n] for n in components) + 1 for it in iterations)
+    heights = [max(top[name], 1) + 1.0 for name in components] + [0.6 * system_top + 1.0]
+
+    figure = Figure(figsize=size, layout="constrained")
+    lanes = figure.subplots(len(components) + 1, 1, sharex=True, gridspec_kw={"height_ratios": heights})
+    end = len(iterations)
+
+    def draw(axes, points, dotted):
+        xs, ys = zip(*points)
+        axes.plot(xs, ys, color=_FULL, lw=1.3 if dotted else 2.0, ls=(0, (1.2, 1.8)) if dotted else "-",
+                  solid_capstyle="butt", zorder=2)
+
+    for lane, name in zip(lanes, components):
+        for k, iteration in enumerate(iterations):
+            x0, check, rho = k, k + 0.5, k + 1.0
+            b = iteration["baseline"][name]
+            candidate = next((c for c in iteration["candidates"] if c["component"] == name), None)
+            if candidate is None:
+                draw(lane, [(x0, b), (rho, b)], dotted=False)
+                continue
+            up = candidate["ranks"][name]
+            draw(lane, [(x0, b), (x0, up), (check, up)], dotted=True)
+            if candidate["passed"] is False:
+                draw(lane, [(check, up), (check, b), (rho, b)], dotted=False)
+                lane.plot(check, up, "x", color=_ELIMINATED, ms=8, mew=2.2, zorder=4)
+                lane.annotate(_ratio_label(candidate), (check, up), xytext=(5, -5), textcoords="offset points",
+                              fontsize=6.5, color=_ELIMINATED, va="top")
+                continue
+            draw(lane, [(check, up), (rho, up)], dotted=True)
+            if candidate["chosen"]:
+                lane.plot(rho, up, "o", color=_SELECTED, ms=7, zorder=4)
+            else:
+                draw(lane, [(rho, up), (rho, b)], dotted=False)
+                lane.plot(rho, up, "o", mfc="white", mec=_KEPT, ms=6.5, mew=1.5, zorder=4)
+            if candidate.get("rho") is not None:
+                beyond = froi is not None and candidate["rho"] > froi
+                lane.annotate(f"ρ {candidate['rho']:.3g}", (rho, up), xytext=(-5, -4), textcoords="offset points",
+                              ha="right", va="top", fontsize=6.5, color=_ELIMINATED if beyond else _KEPT,
+                              fontweight="bold" if beyond else "normal")
+        lane.set_ylim(-0.45, max(top[name], 1) + 0.55)
+        lane.set_yticks(range(max(top[name], 1) + 1))
+        lane.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=9)
+
+    system = lanes[-1]
+    for k, iteration in enumerate(iterations):
+        x0, check, rho = k, k + 0.5, k + 1.0
+        r = sum(iteration["baseline"][n] for n in components)
+        candidates = iteration["candidates"]
+        if not candidates:
+            draw(system, [(x0, r), (rho, r)], dotted=False)
+        elif iteration.get("chosen"):
+            draw(system, [(x0, r), (x0, r + 1), (rho, r + 1)], dotted=True)
+            system.plot(rho, r + 1, "o", color=_SELECTED, ms=7, zorder=4)
+        else:
+            passing = any(c["passed"] is not False for c in candidates)
+            stop = rho if passing else check
+            draw(system, [(x0, r), (x0, r + 1), (stop, r + 1)], dotted=True)
+            draw(system, [(stop, r + 1), (stop, r), (rho, r)], dotted=False)
+    system.set_ylim(-0.45, system_top + 0.55)
+    system.set_yticks(range(0, system_top + 1, max(1, (system_top + 5) // 6)))
+    system.set_ylabel("system\nrank", rotation=0, ha="right", va="center", fontsize=9, fontweight="bold")
+
+    ticks = [0.0] + [k + f for k in range(end) for f in (0.5, 1.0)]
+    labels = ["start"] + ["c/o", "ρ"] * end
+    for lane in lanes:
+        lane.set_xlim(-0.12, end + 0.12)
+        for k in range(end + 1):
+            lane.axvline(k, color="#bbbbbb", lw=0.8, zorder=0)
+        for k in range(end):
+            lane.axvline(k + 0.5, color="#e3e3e3", lw=0.6, ls=":", zorder=0)
+        lane.tick_params(axis="y", labelsize=8)
+        lane.grid(False)
+    system.set_xticks(ticks, labels, fontsize=7.5)
+    system.set_xlabel("iteration i, each from the previous baseline through the c/o check to the ρ check",
+                      fontsize=8.5)
+    iteration_axis = lanes[0].secondary_xaxis("top")
+    iteration_axis.set_xticks([k + 0.5 for k in range(end)], [f"i = {it['iteration']}" for it in iterations],
+                              fontsize=8.5)
+    iteration_axis.tick_params(length=0)
+
+    legend = [Line2D([], [], color=_FULL, lw=2.0, label="rank decided (baseline)"),
+              Line2D([], [], color=_FULL, lw=1.3, ls=(0, (1.2, 1.8)), label="interim rank (candidate)")]
+    if co_check:
+        legend.append(Line2D([], [], ls="", marker="x", color=_ELIMINATED, ms=8, mew=2.2,
+                             label="eliminated by the c/o check"))
+    legend += [Line2D([], [], ls="", marker="o", mfc="white", mec=_KEPT, ms=6.5, mew=1.5,
+                      label=("passed c/o, " if co_check else "") + "larger ρ: not selected"),
+               Line2D([], [], ls="", marker="o", color=_SELECTED, ms=7, label="selected: the next baseline")]
+    if froi is not None:
+        legend.append(Line2D([], [], ls="", marker=r"$\rho$", color=_ELIMINATED, ms=7, label="ρ above the FROI"))
+    figure.legend(handles=legend, loc="outside lower center", ncols=3, fontsize=7.5, frameon=False)
+    method = "IO-MODA" if co_check else "Extended MODA (no c/o check)"
+    subtitle = f"Stage 1 of {method}" + (f", FROI {froi:g} rad/s" if froi is not None else "")
+    stage2 = _stage2_summary(trace, components)
+    subtitle += f"; {stage2}" if stage2 else ""
+    figure.suptitle(f"{title}\n{subtitle}" if title else subtitle, fontsize=10.5)
+    return _save(figure, path, dpi)
+
+
+# --------------------------------------------------------------------------- frequency domain
+
+
+def _siso(model: LinearModel, input: str, output: str, role: str):
+    import control
+
+    if input not in model.inputs:
+        raise UserError(f"{role} model {model.name}: no input '{input}' (its inputs: {', '.join(model.inputs)})")
+    if output not in model.outputs:
+        raise UserError(f"{role} model {model.name}: no output '{output}' (its outputs: {', '.join(model.outputs)})")
+    j, i = model.inputs.index(input), model.outputs.index(output)
+    n = len(model.states)
+    return control.ss(model.A, model.B[:, [j]].reshape(n, 1), model.C[[i], :].reshape(1, n), model.D[i, j])
+
+
+def _response(system, omega: np.ndarray) -> np.ndarray:
+    """The complex frequency response G(jω) of a SISO state-space system."""
+    import control
+
+    if system.nstates == 0:  # python-control ignores omega for a static gain
+        return np.full(omega.shape, complex(system.D[0, 0]))
+    return np.asarray(control.frequency_response(system, omega).complex).reshape(omega.shape)
+
+
+def error_frequencies(froi: float) -> np.ndarray:
+    """The grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
+    return np.logspace(np.log10(froi) - ERROR_DECADES, np.log10(froi), FREQUENCY_POINTS)
+
+
+def _relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
+    reference, value = np.abs(full), np.abs(deduced)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.abs(value - reference) / reference
+    return np.where(reference == 0, np.where(value == 0, 0.0, np.inf), error)
+
+
+def _check_pair(full: LinearModel, deduced: LinearModel) -> None:
+    if set(full.inputs) != set(deduced.inputs) or set(full.outputs) != set(deduced.outputs):
+        raise UserError(f"the full model ({', '.join(full.inputs)} -> {', '.join(full.outputs)}) and the deduced "
+                        f"model ({', '.join(deduced.inputs)} -> {', '.join(deduced.outputs)}) have different "
+                        "inputs or outputs; compare models of the same system")
+
+
+def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> list[dict]:
+    """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
+
+    For each pair, max over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|, with
+    G_f and G_d the full and deduced transfer functions, on the grid of
+    :func:`error_frequencies`: :data:`FREQUENCY_POINTS` log-spaced
+    frequencies from FROI/10**3 up to and including the FROI, rad/s. Where
+    |G_f| is exactly zero the error is 0 if |G_d| is too, else infinite.
+
+    Parameters
+    ----------
+    full, deduced : LinearModel
+        Models of the same system (the same input and output names).
+    froi : float
+        Frequency range of interest, rad/s.
+
+    Returns
+    -------
+    list of dict
+        JSON-ready, one per pair in the full model's order: ``input``,
+        ``output``, ``max_relative_error`` and ``frequency`` (rad/s, where
+        the maximum is).
+    """
+    if not froi > 0:
+        raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
+    _check_pair(full, deduced)
+    omega = error_frequencies(froi)
+    errors = []
+    for output in full.outputs:
+        for input in full.inputs:
+            error = _relative_error(_response(_siso(full, input, output, "full"), omega),
+                                    _response(_siso(deduced, input, output, "deduced"), omega))
+            k = int(np.argmax(error))
+            errors.append({"input": input, "output": output, "max_relative_error": float(error[k]),
+                           "frequency": float(omega[k])})
+    return errors
+
+
+def _units(model: LinearModel, input: str, output: str) -> str:
+    unit_in = model.input_units[model.inputs.index(input)]
+    unit_out = model.output_units[model.outputs.index(output)]
+    return f" ({unit_out} per {unit_in})" if unit_in and unit_out else ""
+
+
+def _label(model: LinearModel, role: str) -> str:
+    n = len(model.states)
+    states = f"{n} state" if n == 1 else f"{n} states"
+    return f"{role}: {model.name} ({states})" if model.name else f"{role} ({states})"
+
+
+def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, froi: float, path: str | Path,
+                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI) -> Path:
+    """Magnitude response of the full and the deduced model (the paper's Figs. 5 and 8).
+
+    From two decades below the FROI to a decade beyond it, with
+    :data:`FREQUENCY_POINTS` log-spaced frequencies and python-control's
+    frequency response. The region beyond the FROI is shaded. A lower
+    panel shows the relative magnitude error of the deduced model and its
+    largest value over the FROI (:func:`magnitude_errors`).
+
+    Parameters
+    ----------
+    full, deduced : LinearModel
+    input, output : str
+        The pair to draw.
+    froi : float
+        Frequency range of interest, rad/s.
+    path : str or path-like
+        The PNG file to write.
+    size : (float, float), optional
+        Width and height in inches.
+    dpi : int, optional
+
+    Returns
+    -------
+    Path
+    """
+    if not froi > 0:
+        raise UserError(f"Bode figure: froi = {froi!r} must be a positive frequency in rad/s")
+    _check_pair(full, deduced)
+    omega = np.logspace(np.log10(froi) - 2, np.log10(froi) + 1, FREQUENCY_POINTS)
+    g_full = _response(_siso(full, input, output, "full"), omega)
+    g_deduced = _response(_siso(deduced, input, output, "deduced"), omega)
+    error = _relative_error(g_full, g_deduced)
+    inside = error_frequencies(froi)
+    worst = float(_relative_error(_response(_siso(full, input, output, "full"), inside),
+                                  _response(_siso(deduced, input, output, "deduced"), inside)).max())
+
+    figure = Figure(figsize=size, layout="constrained")
+    magnitude, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
+    magnitude.loglog(omega, np.abs(g_full), color=_FULL, lw=2.4, label=_label(full, "full"))
+    magnitude.loglog(omega, np.abs(g_deduced), color=_DEDUCED, lw=1.8, ls=(0, (5, 2.5)),
+                     label=_label(deduced, "deduced"))
+    magnitude.set_ylabel(f"|G|{_units(full, input, output)}", fontsize=9)
+    magnitude.legend(fontsize=8, loc="best")
+    shown = error[np.isfinite(error) & (error > 0)]
+    relative.loglog(omega, np.where(error > 0, error, np.nan) * 100, color=_DEDUCED, lw=1.5)
+    relative.hlines(worst * 100, omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
+    relative.text(0.01, 0.94, f"largest over the FROI (dashed): {worst * 100:.3g} %", transform=relative.transAxes,
+                  fontsize=7.5, color=_ELIMINATED, va="top", bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
+    if shown.size:
+        low = max(shown.min() * 100, 1e-6)
+        high = max(shown.max() * 100, worst * 100)
+        relative.set_ylim(low, high * (high / low) ** 0.35)  # room above the curve for the label
+    relative.set_ylabel("relative\nerror (%)", fontsize=9)
+    relative.set_xlabel("frequency ω (rad/s)", fontsize=9)
+    for axes in (magnitude, relative):
+        axes.axvspan(froi, omega[-1], color="#eeeeee", zorder=0)
+        axes.axvline(froi, color="#777777", lw=1.0)
+        axes.set_xlim(omega[0], omega[-1])
+        axes.grid(True, which="major", color="#dddddd", lw=0.6)
+        axes.tick_params(labelsize=8)
+    magnitude.annotate(f"FROI {froi:g} rad/s", (froi, 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
+                       textcoords="offset points", va="top", fontsize=8, color="#555555", zorder=5,
+                       bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
+    figure.suptitle(f"Frequency response {output} / {input}", fontsize=10.5)
+    return _save(figure, path, dpi)
+
+
+def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, path: str | Path,
+                     froi: float | None = None, size: tuple[float, float] = (9.6, 5.0), dpi: int = DPI) -> Path:
+    """Pole-zero maps of the full and the deduced model for one pair (the paper's Figs. 4 and 7).
+
+    Poles ×, zeros ○ (the transmission zeros of the pair); the full model in
+    black and large, the deduced one in orange and smaller, over it, so a
+    near cancellation shows as a × inside a ○. Three panels at equal scale
+    on both axes: every finite pole and zero; the FROI (the circle |s| =
+    FROI, dashed); and |s| <= FROI/5, where the slow modes crowd. Without a
+    FROI the second panel frames the deduced model and the third is left out.
+
+    Parameters
+    ----------
+    full, deduced : LinearModel
+    input, output : str
+        The pair to draw.
+    path : str or path-like
+        The PNG file to write.
+    froi : float, optional
+        Frequency range of interest, rad/s, drawn as a circle.
+    size : (float, float), optional
+        Width and height in inches.
+    dpi : int, optional
+
+    Returns
+    -------
+    Path
+    """
+    import control
+
+    _check_pair(full, deduced)
+    if froi is not None and not froi > 0:
+        raise UserError(f"pole-zero figure: froi = {froi!r} must be a positive frequency in rad/s")
+    systems = {"full": _siso(full, input, output, "full"), "deduced": _siso(deduced, input, output, "deduced")}
+    points = {}
+    for role, system in systems.items():
+        poles, zeros = (np.asarray(values, dtype=complex) for values in (control.poles(system), control.zeros(system)))
+        points[role] = (poles[np.isfinite(poles)], zeros[np.isfinite(zeros)])
+    everything = np.concatenate([v for pair in points.values() for v in pair] + [np.zeros(1, dtype=complex)])
+    if froi is not None:
+        radii = [("within the FROI", 1.2 * froi)]
+        if np.any(np.abs(everything[everything != 0]) <= froi / 5):
+            radii.append((f"|s| <= {froi / 5:g} rad/s", froi / 5))
+    else:
+        near = np.concatenate([*points["deduced"], np.zeros(1, dtype=complex)])
+        radii = [("around the deduced model", 1.2 * max(np.abs(near).max(), 1e-9))]
+    reach = max(np.abs(everything.real).max(), np.abs(everything.imag).max(), froi or 0, 1e-9) * 1.08
+
+    figure = Figure(figsize=size, layout="constrained")
+    panels = figure.subplots(1, 1 + len(radii), squeeze=False)[0]
+    styles = {"full": dict(color=_FULL, ms=11, mew=1.6, zorder=2), "deduced": dict(color=_DEDUCED, ms=7, mew=2.0,
+                                                                                   zorder=3)}
+    frames = [("all finite poles and zeros", reach)] + radii
+    for axes, (title, radius) in zip(panels, frames):
+        for role, (poles, zeros) in points.items():
+            style = styles[role]
+            axes.plot(poles.real, poles.imag, "x", ls="", color=style["color"], ms=style["ms"], mew=style["mew"],
+                      zorder=style["zorder"])
+            axes.plot(zeros.real, zeros.imag, "o", ls="", mfc="none", mec=style["color"], ms=style["ms"],
+                      mew=style["mew"] * 0.8, zorder=style["zorder"])
+        axes.axhline(0, color="#999999", lw=0.7, zorder=0)
+        axes.axvline(0, color="#999999", lw=0.7, zorder=0)
+        if froi is not None:
+            axes.add_patch(Circle((0, 0), froi, fill=False, ls="--", lw=1.0, color="#777777", zorder=1))
+        # The left half-plane, to scale: poles of a Hurwitz model have negative real parts.
+        axes.set_xlim(-radius, 0.2 * radius)
+        axes.set_ylim(-radius, radius)
+        axes.set_aspect("equal", adjustable="box")
+        axes.set_title(title, fontsize=9)
+        axes.set_xlabel("real part (1/s)", fontsize=9)
+        axes.tick_params(labelsize=8)
+        axes.grid(True, color="#eeeeee", lw=0.6)
+    panels[0].set_ylabel("imaginary part (rad/s)", fontsize=9)
+    legend = [Line2D([], [], ls="", marker="x", color=_FULL, ms=9, mew=1.6, label=f"{_label(full, 'full')}: poles"),
+              Line2D([], [], ls="", marker="o", mfc="none", mec=_FULL, ms=9, mew=1.3, label="full: zeros"),
+              Line2D([], [], ls="", marker="x", color=_DEDUCED, ms=7, mew=2.0,
+                     label=f"{_label(deduced, 'deduced')}: poles"),
+              Line2D([], [], ls="", marker="o", mfc="none", mec=_DEDUCED, ms=7, mew=1.6, label="deduced: zeros")]
+    if froi is not None:
+        legend.append(Line2D([], [], color="#777777", ls="--", lw=1.0, label=f"|s| = FROI = {froi:g} rad/s"))
+    figure.legend(handles=legend, loc="outside lower center", ncols=3, fontsize=7.5, frameon=False)
+    figure.suptitle(f"Poles (×) and zeros (○) of {output} / {input}", fontsize=10.5)
+    return _save(figure, path, dpi)

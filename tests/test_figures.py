@@ -1,0 +1,164 @@
+"""Tests of the figures and of the magnitude-error helper.
+
+The figures are checked as files (PNG, pixel size, not blank); how they read
+was judged by eye. The error helper is checked against hand-computed
+transfer functions and against G(jω) = C (jωI - A)^-1 B + D evaluated
+directly with numpy.
+"""
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
+from fmu_moda.errors import UserError
+from fmu_moda.figures import (DPI, FREQUENCY_POINTS, bode_figure, error_frequencies, magnitude_errors,
+                              pole_zero_figure, progression_figure)
+from fmu_moda.linear_model import LinearModel
+from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
+
+NAMES = [name for name, _ in QUARTER_CAR_COMPONENTS]
+FULL_RANKS = {"Tire": 1, "Suspension": 2, "Seat": 1, "LowerBody": 1, "UpperBody": 1}
+PAPER = Criteria(100.0, 0.1, 0.12)
+
+
+def deduction(outputs, **options):
+    wiring = quarter_car_interconnection(outputs)
+    return deduce([ComponentVariants(n, r) for n, r in QUARTER_CAR_COMPONENTS],
+                  lambda ranks: quarter_car(ranks, wiring), PAPER, Options(**options)), wiring
+
+
+def assert_png(path, width, height):
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    image = matplotlib.image.imread(path)
+    assert image.shape[:2] == (height, width)
+    assert image[..., :3].std() > 0.05  # something is drawn, not a blank page
+
+
+def first_order(gain, pole, name):
+    return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)
+
+
+# --------------------------------------------------------------------------- progression
+
+
+@pytest.mark.parametrize("outputs, options", [(("tire_deflection",), {}), (("head_acceleration",), {}),
+                                              (("tire_deflection", "head_acceleration"), {"order": "reverse"}),
+                                              (("tire_deflection",), {"co_check": False})])
+def test_progression_figure_is_a_png_of_the_stated_size(tmp_path, outputs, options):
+    result, _ = deduction(outputs, **options)
+    path = progression_figure(result.to_dict(), NAMES, tmp_path / "progression.png", "Quarter car")
+    assert_png(path, round(8.0 * DPI), round(6.4 * DPI))
+    assert not [p for p in tmp_path.iterdir() if p.name != "progression.png"]  # written atomically
+
+
+def test_progression_figure_takes_the_trace_list_and_a_size(tmp_path):
+    result, _ = deduction(("tire_deflection",))
+    trace = result.to_dict()["trace"]
+    path = progression_figure(trace, NAMES, tmp_path / "p.png", froi=100.0, size=(6.0, 5.0), dpi=100)
+    assert_png(path, 600, 500)
+    # Overwriting an existing figure replaces it whole.
+    progression_figure(trace, NAMES[::-1], path, size=(5.0, 4.0), dpi=100)
+    assert_png(path, 500, 400)
+
+
+@pytest.mark.parametrize("trace, message", [
+    ({"trace": []}, "has no iterations"),
+    ([{"stage": 2, "iteration": 1, "baseline": {"A": 0}, "candidates": []}], "no stage 1 iteration"),
+])
+def test_progression_figure_of_a_bad_trace(tmp_path, trace, message):
+    with pytest.raises(UserError, match=message):
+        progression_figure(trace, ["A"], tmp_path / "p.png")
+
+
+def test_progression_figure_names_a_missing_component(tmp_path):
+    result, _ = deduction(("tire_deflection",))
+    with pytest.raises(UserError, match="Chassis"):
+        progression_figure(result.to_dict(), NAMES + ["Chassis"], tmp_path / "p.png")
+    assert not (tmp_path / "p.png").exists()
+
+
+# --------------------------------------------------------------------------- frequency domain
+
+
+@pytest.mark.parametrize("output", ["tire_deflection", "head_acceleration"])
+def test_pole_zero_and_bode_figures_are_pngs_of_the_stated_size(tmp_path, output):
+    result, wiring = deduction((output,))
+    full = quarter_car(FULL_RANKS, wiring)
+    assert_png(pole_zero_figure(full, result.model, "road_velocity", output, tmp_path / "pz.png", froi=100.0),
+               round(9.6 * DPI), round(5.0 * DPI))
+    assert_png(pole_zero_figure(full, result.model, "road_velocity", output, tmp_path / "pz_plain.png"),
+               round(9.6 * DPI), round(5.0 * DPI))
+    assert_png(bode_figure(full, result.model, "road_velocity", output, 100.0, tmp_path / "bode.png"),
+               round(8.0 * DPI), round(5.6 * DPI))
+
+
+def test_figures_of_a_static_deduced_model(tmp_path):
+    # A model without states (all rigid) has no poles and a flat response.
+    full = first_order(2.0, 1.0, "full")
+    static = LinearModel(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[2.0]], [], ["u"], ["y"], name="static")
+    assert_png(pole_zero_figure(full, static, "u", "y", tmp_path / "pz.png", froi=10.0), 1440, 750)
+    assert_png(bode_figure(full, static, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
+
+
+def test_identical_models_have_no_magnitude_error():
+    result, wiring = deduction(("tire_deflection", "head_acceleration"))
+    errors = magnitude_errors(result.model, result.model, 100.0)
+    assert [(e["input"], e["output"]) for e in errors] == [("road_velocity", "tire_deflection"),
+                                                           ("road_velocity", "head_acceleration")]
+    assert all(e["max_relative_error"] == 0.0 for e in errors)
+
+
+def test_magnitude_error_of_two_first_order_lags():
+    # |G_f| = 1/sqrt(w^2 + 1), |G_d| = 2/sqrt(w^2 + 4): the relative error
+    # 2 sqrt(w^2 + 1)/sqrt(w^2 + 4) - 1 grows with w, so on [FROI/1000, FROI]
+    # with FROI = 2 it is largest at w = 2: sqrt(10)/2 - 1.
+    (error,) = magnitude_errors(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), 2.0)
+    assert error["max_relative_error"] == pytest.approx(np.sqrt(10) / 2 - 1, rel=1e-12)
+    assert error["frequency"] == pytest.approx(2.0, rel=1e-12)
+
+
+def test_magnitude_errors_of_every_pair_of_a_two_by_two_model():
+    # Diagonal: G11 = 1/(s + 1) in both; G22 a static gain 2 against 3
+    # (error 0.5 at every frequency); the off-diagonal pairs are zero in both
+    # models, which counts as no error.
+    def model(g22):
+        return LinearModel([[-1.0]], [[1.0, 0.0]], [[1.0], [0.0]], [[0.0, 0.0], [0.0, g22]], ["x"], ["u1", "u2"],
+                           ["y1", "y2"])
+    errors = {(e["input"], e["output"]): e["max_relative_error"] for e in magnitude_errors(model(2.0), model(3.0), 5.0)}
+    assert errors == {("u1", "y1"): 0.0, ("u2", "y1"): 0.0, ("u1", "y2"): 0.0, ("u2", "y2"): pytest.approx(0.5, rel=1e-15)}
+
+
+def test_magnitude_error_of_the_quarter_car_against_a_direct_evaluation():
+    result, wiring = deduction(("tire_deflection",))
+    full = quarter_car(FULL_RANKS, wiring)
+    (error,) = magnitude_errors(full, result.model, 100.0)
+
+    def magnitude(model, omega):  # |C (jwI - A)^-1 B + D|, SISO, with numpy only
+        n = len(model.states)
+        return np.array([abs((model.C @ np.linalg.solve(1j * w * np.eye(n) - model.A, model.B) + model.D)[0, 0])
+                         for w in omega])
+
+    omega = np.logspace(-1, 2, FREQUENCY_POINTS)  # the documented grid for a FROI of 100 rad/s
+    np.testing.assert_allclose(error_frequencies(100.0), omega, rtol=1e-14)
+    expected = np.abs(magnitude(result.model, omega) / magnitude(full, omega) - 1)
+    # Two ways of evaluating the same transfer functions: rounding only.
+    assert error["max_relative_error"] == pytest.approx(expected.max(), rel=1e-9)
+    assert error["frequency"] == pytest.approx(omega[expected.argmax()], rel=1e-12)
+    assert 0.05 < error["max_relative_error"] < 0.15  # the two models agree well but not exactly (Fig. 5)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda f, d, p: magnitude_errors(f, d, 0.0), "froi"),
+    (lambda f, d, p: bode_figure(f, d, "u", "y", -1.0, p), "froi"),
+    (lambda f, d, p: pole_zero_figure(f, d, "u", "y", p, froi=0.0), "froi"),
+    (lambda f, d, p: bode_figure(f, d, "u", "z", 10.0, p), "no output 'z'"),
+    (lambda f, d, p: pole_zero_figure(f, d, "w", "y", p), "no input 'w'"),
+    (lambda f, d, p: magnitude_errors(f, LinearModel([[-1.0]], [[1.0]], [[1.0]], [[0.0]], ["x"], ["v"], ["y"]), 1.0),
+     "different inputs or outputs"),
+])
+def test_bad_requests_are_user_errors(tmp_path, call, message):
+    with pytest.raises(UserError, match=message):
+        call(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), tmp_path / "f.png")
+    assert not (tmp_path / "f.png").exists()
