@@ -360,3 +360,15 @@ def test_a_loop_with_gain_above_one_diverges(example_fmus, tmp_path, digits):
     simulated = result["head_acceleration"]
     # Not a matter of accuracy: the outputs grow by orders of magnitude.
     assert not (np.isfinite(simulated).all() and np.abs(simulated).max() < 1e6 * peak)
+
+
+def test_fmi3_components_are_written_and_their_loops_found(example_fmus, example_fmus_fmi3, tmp_path):
+    # The loop detector reads the FMI 3.0 ModelStructure (value references)
+    # as it reads FMI 2.0's (indices); fmpy's master runs FMI 2.0 only.
+    digits = (1, 1, 0, 0, 0)
+    components = [SspComponent(name, example_fmus_fmi3[f"{name}R{rank}"]) for name, rank in zip(NAMES, digits)]
+    system = SspSystem.from_interconnection("QuarterCar", components, quarter_car_interconnection(BOTH))
+    read_ssd(str(write_ssp(system, tmp_path / "q3.ssp")), validate=True)
+    assert algebraic_loops(system) == algebraic_loops(quarter_car_system(example_fmus, digits))
+    verdict = fmpy_master_support(system)
+    assert verdict.simulates is False and "FMI 2.0 Co-Simulation FMUs only" in verdict.reason
