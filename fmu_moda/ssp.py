@@ -38,13 +38,12 @@ What fmpy 0.3.32 reads and runs (found by experiment, see the tests):
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
 import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -154,8 +153,12 @@ def _read_fmu(path: Path, component: str) -> _Fmu:
         raise UserError(f"component {component}: FMU {path} is {kind}; give the path of an .fmu archive")
     interface = read_interface(path)
     root = archive.parse_xml(archive.read_model_description(path), archive.describe(path)).getroot()
-    return _Fmu(path, interface, _feedthrough(root, interface), _declared_base_units(root),
-                archive.content_digest(path))
+    try:
+        feedthrough = _feedthrough(root, interface)
+    except (IndexError, KeyError, ValueError) as problem:
+        raise UserError(f"{archive.describe(path)}: the ModelStructure of modelDescription.xml names a variable "
+                        f"that does not exist ({problem}); export the FMU again") from None
+    return _Fmu(path, interface, feedthrough, _declared_base_units(root), archive.content_digest(path))
 
 
 def _feedthrough(root, interface: FmuInterface) -> dict[str, set[str]]:
@@ -328,7 +331,8 @@ def _resolve(system: SspSystem) -> _Resolved:
             if not variable.is_real:
                 raise UserError(f"component {name}: parameter '{parameter}' is of type {variable.type}; "
                                 "fmu-moda writes Real parameters only")
-            if not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(value):
                 raise UserError(f"component {name}: parameter '{parameter}' = {value!r} must be a finite number")
 
     def variable(signal: str, causality: str, where: str):

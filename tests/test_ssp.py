@@ -230,6 +230,7 @@ def test_bad_systems_are_user_errors(example_fmus, tmp_path, change, message):
     (dict(name="Tire", parameters={"v_base": 1.0}), "'v_base' is not a parameter"),
     (dict(name="Tire", parameters={"k_t": float("inf")}), "must be a finite number"),
     (dict(name="Tire", parameters={"k_t": "stiff"}), "must be a finite number"),
+    (dict(name="Tire", parameters={"k_t": True}), "must be a finite number"),
     (dict(name="Ti.re"), "without dots"),
     (dict(name="Tire", fmu_path="missing.fmu"), "is missing"),
 ])
@@ -372,3 +373,15 @@ def test_fmi3_components_are_written_and_their_loops_found(example_fmus, example
     assert algebraic_loops(system) == algebraic_loops(quarter_car_system(example_fmus, digits))
     verdict = fmpy_master_support(system)
     assert verdict.simulates is False and "FMI 2.0 Co-Simulation FMUs only" in verdict.reason
+
+
+def test_fmu_with_a_broken_model_structure_is_a_user_error(example_fmus, tmp_path):
+    broken = tmp_path / "TireR1.fmu"
+    with zipfile.ZipFile(example_fmus["TireR1"]) as source, zipfile.ZipFile(broken, "w") as target:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'<Unknown index="13" dependencies="4"', b'<Unknown index="13" dependencies="99"')
+            target.writestr(info, data)
+    with pytest.raises(UserError, match="TireR1.fmu: .*export the FMU again"):
+        algebraic_loops(SspSystem("S", [SspComponent("Tire", broken)]))
