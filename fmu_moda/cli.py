@@ -91,6 +91,42 @@ def _info(arguments) -> int:
     return EXIT_OK
 
 
+def _deduce(arguments) -> int:
+    import warnings
+
+    from .bundle import write_bundle
+    from .deduction import deduce_workflow
+    from .report import Gates
+
+    quiet = arguments.quiet or arguments.json
+    progress = (lambda line: None) if arguments.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    if arguments.max_frf_error is not None and not arguments.max_frf_error >= 0:
+        raise UserError(f"--max-frf-error {arguments.max_frf_error}: give a non-negative relative error, e.g. 0.1")
+    if arguments.max_rank is not None and arguments.max_rank < 0:
+        raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
+    workflow = Path(arguments.workflow)
+    outdir = Path(arguments.output) if arguments.output else Path("out") / workflow.stem
+    with warnings.catch_warnings():
+        # The workflow's warnings (inputs held at their operating point) go
+        # through the progress stream, once.
+        warnings.simplefilter("ignore")
+        deduction = deduce_workflow(workflow, progress=progress)
+    for warning in deduction.spec.warnings:
+        if not arguments.quiet:
+            print(f"fmu-moda: warning: {warning}", file=sys.stderr)
+    bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
+                          container=arguments.container, progress=progress)
+    if arguments.json:
+        print((outdir / "deduction.json").read_text(), end="")
+    elif not quiet:
+        print(bundle.summary)
+    for gate in bundle.report["gates"]:
+        if not gate["passed"]:
+            print(f"fmu-moda: gate failed: {gate['gate']} {gate['value']:.4g} > {gate['limit']:g} "
+                  f"({outdir / 'deduction.json'})", file=sys.stderr)
+    return EXIT_OK if bundle.passed else EXIT_GATE_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fmu-moda", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -117,6 +153,20 @@ def build_parser() -> argparse.ArgumentParser:
     linearize.add_argument("--format", choices=("text", "json", "npz"), default="text")
     linearize.add_argument("-o", "--output", help="write to this file instead of stdout")
     linearize.set_defaults(run=_linearize)
+
+    deduce = commands.add_parser("deduce", help="deduce the proper model of a workflow's system (IO-MODA)",
+                                 description="Run IO-MODA on a workflow file and write the deduced model as an "
+                                             "SSP bundle with deduction.json and figures. Exit codes: 0 success, "
+                                             "1 a gate failed, 2 bad input.")
+    deduce.add_argument("workflow", help="a workflow .yaml file")
+    deduce.add_argument("-o", "--output", metavar="OUTDIR", help="the bundle folder (default: out/<workflow name>)")
+    deduce.add_argument("--max-frf-error", type=float, metavar="X",
+                        help="fail (exit 1) if any input-output pair's relative magnitude error over the FROI exceeds X")
+    deduce.add_argument("--max-rank", type=int, metavar="N", help="fail (exit 1) if the system rank exceeds N")
+    deduce.add_argument("--container", action="store_true", help="also write one FMU of the deduced system")
+    deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
+    deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")
+    deduce.set_defaults(run=_deduce)
 
     info = commands.add_parser("info", help="show an FMU's interfaces, variables and capabilities")
     info.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")

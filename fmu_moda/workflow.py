@@ -669,35 +669,43 @@ def _check_value(check: _Validator, variable, value, line, key) -> None:
         raise check.error(line, key, f"is a {kind} parameter of the FMU; give {wanted}, not {_kind(value)}")
 
 
+def _build_examples(check: _Validator, variants: list, progress: Callable[[str], None] | None) -> None:
+    """Build, in one counted batch, the example FMUs (those with a Modelica
+    source beside them) that are missing or out of date."""
+    from .modelica import library  # the exporter loads only when an example needs it
+
+    try:
+        library.build(library.stale(v.fmu for v in variants), progress=progress)
+    except UserError as problem:
+        failed = library.stale(v.fmu for v in variants)
+        variant = next((v for v in variants if failed and v.fmu == failed[0].fmu), variants[0])
+        raise check.error(variant.line, f"{variant.key}.fmu", f"building {variant.fmu_as_written} from its "
+                                                              f"Modelica source failed: {problem}") from None
+
+
 def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
                 progress: Callable[[str], None] | None) -> dict[Path, FmuInterface]:
     """Read each distinct FMU's interface once (building example FMUs first)."""
     interfaces: dict[Path, FmuInterface] = {}
-    for component in drafts:
-        for variant in component.variants:
-            path = variant.fmu
-            if path in interfaces:
-                continue
-            fmu_line, key = variant.line, f"{variant.key}.fmu"
-            if build and path.suffix.lower() == ".fmu":
-                from .modelica import library  # the exporter loads only when an example needs it
-
-                try:
-                    library.ensure_fmu(path, progress=progress)
-                except UserError as problem:
-                    raise check.error(fmu_line, key, f"building {variant.fmu_as_written} from its Modelica "
-                                                     f"source failed: {problem}") from None
-            if not path.exists():
-                beside = sorted(p.name for p in path.parent.glob("*.fmu")) if path.parent.is_dir() else []
-                hint = (_closest(path.name, beside) if beside else
-                        f" (no folder {path.parent})" if not path.parent.is_dir() else "")
-                raise check.error(fmu_line, key, f"no FMU at {variant.fmu_as_written} (resolved to {path})"
-                                                 f"{hint}; the path is relative to the workflow file: "
-                                                 "correct it, or export the FMU there")
-            try:
-                interfaces[path] = read_interface(path)
-            except UserError as problem:
-                raise check.error(fmu_line, key, str(problem)) from None
+    variants = [variant for component in drafts for variant in component.variants]
+    if build:
+        _build_examples(check, [v for v in variants if v.fmu.suffix.lower() == ".fmu"], progress)
+    for variant in variants:
+        path = variant.fmu
+        if path in interfaces:
+            continue
+        fmu_line, key = variant.line, f"{variant.key}.fmu"
+        if not path.exists():
+            beside = sorted(p.name for p in path.parent.glob("*.fmu")) if path.parent.is_dir() else []
+            hint = (_closest(path.name, beside) if beside else
+                    f" (no folder {path.parent})" if not path.parent.is_dir() else "")
+            raise check.error(fmu_line, key, f"no FMU at {variant.fmu_as_written} (resolved to {path})"
+                                             f"{hint}; the path is relative to the workflow file: "
+                                             "correct it, or export the FMU there")
+        try:
+            interfaces[path] = read_interface(path)
+        except UserError as problem:
+            raise check.error(fmu_line, key, str(problem)) from None
     return interfaces
 
 

@@ -24,6 +24,22 @@ def example_library(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def project(example_library, tmp_path_factory) -> Path:
+    """The repository's layout with built FMUs: ``fmus/`` beside ``workflows/``,
+    and a linearisation cache of its own."""
+    from fmu_moda.fmu import cache
+
+    root = tmp_path_factory.mktemp("project")
+    shutil.copytree(example_library, root / "fmus")
+    shutil.copytree(REPOSITORY / "workflows", root / "workflows")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(cache.ENVIRONMENT_VARIABLE, str(root / "cache"))
+        cache.clear_memory()
+        yield root
+    cache.clear_memory()
+
+
+@pytest.fixture(scope="session")
 def example_fmus(example_library) -> dict[str, Path]:
     """Every example FMU by model name (FMI 2.0)."""
     return {fmu.stem: fmu for fmu in sorted(example_library.rglob("*.fmu"))}

@@ -5,7 +5,6 @@ hand-derived oracles of ``quarter_car_models``."""
 
 import dataclasses
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,6 @@ import fmu_moda.deduction as deduction_module
 from fmu_moda.controllability import NotHurwitz
 from fmu_moda.deduction import deduce_workflow
 from fmu_moda.errors import UserError
-from fmu_moda.fmu import cache
 from fmu_moda.linear_model import LinearModel
 from fmu_moda.workflow import load_workflow
 from quarter_car_models import fig1_system, quarter_car, quarter_car_interconnection
@@ -30,20 +28,6 @@ PAPER = {
     "quarter_car_both_outputs.yaml": [1, 1, 1, 1, 1],
     "quarter_car_extended_moda.yaml": [1, 2, 1, 1, 1],
 }
-
-
-@pytest.fixture(scope="module")
-def project(example_library, tmp_path_factory) -> Path:
-    """The repository's layout with built FMUs: ``fmus/`` beside ``workflows/``,
-    and a linearisation cache of its own."""
-    root = tmp_path_factory.mktemp("project")
-    shutil.copytree(example_library, root / "fmus")
-    shutil.copytree(REPOSITORY / "workflows", root / "workflows")
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv(cache.ENVIRONMENT_VARIABLE, str(root / "cache"))
-        cache.clear_memory()
-        yield root
-    cache.clear_memory()
 
 
 @pytest.fixture(scope="module")

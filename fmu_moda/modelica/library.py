@@ -92,6 +92,34 @@ def _read_stamps(folder: Path) -> dict:
         return {}
 
 
+def is_current(entry: LibraryEntry, fmi_version: str = "2.0", fingerprint: str | None = None) -> bool:
+    """Whether ``entry``'s FMU exists and was built from its source as it is now."""
+    key = build_key(entry, fmi_version, fingerprint or exporter_fingerprint())
+    return entry.fmu.is_file() and _read_stamps(entry.source.parent).get(entry.model) == key
+
+
+def entry_for(fmu: str | Path) -> LibraryEntry | None:
+    """The library entry that builds ``<folder>/<Model>.fmu``: a ``.mo`` file in
+    ``<folder>`` that declares ``Model``; None for an FMU from elsewhere."""
+    fmu = Path(fmu)
+    if fmu.parent.is_dir():
+        for source in sorted(fmu.parent.glob("*.mo")):
+            if fmu.stem in models_in(source):
+                return LibraryEntry(source, fmu.stem, fmu)
+    return None
+
+
+def stale(fmus) -> list[LibraryEntry]:
+    """The example FMUs among ``fmus`` that are missing or out of date, once each."""
+    fingerprint = exporter_fingerprint()
+    entries = {}
+    for fmu in fmus:
+        entry = entry_for(fmu)
+        if entry is not None and entry.fmu not in entries and not is_current(entry, fingerprint=fingerprint):
+            entries[entry.fmu] = entry
+    return list(entries.values())
+
+
 def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = False,
           progress: Callable[[str], None] | None = None) -> list[BuildOutcome]:
     """Build the FMUs of ``selected`` that are missing or out of date.
@@ -114,9 +142,8 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
     outcomes = []
     for number, entry in enumerate(selected, start=1):
         key = build_key(entry, fmi_version, fingerprint)
-        stamps = _read_stamps(entry.source.parent)
         counter = f"[{number}/{len(selected)}]"
-        if not force and entry.fmu.is_file() and stamps.get(entry.model) == key:
+        if not force and is_current(entry, fmi_version, fingerprint):
             outcomes.append(BuildOutcome(entry, False, 0.0))
             report(f"{counter} {entry.model}: up to date")
             continue
@@ -142,16 +169,12 @@ def ensure_fmu(fmu: str | Path, progress: Callable[[str], None] | None = None) -
     """Build ``fmu`` from a Modelica source beside it if it is missing or stale.
 
     Where ``<folder>/<Model>.fmu`` is asked for and a ``.mo`` file in
-    ``<folder>`` declares ``Model``, the FMU is (re)built as needed. Returns
-    False when no source is known for it (an FMU from elsewhere).
+    ``<folder>`` declares ``Model``, the FMU is (re)built as needed, silently
+    when it is up to date. Returns False when no source is known for it (an
+    FMU from elsewhere).
     """
-    fmu = Path(fmu)
-    if not fmu.parent.is_dir():
+    entry = entry_for(fmu)
+    if entry is None:
         return False
-    for source in sorted(fmu.parent.glob("*.mo")):
-        if fmu.stem in models_in(source):
-            report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
-            build([LibraryEntry(source, fmu.stem, fmu)],
-                  progress=lambda line: None if line.endswith("up to date") else report(line))
-            return True
-    return False
+    build(stale([fmu]), progress=progress)
+    return True

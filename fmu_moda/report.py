@@ -1,0 +1,176 @@
+"""The report of a deduction: ``deduction.json`` and the human summary.
+
+``deduction.json`` (schema ``fmu-moda.deduction``, version 1) is a JSON
+object with these keys; complex numbers are ``[re, im]``, frequencies rad/s,
+and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
+``"nan"`` (strict JSON has no such numbers):
+
+``schema``, ``schema_version``
+    ``"fmu-moda.deduction"`` and ``1``. A change that removes or renames a
+    key raises the version.
+``status``
+    ``"complete"``: the file is written last, so a bundle folder without it
+    is not a finished deduction.
+``passed``
+    True unless a gate the user set failed (``gates``).
+``system``, ``workflow``, ``algorithm``, ``tool``
+    The system's name, the workflow file as given, ``io-moda`` or
+    ``extended-moda``, and the name and version of fmu-moda.
+``ranks``, ``system_rank``, ``stage1_ranks``
+    The chosen rank of each component (in the workflow's order), their sum,
+    and the ranks at the end of stage 1.
+``criteria``
+    ``froi`` (rad/s), ``froi_as_written`` (value and unit), ``alpha``,
+    ``epsilon``.
+``options``
+    The readings of the paper and the order used (engine ``Options``).
+``critical_eigenvalues``
+    The converged critical system eigenvalues.
+``chosen_variants``
+    Per component: ``rank``, ``fmu`` (as the workflow writes it),
+    ``model_name`` and ``parameters``.
+``deduced_model``, ``full_model``
+    ``states``, ``inputs``, ``outputs`` and ``eigenvalues`` of the deduced
+    model and of the full model (every component at its highest rank, whose
+    ``ranks`` are given too).
+``frequency_response_error``
+    Per input-output pair: ``input``, ``output``, ``max_relative_error``
+    (max over the FROI of | |G_d| - |G_f| | / |G_f|) and ``frequency``
+    (where it is largest); see :func:`fmu_moda.figures.magnitude_errors`.
+``trace``
+    Every iteration of both stages: ``stage``, ``iteration``, ``baseline``,
+    ``candidates`` (each with ``component``, ``ranks``, ``sigma``,
+    ``ratios``, ``passed``, ``reason``, ``rho``, ``eigenvalues``,
+    ``delta_cse``, ``chosen``), ``chosen``, ``outcome`` and
+    ``critical_eigenvalues``.
+``counters``
+    Candidates assembled, c/o checks, balanced realizations,
+    eigendecompositions, and the seconds of each stage.
+``linearizations``
+    Each distinct FMU and parameter set linearised: ``fmu``, ``parameters``,
+    the ``variants`` it serves, and its statistics.
+``bundle``
+    The files of the bundle, relative to its folder: ``ssp``,
+    ``container`` (or null) and ``figures``; and ``ssp_simulation``, whether
+    fmpy's SSP master can simulate the SSP and why.
+``gates``
+    Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import __version__
+from .deduction import ALGORITHM_NAMES, Deduction
+
+SCHEMA, SCHEMA_VERSION = "fmu-moda.deduction", 1
+
+
+@dataclass(frozen=True)
+class Gates:
+    """Limits a CI step sets on the deduction; None means not set.
+
+    Parameters
+    ----------
+    max_frf_error : float, optional
+        The largest acceptable relative magnitude error over the FROI, of any
+        input-output pair.
+    max_rank : int, optional
+        The largest acceptable system rank.
+    """
+
+    max_frf_error: float | None = None
+    max_rank: int | None = None
+
+
+def _complex(values) -> list:
+    return [[float(v.real), float(v.imag)] for v in np.asarray(values, dtype=complex)]
+
+
+def _model_facts(model) -> dict:
+    eigenvalues = np.linalg.eigvals(model.A) if model.A.size else np.zeros(0)
+    order = np.lexsort((eigenvalues.imag, np.abs(eigenvalues)))
+    return {"states": list(model.states), "inputs": list(model.inputs), "outputs": list(model.outputs),
+            "eigenvalues": _complex(eigenvalues[order])}
+
+
+def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[dict]:
+    """The outcome of each gate that is set."""
+    outcomes = []
+    if gates.max_frf_error is not None:
+        worst = max((e["max_relative_error"] for e in errors), default=0.0)
+        outcomes.append({"gate": "max-frf-error", "limit": gates.max_frf_error, "value": worst,
+                         "passed": bool(worst <= gates.max_frf_error)})
+    if gates.max_rank is not None:
+        outcomes.append({"gate": "max-rank", "limit": gates.max_rank, "value": system_rank,
+                         "passed": bool(system_rank <= gates.max_rank)})
+    return outcomes
+
+
+def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict]) -> dict:
+    """The content of ``deduction.json`` (see the module's docstring)."""
+    spec, result = deduction.spec, deduction.result
+    engine = result.to_dict()
+    components = {c.name: c for c in spec.components}
+    return {
+        "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "status": "complete",
+        "passed": all(g["passed"] for g in gates),
+        "system": spec.system, "workflow": str(spec.source) if spec.source else None,
+        "algorithm": spec.algorithm, "tool": {"name": "fmu-moda", "version": __version__},
+        "ranks": dict(result.ranks), "system_rank": result.system_rank,
+        "stage1_ranks": dict(result.stage1_ranks),
+        "criteria": {"froi": spec.criteria.froi, "froi_unit": "rad/s",
+                     "froi_as_written": {"value": spec.froi_as_written[0], "unit": spec.froi_as_written[1]},
+                     "alpha": spec.criteria.alpha, "epsilon": spec.criteria.epsilon},
+        "options": asdict(spec.options),
+        "critical_eigenvalues": engine["critical_eigenvalues"],
+        "chosen_variants": {name: {"rank": rank, "fmu": deduction.variant(name).fmu_as_written,
+                                   "model_name": deduction.variant(name).interface.model_name,
+                                   "parameters": dict(deduction.variant(name).parameters)}
+                            for name, rank in result.ranks.items()},
+        "deduced_model": _model_facts(deduction.model),
+        "full_model": {"ranks": {name: components[name].max_rank for name in result.ranks},
+                       **_model_facts(deduction.full_model)},
+        "frequency_response_error": errors,
+        "trace": engine["trace"],
+        "counters": engine["counters"],
+        "linearizations": [{"fmu": _as_written(spec, item.fmu), "parameters": dict(item.parameters),
+                            "variants": [{"component": c, "rank": r} for c, r in item.variants],
+                            "stats": item.stats.to_dict()} for item in deduction.linearizations],
+        "bundle": bundle,
+        "gates": gates,
+    }
+
+
+def _as_written(spec, path) -> str:
+    """The workflow's own spelling of an FMU path (no machine paths in reports)."""
+    for component in spec.components:
+        for variant in component.variants:
+            if variant.fmu == path:
+                return variant.fmu_as_written
+    return path.name
+
+
+def summary(report: dict, outdir) -> str:
+    """A few lines for people: ranks, accuracy, gates, where the files are."""
+    ranks = report["ranks"]
+    width = max(len(name) for name in ranks)
+    full = report["full_model"]["ranks"]
+    lines = [f"{report['system']}: {ALGORITHM_NAMES[report['algorithm']]} deduced system rank "
+             f"{report['system_rank']} of {sum(full.values())} "
+             f"(FROI {report['criteria']['froi']:g} rad/s, alpha {report['criteria']['alpha']:g}, "
+             f"epsilon {report['criteria']['epsilon']:g})"]
+    for name, rank in ranks.items():
+        variant = report["chosen_variants"][name]
+        lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}")
+    for error in report["frequency_response_error"]:
+        lines.append(f"  {error['input']} -> {error['output']}: largest magnitude error over the FROI "
+                     f"{100 * error['max_relative_error']:.2f} % at {error['frequency']:.3g} rad/s")
+    for gate in report["gates"]:
+        verdict = "passed" if gate["passed"] else "FAILED"
+        lines.append(f"  gate {gate['gate']} <= {gate['limit']:g}: {gate['value']:.4g} {verdict}")
+    lines.append(f"  bundle: {outdir}")
+    return "\n".join(lines)

@@ -1,0 +1,176 @@
+"""End-to-end tests of ``fmu-moda deduce``: the paper's workflows, the bundle,
+the gates and exit codes, bad workflows, and atomic output."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+import zipfile
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+from fmpy.ssp.ssd import read_ssd
+
+import fmu_moda.bundle as bundle_module
+from fmu_moda.cli import main
+
+#: The paper's results, ranks in the order Tire, Suspension, Seat, LowerBody, UpperBody.
+PAPER = {
+    "quarter_car_tire_deflection.yaml": [1, 1, 0, 0, 0],
+    "quarter_car_head_acceleration.yaml": [1, 1, 1, 1, 1],
+    "quarter_car_both_outputs.yaml": [1, 1, 1, 1, 1],
+    "quarter_car_extended_moda.yaml": [1, 2, 1, 1, 1],
+}
+
+
+def run(capsys, *arguments):
+    code = main([str(a) for a in arguments])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.fixture(scope="module")
+def bundles(project, tmp_path_factory):
+    """Each paper workflow deduced once through the CLI: name -> (code, out, err, folder)."""
+    done = {}
+    root = tmp_path_factory.mktemp("bundles")
+    for name in PAPER:
+        folder = root / Path(name).stem
+        out, err = io.StringIO(), io.StringIO()
+        with redirect_stdout(out), redirect_stderr(err):
+            code = main(["deduce", str(project / "workflows" / name), "-o", str(folder)])
+        done[name] = (code, out.getvalue(), err.getvalue(), folder)
+    return done
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_paper_workflows_give_the_paper_ranks(bundles, name):
+    code, out, err, folder = bundles[name]
+    assert code == 0, err
+    report = json.loads((folder / "deduction.json").read_text())
+    assert report["schema"] == "fmu-moda.deduction" and report["schema_version"] == 1
+    assert report["status"] == "complete" and report["passed"] is True
+    assert list(report["ranks"]) == ["Tire", "Suspension", "Seat", "LowerBody", "UpperBody"]
+    assert list(report["ranks"].values()) == PAPER[name]
+    assert report["system_rank"] == sum(PAPER[name])
+    assert report["criteria"]["froi"] == 100 and report["criteria"]["epsilon"] == 0.12
+    assert report["trace"] and report["critical_eigenvalues"]
+    # The summary on stdout, progress on stderr.
+    assert f"deduced system rank {sum(PAPER[name])} of 6" in out
+    assert "linearised" in err and "deducing with" in err
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_ssp_validates_loads_and_names_the_chosen_variants(bundles, name):
+    _, _, _, folder = bundles[name]
+    ssp = folder / "quarter_car_with_driver.ssp"
+    system = read_ssd(str(ssp), validate=True).system
+    components = {c.name: c.source for c in system.elements}
+    ranks = dict(zip(["Tire", "Suspension", "Seat", "LowerBody", "UpperBody"], PAPER[name]))
+    expected = {f"{c}R{r}" for c, r in ranks.items()}
+    assert set(components) == set(ranks)
+    assert {Path(source).stem for source in components.values()} == expected
+    names = zipfile.ZipFile(ssp).namelist()
+    assert {f"resources/{model}.fmu" for model in expected} <= set(names)
+    assert system.connections  # the chain's wiring
+
+
+def test_frequency_response_errors_are_recorded_per_pair(bundles):
+    report = json.loads((bundles["quarter_car_both_outputs.yaml"][3] / "deduction.json").read_text())
+    pairs = {(e["input"], e["output"]) for e in report["frequency_response_error"]}
+    assert pairs == {("road_velocity", "tire_deflection"), ("road_velocity", "head_acceleration")}
+    for error in report["frequency_response_error"]:
+        assert 0 <= error["max_relative_error"] < 0.25 and 0 < error["frequency"] <= 100
+    full = json.loads((bundles["quarter_car_extended_moda.yaml"][3] / "deduction.json").read_text())
+    # Extended MODA deduces the full model: no error at all.
+    assert all(e["max_relative_error"] < 1e-9 for e in full["frequency_response_error"])
+
+
+def test_pictures_are_nonempty_pngs_of_the_expected_size(bundles):
+    report = json.loads((bundles["quarter_car_both_outputs.yaml"][3] / "deduction.json").read_text())
+    folder = bundles["quarter_car_both_outputs.yaml"][3]
+    figures = report["bundle"]["figures"]
+    files = [figures["progression"]] + [f["file"] for f in figures["pole_zero"] + figures["bode"]]
+    assert len(files) == 5
+    sizes = {"progression": (960, 1200), "pole_zero": (750, 1440), "bode": (840, 1200)}
+    for file in files:
+        image = matplotlib.image.imread(folder / file)
+        kind = Path(file).stem.split("_road")[0]
+        assert image.shape[:2] == sizes[kind], file
+        assert image[..., :3].std() > 0.05  # not blank
+
+
+def test_gate_that_must_fail_fails_with_exit_code_1(project, tmp_path, capsys):
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "a", "--max-rank", "1")
+    assert code == 1
+    assert "fmu-moda: gate failed: max-rank 2 > 1" in err
+    report = json.loads((tmp_path / "a" / "deduction.json").read_text())
+    assert report["passed"] is False and report["gates"][0]["passed"] is False
+    # The tire deflection's largest error over the FROI is several per cent.
+    code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "b", "--max-frf-error", "0.01", "--quiet")
+    assert code == 1 and "gate failed: max-frf-error" in err
+    code, _, _ = run(capsys, "deduce", workflow, "-o", tmp_path / "c", "--max-frf-error", "0.5",
+                     "--max-rank", "2", "--quiet")
+    assert code == 0
+
+
+def test_quiet_and_json_streams(project, tmp_path, capsys):
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "q", "--quiet")
+    assert (code, out, err) == (0, "", "")
+    code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "j", "--json")
+    assert code == 0 and json.loads(out)["ranks"]["Tire"] == 1
+
+
+def test_bad_workflow_names_the_line_and_exits_2(project, tmp_path):
+    workflow = tmp_path / "bad.yaml"
+    text = (project / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
+    workflow.write_text(text.replace("epsilon: 0.12", "epsilon: 2"))
+    line = next(n for n, l in enumerate(workflow.read_text().splitlines(), 1) if "epsilon: 2" in l)
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", str(workflow), "-o",
+                             str(tmp_path / "out")], capture_output=True, text=True)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.startswith(f"fmu-moda: error: {workflow}:{line}:")
+    assert "epsilon" in result.stderr and result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, capsys, monkeypatch):
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    outdir = tmp_path / "bundle"
+    assert run(capsys, "deduce", workflow, "-o", outdir, "--quiet")[0] == 0
+    before = {p.relative_to(outdir): p.read_bytes() for p in outdir.rglob("*") if p.is_file()}
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(bundle_module.figures, "bode_figure", broken)
+    with pytest.raises(RuntimeError):
+        main(["deduce", str(workflow), "-o", str(outdir), "--quiet"])
+    after = {p.relative_to(outdir): p.read_bytes() for p in outdir.rglob("*") if p.is_file()}
+    assert after == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no partial folder left
+
+
+def test_refuses_to_replace_a_folder_that_is_not_a_bundle(project, tmp_path, capsys):
+    outdir = tmp_path / "mine"
+    outdir.mkdir()
+    (outdir / "notes.txt").write_text("keep me")
+    code, _, err = run(capsys, "deduce", project / "workflows" / "quarter_car_tire_deflection.yaml",
+                       "-o", outdir, "--quiet")
+    assert code == 2 and "is not an fmu-moda bundle" in err
+    assert (outdir / "notes.txt").read_text() == "keep me"
+
+
+def test_fig1_workflow_drops_subsystem_two(project, tmp_path, capsys):
+    code, _, _ = run(capsys, "deduce", project / "workflows" / "fig1_rigid_coupling.yaml", "-o", tmp_path / "f",
+                     "--quiet")
+    assert code == 0
+    report = json.loads((tmp_path / "f" / "deduction.json").read_text())
+    assert report["ranks"]["Subsystem1"] == 1 and report["ranks"]["Subsystem2"] == 0
+    assert report["bundle"]["ssp_simulation"]["fmpy_master"] is not None
