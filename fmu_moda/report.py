@@ -172,5 +172,12 @@ def summary(report: dict, outdir) -> str:
     for gate in report["gates"]:
         verdict = "passed" if gate["passed"] else "FAILED"
         lines.append(f"  gate {gate['gate']} <= {gate['limit']:g}: {gate['value']:.4g} {verdict}")
+    simulation = report["bundle"]["ssp_simulation"]
+    verdict = {True: "simulates with fmpy's SSP master", False: "does not simulate with fmpy's SSP master",
+               None: "may not simulate with fmpy's SSP master"}[simulation["fmpy_master"]]
+    lines.append(f"  {report['bundle']['ssp']} {verdict}: {simulation['reason']}")
+    if report["bundle"]["container"]:
+        lines.append(f"  container FMU: {report['bundle']['container']['file']} "
+                     f"(fixed step {report['bundle']['container']['step_size']:.3g} s)")
     lines.append(f"  bundle: {outdir}")
     return "\n".join(lines)
