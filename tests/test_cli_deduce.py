@@ -174,3 +174,26 @@ def test_fig1_workflow_drops_subsystem_two(project, tmp_path, capsys):
     report = json.loads((tmp_path / "f" / "deduction.json").read_text())
     assert report["ranks"]["Subsystem1"] == 1 and report["ranks"]["Subsystem2"] == 0
     assert report["bundle"]["ssp_simulation"]["fmpy_master"] is not None
+
+
+def test_container_fmu_is_written_validated_and_simulates(project, tmp_path, capsys):
+    import fmpy
+    import numpy as np
+    from fmpy.validation import validate_fmu
+
+    code, out, _ = run(capsys, "deduce", project / "workflows" / "quarter_car_head_acceleration.yaml",
+                       "-o", tmp_path / "c", "--container")
+    assert code == 0 and "container FMU: quarter_car_with_driver.fmu" in out
+    container = tmp_path / "c" / "quarter_car_with_driver.fmu"
+    report = json.loads((tmp_path / "c" / "deduction.json").read_text())
+    assert report["bundle"]["container"]["file"] == container.name
+    assert validate_fmu(str(container)) == []
+    step = report["bundle"]["container"]["step_size"]
+    # An explicit logger: fmpy routes FMI 2.0 log messages through one
+    # process-wide proxy, which would otherwise call the logger of an FMU
+    # instance that an earlier test freed.
+    result = fmpy.simulate_fmu(str(container), stop_time=0.2, step_size=step, output_interval=step,
+                               start_values={"road_velocity": 0.1}, logger=lambda *message: None)
+    # A step of road velocity: the head accelerates, then settles; the run is finite throughout.
+    acceleration = result["head_acceleration"]
+    assert np.all(np.isfinite(acceleration)) and np.abs(acceleration).max() > 0
