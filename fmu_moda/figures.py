@@ -376,15 +376,22 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
                      label=_label(deduced, "deduced"))
     magnitude.set_ylabel(f"|G|{_units(full, input, output)}", fontsize=9)
     magnitude.legend(fontsize=8, loc="best")
-    shown = error[np.isfinite(error) & (error > 0)]
-    relative.loglog(omega, np.where(error > 0, error, np.nan) * 100, color=_DEDUCED, lw=1.5)
-    relative.hlines(worst * 100, omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
-    relative.text(0.01, 0.94, f"largest over the FROI (dashed): {worst * 100:.3g} %", transform=relative.transAxes,
-                  fontsize=7.5, color=_ELIMINATED, va="top", bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
-    if shown.size:
-        low = max(shown.min() * 100, 1e-6)
-        high = max(shown.max() * 100, worst * 100)
+    positive = np.isfinite(error) & (error > 0)  # a log axis shows neither 0 nor infinity
+    relative.set_xscale("log")
+    relative.set_yscale("log")
+    if positive.any():
+        relative.plot(omega, np.where(positive, error, np.nan) * 100, color=_DEDUCED, lw=1.5)
+        low = max(error[positive].min() * 100, 1e-6)
+        high = max(error[positive].max() * 100, worst * 100 if np.isfinite(worst) else 0.0)
         relative.set_ylim(low, high * (high / low) ** 0.35)  # room above the curve for the label
+    else:
+        relative.set_ylim(1e-6, 1.0)
+    if np.isfinite(worst) and worst > 0:
+        relative.hlines(worst * 100, omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
+    note = (f"largest over the FROI (dashed): {worst * 100:.3g} %" if worst > 0 else
+            "no difference over the FROI")
+    relative.text(0.01, 0.94, note, transform=relative.transAxes, fontsize=7.5, color=_ELIMINATED, va="top",
+                  bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
     relative.set_ylabel("relative\nerror (%)", fontsize=9)
     relative.set_xlabel("frequency ω (rad/s)", fontsize=9)
     for axes in (magnitude, relative):

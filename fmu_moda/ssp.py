@@ -39,6 +39,7 @@ What fmpy 0.3.32 reads and runs (found by experiment, see the tests):
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 import zipfile
@@ -789,12 +790,44 @@ def fmpy_master_support(system: SspSystem, models: Mapping[str, LinearModel] | N
                          "fmpy's SSP master, which delays every connection by one step, diverges at any step size")
 
 
+def _fmi2_message(environment, instance, status, category, message):
+    """FMU log messages to Python's logging, at the level of their FMI 2.0 status."""
+    level = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING}.get(status, logging.ERROR)
+    text = (message or b"").decode("utf-8", "replace")
+    logging.getLogger(__name__).log(level, "%s: %s", (instance or b"").decode("utf-8", "replace"), text)
+
+
+_message_callbacks = None  # kept for the life of the process, with the C callback it holds
+
+
+def _route_fmu_messages() -> None:
+    """Point fmpy's FMI 2.0 log proxy at :func:`_fmi2_message` (see :func:`simulate_with_fmpy`)."""
+    global _message_callbacks
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+    from fmpy.logging import addLoggerProxy
+
+    if _message_callbacks is None:
+        _message_callbacks = (fmi2CallbackFunctions(), fmi2CallbackLoggerTYPE(_fmi2_message))
+        _message_callbacks[0].allocateMemory = defaultCallbacks.allocateMemory
+        _message_callbacks[0].freeMemory = defaultCallbacks.freeMemory
+    callbacks, logger = _message_callbacks
+    callbacks.logger = logger  # addLoggerProxy swaps it for the proxy: set it again each time
+    addLoggerProxy(byref(callbacks))
+
+
 def simulate_with_fmpy(path: str | Path, stop_time: float, step_size: float,
                        inputs: Mapping[str, Callable[[float], float]] | None = None, start_time: float = 0.0):
     """Simulate an SSP written by :func:`write_ssp` with fmpy's SSP master.
 
     The same as ``fmpy.ssp.simulation.simulate_ssp`` with the SSD's parameter
     bindings passed as its ``parameter_set`` (:func:`fmpy_parameter_set`).
+    The FMUs' log messages go to this module's :mod:`logging` logger: fmpy
+    sends every FMI 2.0 message through one process-wide native proxy that
+    calls the logger registered last, which may belong to an FMU instance
+    freed since (a crash), so a logger that lives as long as the process is
+    registered first.
 
     Parameters
     ----------
@@ -814,5 +847,6 @@ def simulate_with_fmpy(path: str | Path, stop_time: float, step_size: float,
     """
     from fmpy.ssp.simulation import simulate_ssp
 
+    _route_fmu_messages()
     return simulate_ssp(str(path), start_time=start_time, stop_time=stop_time, step_size=step_size,
                         parameter_set=fmpy_parameter_set(path), input=dict(inputs or {}))

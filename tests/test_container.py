@@ -22,11 +22,23 @@ from test_ssp import (BOTH, NAMES, fig1_ssp_system, linear_response, quarter_car
 pytest.importorskip("fmu_manipulation_toolbox", reason="fmu-manipulation-toolbox (a test dependency) is not installed")
 
 
+def container_log(component_environment, instance_name, status, category, message):
+    """The FMU's log messages (the container reports its mode at instantiation); dropped."""
+
+
 def simulate_container(path, stop_time, step, name, signal):
-    """fmpy simulation of the container with the system input sampled at every step."""
+    """fmpy simulation of the container with the system input sampled at every step.
+
+    The logger is passed explicitly: fmpy routes every FMI 2.0 log message
+    through one process-wide native proxy, which calls the logger registered
+    last. Without its own logger, the container's messages would go to the
+    logger of an FMU instance that another test in the same process created
+    and freed (crashing the process).
+    """
     times = np.arange(0.0, stop_time + step / 2, step)
     inputs = np.array([(t, signal(t)) for t in times], dtype=[("time", float), (name, float)])
-    return fmpy.simulate_fmu(str(path), stop_time=stop_time, output_interval=step, input=inputs)
+    return fmpy.simulate_fmu(str(path), stop_time=stop_time, output_interval=step, input=inputs,
+                             logger=container_log)
 
 
 def models_of(digits):
@@ -114,3 +126,45 @@ def test_loop_with_gain_above_one_is_refused_in_one_line(example_fmus, tmp_path,
 def test_bad_step_size_is_a_user_error(example_fmus, tmp_path):
     with pytest.raises(UserError, match="step_size"):
         build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "q.fmu", 0.0)
+
+
+GUARD_SCRIPT = """
+import sys
+from ctypes import byref, c_void_p, cast
+from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.logging import addLoggerProxy
+
+# Leave fmpy's process-wide log proxy pointing at a logger that is gone (here
+# an address that cannot be called, as a freed one may be at any time).
+callbacks = fmi2CallbackFunctions()
+callbacks.logger = cast(c_void_p(8), fmi2CallbackLoggerTYPE)
+addLoggerProxy(byref(callbacks))
+
+path, how = sys.argv[1], sys.argv[2]
+if how == "guarded":
+    from fmu_moda.ssp import simulate_with_fmpy
+    simulate_with_fmpy(path, 0.01, 1e-3, {"road_velocity": lambda t: 0.0})
+else:
+    from fmpy.ssp.simulation import simulate_ssp
+    simulate_ssp(path, stop_time=0.01, step_size=1e-3)
+print("simulated")
+"""
+
+
+def test_ssp_master_survives_a_logger_that_is_gone(example_fmus, tmp_path):
+    # The container logs when it is instantiated, so as an SSP component it
+    # sends a message through fmpy's log proxy.
+    import subprocess
+    import sys
+
+    from fmu_moda.ssp import SspComponent, SspSystem
+
+    car = build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "Car.fmu", 1e-3).path
+    system = SspSystem("Road", [SspComponent("Car", car)], inputs={"road_velocity": ["Car.road_velocity"]},
+                       outputs={"head": "Car.head_acceleration"})
+    path = write_ssp(system, tmp_path / "road.ssp")
+    run = lambda how: subprocess.run([sys.executable, "-c", GUARD_SCRIPT, str(path), how], capture_output=True,
+                                     text=True, timeout=120)
+    unguarded, guarded = run("plain"), run("guarded")
+    assert unguarded.returncode < 0 and "simulated" not in unguarded.stdout  # killed by a signal: the dead logger
+    assert guarded.returncode == 0 and "simulated" in guarded.stdout, guarded.stderr

@@ -162,3 +162,11 @@ def test_bad_requests_are_user_errors(tmp_path, call, message):
     with pytest.raises(UserError, match=message):
         call(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), tmp_path / "f.png")
     assert not (tmp_path / "f.png").exists()
+
+
+def test_bode_figure_of_identical_models_draws_without_warnings(tmp_path, recwarn):
+    # The error panel is logarithmic: an error that is zero everywhere has
+    # nothing to draw there, and must not make matplotlib complain.
+    model = first_order(1.0, 1.0, "same")
+    assert_png(bode_figure(model, model, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
+    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
