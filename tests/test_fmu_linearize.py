@@ -21,6 +21,7 @@ largest entry.
 
 from __future__ import annotations
 
+import os
 import json
 import math
 import re
@@ -651,3 +652,37 @@ def test_cache_folder_is_overridable_and_defaults_to_the_user_cache(monkeypatch,
     expected = {"win32": tmp_path / "local" / "fmu-moda" / "Cache",
                 "darwin": Path.home() / "Library" / "Caches" / "fmu-moda"}.get(sys.platform, tmp_path / "xdg" / "fmu-moda")
     assert cache.cache_root() == expected
+
+
+def test_a_freed_instance_leaves_no_dangling_logger_behind(example_fmus, tmp_path):
+    """fmpy's FMI 2.0 log proxy keeps one process-wide pointer to the logger
+    registered last. After a linearisation has freed its instance, another FMU
+    that logs through fmpy's default callbacks must still find a live logger
+    (before the fix the process died with a segmentation fault)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = tmp_path / "log_after_free.py"
+    script.write_text(textwrap.dedent("""
+        import gc, sys
+        import fmpy
+        from fmpy.fmi2 import FMU2Model
+        from fmu_moda.fmu import linearize
+
+        path = sys.argv[1]
+        linearize(path, use_cache=False)
+        gc.collect()
+        description = fmpy.read_model_description(path)
+        other = FMU2Model(guid="{wrong}", unzipDirectory=fmpy.extract(path),
+                          modelIdentifier=description.modelExchange.modelIdentifier, instanceName="other")
+        try:
+            other.instantiate()  # the FMU logs the GUID mismatch through fmpy's default callbacks
+        except Exception:
+            pass
+        print("survived")
+    """))
+    result = subprocess.run([sys.executable, str(script), str(example_fmus["TireR1"])],
+                            capture_output=True, text=True, env={**os.environ, "FMU_MODA_CACHE": str(tmp_path)})
+    assert result.returncode == 0, result.stderr[-500:]
+    assert "survived" in result.stdout and "does not match" in result.stdout

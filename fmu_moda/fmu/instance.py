@@ -26,6 +26,36 @@ MAX_EVENT_ITERATIONS = 100
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
+# FMI 2.0 log messages reach Python through fmpy's native proxy, which holds
+# one process-wide pointer: to the logger registered last, fmpy's default
+# callbacks included. A logger that died with its instance would leave that
+# pointer dangling for the next FMU that logs in this process (a crash). So
+# there is one logger, created once and never freed: it hands each message to
+# the live instance of that name, and any other FMU's to fmpy's own printer.
+_FMI2_LISTENERS: dict[str, object] = {}
+_FMI2_LOGGER = None
+_INSTANCE_NUMBERS = iter(range(1, 1 << 62))
+
+
+def _fmi2_dispatch(environment, instance_name, status, category, message):
+    name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
+    listener = _FMI2_LISTENERS.get(name)
+    if listener is not None:
+        listener(status, category, message)
+    else:
+        from fmpy.fmi1 import printLogMessage
+
+        printLogMessage(environment, instance_name, status, category, message)
+
+
+def _fmi2_logger():
+    global _FMI2_LOGGER
+    if _FMI2_LOGGER is None:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
+    return _FMI2_LOGGER
+
 # Names of fmpy's setter per FMI type.
 _SETTERS_2 = {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger",
               "Boolean": "setBoolean", "String": "setString"}
@@ -62,6 +92,7 @@ class ModelExchangeInstance:
         self._n = len(interface.states)
         self._x = np.zeros(max(self._n, 1))
         self._dx = np.zeros(max(self._n, 1))
+        self._name = f"fmu_moda_{next(_INSTANCE_NUMBERS)}"
         self._fmu = self._load(Path(folder))
 
     # -- lifetime -------------------------------------------------------
@@ -87,7 +118,7 @@ class ModelExchangeInstance:
             # fmpy turns the folder into a resources URI, which needs an absolute path.
             return model(guid=self.interface.instantiation_token, unzipDirectory=str(folder.resolve()),
                          modelIdentifier=self.interface.model_exchange.model_identifier,
-                         instanceName="fmu_moda")
+                         instanceName=self._name)
         except Exception as problem:
             raise UserError(f"{self.interface.source}: cannot load its Model Exchange library "
                             f"({' '.join(str(problem).split())})") from None
@@ -129,6 +160,7 @@ class ModelExchangeInstance:
                 pass  # freeing still works
         self.calls[f"{self._prefix}FreeInstance"] += 1
         self._fmu.freeInstance()
+        _FMI2_LISTENERS.pop(self._name, None)
 
     # -- initialisation -------------------------------------------------
 
@@ -268,15 +300,12 @@ class ModelExchangeInstance:
             self._log.append(text)
 
     def _fmi2_callbacks(self):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
         from fmpy.logging import addLoggerProxy
 
-        def logger(environment, instance_name, status, category, message):
-            self._remember(status, category, message)
-
+        _FMI2_LISTENERS[self._name] = self._remember
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.logger = _fmi2_logger()
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         # The FMI 2.0 logger is variadic; fmpy's native proxy formats the message for Python.
