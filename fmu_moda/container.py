@@ -78,7 +78,7 @@ def _toolbox():
         from fmu_manipulation_toolbox.operations import FMUError
     except ImportError:
         raise UserError("building a container FMU needs fmu-manipulation-toolbox; install it with "
-                        f"'pip install fmu-manipulation-toolbox=={TOOLBOX_VERSION}'") from None
+                        f"\"pip install 'fmu-moda[container]'\" (fmu-manipulation-toolbox=={TOOLBOX_VERSION})") from None
     return FMUContainer, (FMUContainerError, FMUError)
 
 

@@ -97,14 +97,18 @@ class LinearModel:
         return len(self.states), len(self.inputs), len(self.outputs)
 
     def to_statespace(self):
-        """Return a :class:`control.StateSpace` with the signal names set."""
+        """Return a :class:`control.StateSpace` with the signal names set.
+
+        python-control allows no '.' in a system's name (it separates
+        subsystem and signal), so a '.' in :attr:`name` becomes '_'.
+        """
         import control
 
         return control.ss(self.A, self.B, self.C, self.D,
                           states=list(self.states) or None,
                           inputs=list(self.inputs) or None,
                           outputs=list(self.outputs) or None,
-                          name=self.name or None)
+                          name=self.name.replace(".", "_") or None)
 
     def to_dict(self) -> dict:
         """Plain JSON-ready data with the keys A, B, C, D, states, inputs, outputs."""

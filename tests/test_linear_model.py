@@ -1,0 +1,69 @@
+"""Named linear models: conversion to python-control, JSON and npz."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fmu_moda.errors import UserError
+from fmu_moda.linear_model import LinearModel, format_text
+
+
+def spring_mass() -> LinearModel:
+    return LinearModel([[0.0, -1.0], [400.0, -4.0]], [[1.0, 0.0], [4.0, -1.0]], [[0.0, 1.0]], [[0.0, 0.0]],
+                       ["delta", "v"], ["v_base", "F_top"], ["v"], ["m", "m/s"], ["m/s", "N"], ["m/s"],
+                       name="Fig. 1 subsystem")
+
+
+def test_statespace_carries_the_names_and_the_response():
+    model = spring_mass()
+    system = model.to_statespace()
+    assert system.state_labels == ["delta", "v"]
+    assert system.input_labels == ["v_base", "F_top"] and system.output_labels == ["v"]
+    assert system.name == "Fig_ 1 subsystem"  # python-control allows no '.' in a name
+    # DC gain of v from v_base is 1 (the mass follows the base); from F_top 0.
+    np.testing.assert_allclose(system.dcgain(), [[1.0, 0.0]], atol=1e-12)
+
+
+def test_json_and_npz_round_trip(tmp_path):
+    model = spring_mass()
+    data = json.loads(model.to_json())
+    assert {"A", "B", "C", "D", "states", "inputs", "outputs"} <= set(data)
+    for copy in (LinearModel.from_json(model.to_json()), LinearModel.from_dict(data)):
+        assert copy.states == model.states and copy.output_units == model.output_units
+        np.testing.assert_array_equal(copy.A, model.A)
+    path = tmp_path / "m.npz"
+    path.write_bytes(model.to_npz_bytes())
+    loaded = LinearModel.from_npz(path)
+    assert loaded.name == model.name and loaded.input_units == ("m/s", "N")
+    np.testing.assert_array_equal(loaded.B, model.B)
+
+
+def test_models_without_states_keep_their_shapes():
+    rigid = LinearModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, 0.0]], [], ["a", "b"], ["y"])
+    assert rigid.shape == (0, 2, 1)
+    assert LinearModel.from_json(rigid.to_json()).D.tolist() == [[1.0, 0.0]]
+
+
+def test_bad_shapes_and_duplicate_names_are_refused():
+    with pytest.raises(ValueError, match="B has shape"):
+        LinearModel([[0.0]], [[1.0, 2.0]], [[1.0]], [[0.0]], ["x"], ["u"], ["y"])
+    with pytest.raises(ValueError, match="duplicate state names"):
+        LinearModel(np.eye(2), np.zeros((2, 1)), np.zeros((1, 2)), [[0.0]], ["x", "x"], ["u"], ["y"])
+
+
+def test_bad_json_is_one_clear_line():
+    with pytest.raises(UserError, match="tire.json: key 'D' is missing"):
+        LinearModel.from_dict({"A": [], "B": [], "C": [], "states": [], "inputs": [], "outputs": []}, "tire.json")
+    with pytest.raises(UserError, match="tire.json: not valid JSON"):
+        LinearModel.from_json("{", "tire.json")
+
+
+def test_text_form_labels_rows_and_columns():
+    text = format_text(spring_mass())
+    assert "states:  delta [m], v [m/s]" in text
+    assert "A (dx/dt by x)" in text and "D (y by u)" in text
+    row = next(line for line in text.splitlines() if line.strip().startswith("v ") and "400" in line)
+    assert row.split()[1:] == ["400", "-4"]
