@@ -29,14 +29,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
 
-import fmu_moda.controllability as controllability
 from fmu_moda.deduction import candidate_assembler, linearize_components
 from fmu_moda.engine import Criteria, Options, deduce
 from fmu_moda.fmu import cache
 from fmu_moda.modelica import library
 from fmu_moda.workflow import load_workflow
+from solver_clock import SolverClock
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 OSCILLATOR = [REPOSITORY / "fmus" / "fig1" / f"OscillatorR{rank}.fmu" for rank in (0, 1)]
@@ -63,42 +62,6 @@ def chain_workflow(size: int, criteria: Criteria, seed: int = 0) -> dict:
             "inputs": {"base_velocity": f"{names[0]}.v_base"},
             "outputs": {"top_acceleration": f"{names[-1]}.a"},
             "hold": [f"{names[0]}.a_base", f"{names[-1]}.F_top"]}
-
-
-class SolverClock:
-    """Wall-clock time inside the solvers the engine calls, by wrapping them."""
-
-    def __init__(self):
-        self.seconds = {"lyapunov": 0.0, "eigenvalues": 0.0}
-        self._saved = []
-
-    def _wrap(self, module, name, bucket):
-        original = getattr(module, name)
-
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                self.seconds[bucket] += time.perf_counter() - start
-
-        self._saved.append((module, name, original))
-        setattr(module, name, timed)
-
-    def __enter__(self):
-        self._wrap(controllability, "sb03od", "lyapunov")
-        self._wrap(scipy.linalg, "schur", "lyapunov")
-        self._wrap(scipy.linalg, "svdvals", "lyapunov")
-        self._wrap(np.linalg, "eigvals", "eigenvalues")
-        return self
-
-    def __exit__(self, *exc):
-        for module, name, original in reversed(self._saved):
-            setattr(module, name, original)
-
-    @property
-    def total(self) -> float:
-        return sum(self.seconds.values())
 
 
 def bench(size: int, criteria: Criteria, seed: int) -> list[dict]:

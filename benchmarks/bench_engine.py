@@ -30,10 +30,7 @@ from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
 import numpy as np
-import scipy.linalg
 
-import fmu_moda.controllability as controllability
-import fmu_moda.engine as engine
 from fmu_moda.assembly import Interconnection, connect
 from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
 from fmu_moda.linear_model import LinearModel
@@ -41,6 +38,7 @@ from fmu_moda.linear_model import LinearModel
 # The hand-derived component models of the tests, with other parameters.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from quarter_car_models import chain_interconnection, compliant, rigid  # noqa: E402
+from solver_clock import SolverClock  # noqa: E402
 
 
 class ComponentSource(Protocol):
@@ -95,39 +93,6 @@ def assembler(source: ComponentSource):
         return connect({c.name: variant(c.name, ranks[c.name]) for c in source.components}, source.interconnection)
 
     return assemble
-
-
-class SolverClock:
-    """Wall-clock time inside the solvers the engine calls, by patching them."""
-
-    def __init__(self):
-        self.seconds = {"lyapunov": 0.0, "eigenvalues": 0.0}
-        self._saved = []
-
-    def _wrap(self, module, name, bucket):
-        original = getattr(module, name)
-
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                self.seconds[bucket] += time.perf_counter() - start
-
-        self._saved.append((module, name, original))
-        setattr(module, name, timed)
-
-    def __enter__(self):
-        # The balanced realization: Schur form, two SB03OD solves, one SVD.
-        self._wrap(controllability, "sb03od", "lyapunov")
-        self._wrap(scipy.linalg, "schur", "lyapunov")
-        self._wrap(scipy.linalg, "svdvals", "lyapunov")
-        self._wrap(engine.np.linalg, "eigvals", "eigenvalues")
-        return self
-
-    def __exit__(self, *exc):
-        for module, name, original in reversed(self._saved):
-            setattr(module, name, original)
 
 
 def run(source: ComponentSource, criteria: Criteria, order: str) -> dict:
