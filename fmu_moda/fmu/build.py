@@ -62,7 +62,7 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     log = Path(log)
     log.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir, _output_to(log):
+        with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir, _output_to(log), _cmake_on_path():
             fmpy_build(folder, build_dir=build_dir)
     except FileNotFoundError as missing:
         raise UserError(f"{source}: has no binary for {interface.binary_platform}, and compiling its sources "
@@ -78,6 +78,27 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     if not library.is_file():
         raise UserError(f"{source}: compiling its sources did not produce {library.name}; see the build log {log}")
     return library
+
+
+@contextmanager
+def _cmake_on_path():
+    """Put the CMake of the ``cmake`` package (a dependency) on PATH for fmpy,
+    which runs plain ``cmake``: an environment used without activating it
+    (``.venv/bin/fmu-moda``) has it installed but not on PATH."""
+    try:
+        import cmake
+    except ImportError:
+        yield
+        return
+    saved = os.environ.get("PATH")
+    os.environ["PATH"] = os.pathsep.join(p for p in (saved, cmake.CMAKE_BIN_DIR) if p)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("PATH", None)
+        else:
+            os.environ["PATH"] = saved
 
 
 @contextmanager

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import re
-import subprocess
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -140,57 +139,19 @@ def _build_description(identifier: str, runtime_name: str) -> bytes:
 
 
 def _compile(folder: Path, source: Path, model: str) -> None:
-    """Build the platform binary into ``folder/binaries`` with fmpy's tooling."""
-    from fmpy.build import build_platform_binary
+    """Build the platform binary into ``folder/binaries`` with the FMU layer's
+    build (fmpy's tooling, the compiler's output kept in a log)."""
+    from ..fmu import build
+    from ..fmu.description import parse_interface
 
     (folder / "__guid__").unlink()
-    with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir:
-        log = Path(build_dir) / "build.log"
-        cmake_dir = Path(build_dir) / "cmake"
-        cmake_dir.mkdir()
+    interface = parse_interface((folder / "modelDescription.xml").read_bytes(), str(source))
+    with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as logs:
         try:
-            with open(log, "w") as stream, _redirect_output(stream):
-                build_platform_binary(folder, build_dir=cmake_dir)
-        except FileNotFoundError as missing:
-            raise UserError(f"cannot build {model} from {source}: {missing.filename or 'cmake'} is not "
-                            "installed; install cmake and a C compiler (gcc)") from None
-        except subprocess.CalledProcessError:
-            tail = " | ".join(line.strip() for line in log.read_text(errors="replace").splitlines()
-                              if "error" in line.lower())[:300]
-            raise UserError(f"cannot build {model} from {source}: the C compiler failed ({tail or 'see cmake'}); "
-                            "this is an exporter bug, please report it with the .mo file") from None
-
-
-class _redirect_output:
-    """Send the cmake/compiler output of child processes to a log file.
-
-    fmpy's build runs cmake through subprocess without capturing its output;
-    the user is not meant to see a compiler trace, so file descriptors 1 and 2
-    are pointed at the log for the duration.
-    """
-
-    def __init__(self, stream):
-        self.stream = stream
-
-    def __enter__(self):
-        import os
-        import sys
-
-        sys.stdout.flush()
-        sys.stderr.flush()
-        self.saved = (os.dup(1), os.dup(2))
-        os.dup2(self.stream.fileno(), 1)
-        os.dup2(self.stream.fileno(), 2)
-        return self
-
-    def __exit__(self, *exc):
-        import os
-
-        os.dup2(self.saved[0], 1)
-        os.dup2(self.saved[1], 2)
-        os.close(self.saved[0])
-        os.close(self.saved[1])
-        return False
+            build.build_platform_binary(folder, interface, Path(logs) / "build.log")
+        except UserError as problem:
+            raise UserError(f"cannot build {model} from {source}: {problem}; the generated C should always "
+                            "compile, so please report this with the .mo file") from None
 
 
 def _zip_folder(folder: Path) -> bytes:
