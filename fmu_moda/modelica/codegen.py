@@ -93,11 +93,8 @@ def _assignments(printer: _Printer, targets: list[str], expressions: list, inden
     return lines
 
 
-def model_header(model: ExplicitModel, slots: tuple[Slot, ...], model_identifier: str, guid: str) -> str:
+def model_header(model: ExplicitModel, slots: tuple[Slot, ...], guid: str) -> str:
     """The text of the generated ``model.h`` for the FMI runtimes."""
-    by_name = {}
-    for slot in slots:
-        by_name.setdefault(slot.kind, []).append(slot)
     index_of = {slot.variable.symbol: slot.value_reference for slot in slots if slot.kind != "derivative"}
     printer = _Printer(index_of)
     vr = {slot.name: slot.value_reference for slot in slots}
@@ -106,7 +103,7 @@ def model_header(model: ExplicitModel, slots: tuple[Slot, ...], model_identifier
     derivative_vrs = [vr[f"der({s.name})"] for s in model.states]
     input_vrs = [vr[v.name] for v in model.inputs]
     output_vrs = [vr[v.name] for v in model.outputs]
-    nominals = [s.nominal if getattr(s, "nominal", None) else 1.0 for s in model.states]
+    nominals = [s.nominal or 1.0 for s in model.states]
 
     def array(ctype, name, values):
         body = ", ".join(values) if values else "0"

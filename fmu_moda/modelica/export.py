@@ -108,14 +108,14 @@ def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str) -> dict
     runtime = c_folder.joinpath(runtime_name).read_bytes()
     shared = c_folder.joinpath("model_runtime.h").read_bytes()
     placeholder = "{00000000-0000-0000-0000-000000000000}"
-    draft_header = codegen.model_header(explicit, slots, identifier, placeholder)
+    draft_header = codegen.model_header(explicit, slots, placeholder)
     draft_xml = model_description.write(explicit, slots, identifier, placeholder, fmi_version, [runtime_name])
     guid = model_description.guid_from(fmi_version, draft_xml.decode(), draft_header, runtime.decode(),
                                        shared.decode())
     files = {
         "modelDescription.xml": model_description.write(explicit, slots, identifier, guid, fmi_version,
                                                         [runtime_name]),
-        "sources/model.h": codegen.model_header(explicit, slots, identifier, guid).encode(),
+        "sources/model.h": codegen.model_header(explicit, slots, guid).encode(),
         f"sources/{runtime_name}": runtime,
         "sources/model_runtime.h": shared,
         "__guid__": guid.encode(),

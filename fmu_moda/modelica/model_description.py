@@ -96,8 +96,8 @@ def _unit_of(slot: Slot) -> str | None:
     return unit
 
 
-def _rows(model: ExplicitModel):
-    """(slot name of each Jacobian row, row index): derivatives then outputs."""
+def _rows(model: ExplicitModel) -> list[str]:
+    """The slot name of each Jacobian row: the derivatives, then the outputs."""
     return [f"der({s.name})" for s in model.states] + [v.name for v in model.outputs]
 
 
