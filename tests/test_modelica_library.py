@@ -55,3 +55,17 @@ def test_ensure_fmu_builds_a_missing_example_and_ignores_foreign_fmus(tmp_path):
     assert library.ensure_fmu(folder / "OscillatorR1.fmu", progress=lines.append)
     assert lines == []  # up to date: silent
     assert not library.ensure_fmu(folder / "Supplier.fmu")
+
+
+def test_a_foreign_fmu_beside_a_source_of_the_same_name_is_never_overwritten(tmp_path):
+    folder = copy_oscillator(tmp_path)
+    supplier = folder / "OscillatorR1.fmu"
+    supplier.write_bytes(b"the supplier's own FMU")
+    assert library.stale([supplier]) == []
+    assert library.ensure_fmu(supplier, progress=lambda line: None)
+    assert supplier.read_bytes() == b"the supplier's own FMU"
+    # One built here is rebuilt when its source changes.
+    library.build_folder(folder, progress=lambda line: None, force=True)
+    source = folder / "Oscillator.mo"
+    source.write_text(source.read_text().replace('m(unit="kg") = 1 "Mass";', 'm(unit="kg") = 3 "Mass";'))
+    assert [e.model for e in library.stale([supplier])] == ["OscillatorR1"]

@@ -110,12 +110,20 @@ def entry_for(fmu: str | Path) -> LibraryEntry | None:
 
 
 def stale(fmus) -> list[LibraryEntry]:
-    """The example FMUs among ``fmus`` that are missing or out of date, once each."""
+    """The example FMUs among ``fmus`` that are missing or out of date, once each.
+
+    An FMU that exists but that no stamp says was built here (a supplier's
+    FMU that happens to sit beside a ``.mo`` file of the same model name) is
+    never out of date: it is not this library's to overwrite.
+    """
     fingerprint = exporter_fingerprint()
     entries = {}
     for fmu in fmus:
         entry = entry_for(fmu)
-        if entry is not None and entry.fmu not in entries and not is_current(entry, fingerprint=fingerprint):
+        if entry is None or entry.fmu in entries:
+            continue
+        built_here = entry.model in _read_stamps(entry.source.parent)
+        if not entry.fmu.is_file() or (built_here and not is_current(entry, fingerprint=fingerprint)):
             entries[entry.fmu] = entry
     return list(entries.values())
 
@@ -169,9 +177,9 @@ def ensure_fmu(fmu: str | Path, progress: Callable[[str], None] | None = None) -
     """Build ``fmu`` from a Modelica source beside it if it is missing or stale.
 
     Where ``<folder>/<Model>.fmu`` is asked for and a ``.mo`` file in
-    ``<folder>`` declares ``Model``, the FMU is (re)built as needed, silently
-    when it is up to date. Returns False when no source is known for it (an
-    FMU from elsewhere).
+    ``<folder>`` declares ``Model``, the FMU is (re)built as needed (see
+    :func:`stale`), silently when it is up to date. Returns False when no
+    source is known for it (an FMU from elsewhere).
     """
     entry = entry_for(fmu)
     if entry is None:
