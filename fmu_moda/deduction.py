@@ -35,6 +35,9 @@ class Linearization:
     Attributes
     ----------
     fmu : pathlib.Path
+        The FMU, resolved against the workflow's folder.
+    fmu_as_written : str
+        The path as the workflow gives it.
     parameters : dict
     model : LinearModel
     stats : LinearizationStats
@@ -43,13 +46,15 @@ class Linearization:
     """
 
     fmu: Path
+    fmu_as_written: str
     parameters: dict
     model: LinearModel
     stats: LinearizationStats
     variants: tuple[tuple[str, int], ...]
 
     def to_dict(self) -> dict:
-        return {"fmu": str(self.fmu), "parameters": dict(self.parameters),
+        """JSON-ready data; like the workflow's, ``fmu`` as written and ``path`` resolved."""
+        return {"fmu": self.fmu_as_written, "path": str(self.fmu), "parameters": dict(self.parameters),
                 "variants": [{"component": c, "rank": r} for c, r in self.variants],
                 "stats": self.stats.to_dict()}
 
@@ -132,7 +137,7 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
     for number, (key, users) in enumerate(served.items(), start=1):
         path, parameters = users[0][1].fmu, dict(key[1])
         model, stats = linearize(path, parameters)
-        done[key] = Linearization(path, parameters, model, stats,
+        done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))
         names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)
         how = f"from the {stats.cache} cache" if stats.cache else f"{stats.seconds:.2f} s"

@@ -137,21 +137,12 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
         "frequency_response_error": errors,
         "trace": engine["trace"],
         "counters": engine["counters"],
-        "linearizations": [{"fmu": _as_written(spec, item.fmu), "parameters": dict(item.parameters),
-                            "variants": [{"component": c, "rank": r} for c, r in item.variants],
-                            "stats": item.stats.to_dict()} for item in deduction.linearizations],
+        # No resolved paths: a report names FMUs as the workflow does.
+        "linearizations": [{key: value for key, value in item.to_dict().items() if key != "path"}
+                           for item in deduction.linearizations],
         "bundle": bundle,
         "gates": gates,
     }
-
-
-def _as_written(spec, path) -> str:
-    """The workflow's own spelling of an FMU path (no machine paths in reports)."""
-    for component in spec.components:
-        for variant in component.variants:
-            if variant.fmu == path:
-                return variant.fmu_as_written
-    return path.name
 
 
 def summary(report: dict, outdir) -> str:
