@@ -1,13 +1,48 @@
 """Atomic file and folder writes: a reader sees the old content or the new,
-never half of either, and a failed run leaves nothing that looks finished."""
+never half of either, and a failed run leaves nothing that looks finished.
+
+Every temporary thing fmu-moda makes (a staged file or folder beside its
+target, a scratch folder in the system's temporary folder) carries a tag
+naming this host and process, ``fmu-moda-<host>-<pid>-<random>``. That tag
+is how a later run tells debris of a killed run (its process is gone) from
+the work of a run still going, and how it knows that the debris is
+fmu-moda's own: nothing without the tag is ever removed.
+
+While a temporary thing exists it is registered here, so that the command
+line can remove it when a signal ends the run (:func:`remove_registered`).
+"""
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import os
+import re
+import secrets
 import shutil
+import socket
+import sys
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
+
+#: Temporary names: ``fmu-moda-<host>-<pid>-<random>``.
+_TAG = re.compile(r"fmu-moda-(?P<host>[A-Za-z0-9]*)-(?P<pid>[0-9]+)-[0-9a-f]{8}")
+
+#: Held while a staged folder is put in place, and by the signal handler
+#: while it removes what is registered, so that the two never overlap.
+commit_lock = threading.RLock()
+_registered: set[Path] = set()
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9]", "", socket.gethostname())[:32]
+
+
+def tag() -> str:
+    """A fresh temporary-name tag of this host and process."""
+    return f"fmu-moda-{_host()}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
 def _umask() -> int:
@@ -22,21 +57,76 @@ def _ordinary_mode(path: Path, directory: bool = False) -> None:
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
 
 
+@contextmanager
+def _registered_path(path: Path):
+    with commit_lock:
+        _registered.add(path)
+    try:
+        yield path
+    finally:
+        with commit_lock:
+            _registered.discard(path)
+
+
+def remove_registered() -> None:
+    """Remove every temporary file and folder that exists right now.
+
+    For the command line's signal handler: the caller holds
+    :data:`commit_lock`, so no staged folder is half-way into place.
+    """
+    with commit_lock:
+        for path in list(_registered):
+            _remove(path)
+        _registered.clear()
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        try:
+            path.unlink()
+        except OSError:
+            pass
+
+
+def _is_stale(name: str) -> bool:
+    """True if ``name`` carries a tag of this host whose process is gone."""
+    match = _TAG.search(name)
+    if not match or match["host"] != _host():
+        return False
+    pid = int(match["pid"])
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # alive, of another user
+        return False
+    return False
+
+
+# --------------------------------------------------------------------------- files
+
 def write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        _ordinary_mode(Path(temporary))
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent)
+    with _registered_path(Path(temporary)):
+        try:
+            with os.fdopen(handle, "wb") as stream:
+                stream.write(data)
+                stream.flush()
+                os.fsync(stream.fileno())
+            _ordinary_mode(Path(temporary))
+            os.replace(temporary, path)
+        except BaseException as problem:
+            Path(temporary).unlink(missing_ok=True)
+            if isinstance(problem, OSError) and problem.filename is None:
+                problem.filename = os.fspath(path)  # a failed write or fsync names no file
+            raise
     return path
 
 
@@ -54,37 +144,211 @@ def staged_file(path: str | Path):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.{tag()}.", suffix=path.suffix, dir=path.parent)
     os.close(handle)
+    with _registered_path(Path(temporary)):
+        try:
+            yield Path(temporary)
+            _ordinary_mode(Path(temporary))
+            os.replace(temporary, path)
+        except BaseException:
+            Path(temporary).unlink(missing_ok=True)
+            raise
+
+
+# --------------------------------------------------------------------------- folders
+
+_RENAME_NOREPLACE, _RENAME_EXCHANGE, _AT_FDCWD = 1, 2, -100
+
+
+def _renameat2(source: Path, target: Path, flags: int) -> bool:
+    """Linux's renameat2(2); False where the system or file system lacks it.
+
+    Python's ``os`` has no renameat2, and no maintained package wraps it, so
+    it is called through ctypes. Exchanging two folders in one system call
+    is the only way to replace a folder without a moment in which it is
+    missing.
+    """
+    if _renameat2_function is None:
+        return False
+    result = _renameat2_function(_AT_FDCWD, os.fsencode(source), _AT_FDCWD, os.fsencode(target), ctypes.c_uint(flags))
+    if result == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(code, os.strerror(code), os.fspath(target))
+
+
+def _load_renameat2():
+    if not sys.platform.startswith("linux"):
+        return None
     try:
-        yield Path(temporary)
-        _ordinary_mode(Path(temporary))
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        return getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    except OSError:
+        return None
+
+
+_renameat2_function = _load_renameat2()
+
+
+def _put_in_place(staging: Path, path: Path) -> Path | None:
+    """Move the complete folder ``staging`` onto ``path``.
+
+    Returns where the previous ``path`` now is (to be checked and removed by
+    the caller), or None if there was none. ``path`` is never missing in
+    between where the system can exchange two folders atomically; elsewhere
+    the previous folder waits under a tagged ``.old`` name, which the next
+    run puts back if this one is killed between the two renames.
+    """
+    for _ in range(10):  # another process may create or replace ``path`` meanwhile
+        if path.exists() or path.is_symlink():
+            if _renameat2(staging, path, _RENAME_EXCHANGE):
+                return staging
+            old = path.with_name(f".{path.name}.{tag()}.old")
+            os.rename(path, old)
+            try:
+                os.rename(staging, path)
+            except OSError:
+                os.rename(old, path)
+                raise
+            return old
+        try:
+            if _renameat2(staging, path, _RENAME_NOREPLACE) or _rename_if_absent(staging, path):
+                return None
+        except FileExistsError:
+            continue
+    raise OSError(errno.EBUSY, "other processes keep replacing it", os.fspath(path))
+
+
+def _rename_if_absent(staging: Path, path: Path) -> bool:
+    if path.exists():
+        raise FileExistsError(errno.EEXIST, "exists", os.fspath(path))
+    try:
+        os.rename(staging, path)  # refuses a non-empty folder that appeared meanwhile
+    except OSError as problem:
+        if problem.errno in (errno.ENOTEMPTY, errno.EEXIST):
+            raise FileExistsError(errno.EEXIST, "exists", os.fspath(path)) from None
         raise
+    return True
+
+
+def remove_stale(path: str | Path) -> None:
+    """Remove the staging debris of killed runs beside ``path``, and put
+    back a previous ``path`` that a killed run had moved aside."""
+    path = Path(path)
+    parent = path.parent
+    if not parent.is_dir():
+        return
+    prefix = f".{path.name}."
+    try:
+        names = sorted(entry.name for entry in os.scandir(parent) if entry.name.startswith(prefix))
+    except OSError:
+        return
+    for name in names:
+        rest = name[len(prefix):]
+        if not _TAG.match(rest) or not _is_stale(rest):
+            continue
+        leftover = parent / name
+        if name.endswith(".old") and not (path.exists() or path.is_symlink()):
+            try:
+                os.rename(leftover, path)
+                continue
+            except OSError:
+                pass
+        _remove(leftover)
+
+
+def remove_stale_scratch() -> None:
+    """Remove the scratch folders that killed runs left in the temporary folder."""
+    root = Path(tempfile.gettempdir())
+    try:
+        names = [entry.name for entry in os.scandir(root) if entry.name.startswith("fmu-moda-")]
+    except OSError:
+        return
+    for name in names:
+        if _TAG.search(name) and _is_stale(name):
+            _remove(root / name)
 
 
 @contextmanager
-def staged_directory(path: str | Path):
+def staged_directory(path: str | Path, check_previous=None, keep_existing: bool = False):
     """Yield an empty temporary folder; on success it replaces ``path`` whole.
 
     The old ``path``, if any, stays untouched until the new one is complete.
     On any error the temporary folder is removed and ``path`` is unchanged.
+
+    Parameters
+    ----------
+    path : path-like
+        The folder to write.
+    check_previous : callable, optional
+        Called with the previous folder once it has been moved aside, before
+        it is removed. If it raises, the previous folder is put back, the new
+        one removed, and the error propagates: this closes the window between
+        an early check of ``path`` and its replacement.
+    keep_existing : bool, optional
+        If ``path`` exists when the new folder is complete, keep it and drop
+        the new one (for content-addressed folders, which another process
+        may have written meanwhile and may be using).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent))
+    remove_stale(path)
+    temporary = Path(tempfile.mkdtemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent))
+    # Whether ``temporary`` holds what this run wrote (and may be removed).
+    ours = True
+    with _registered_path(temporary):
+        try:
+            yield temporary
+            _ordinary_mode(temporary, directory=True)
+            with commit_lock:
+                if keep_existing and path.exists():
+                    shutil.rmtree(temporary, ignore_errors=True)
+                    return
+                previous = _put_in_place(temporary, path)
+                ours = previous != temporary  # an exchange puts the previous folder there
+                if previous is not None:
+                    _registered.add(previous)
+                    _check_or_put_back(previous, path, temporary, check_previous)
+            if previous is not None:
+                shutil.rmtree(previous, ignore_errors=True)
+                with commit_lock:
+                    _registered.discard(previous)
+        except BaseException:
+            if ours:
+                shutil.rmtree(temporary, ignore_errors=True)
+            raise
+
+
+def _check_or_put_back(previous: Path, path: Path, temporary: Path, check_previous) -> None:
+    """Run ``check_previous`` on the folder moved aside; if it refuses, put
+    that folder back at ``path`` and remove the new one."""
+    if check_previous is None:
+        return
     try:
-        yield temporary
-        _ordinary_mode(temporary, directory=True)
-        if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
-            os.replace(path, old / path.name)
-            os.replace(temporary, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(temporary, path)
+        check_previous(previous)
     except BaseException:
-        shutil.rmtree(temporary, ignore_errors=True)
+        _registered.discard(previous)  # the signal handler must not remove it
+        moved = _put_in_place(previous, path)  # now the new folder is at ``moved``
+        if moved is not None:
+            shutil.rmtree(moved, ignore_errors=True)
         raise
+
+
+@contextmanager
+def scratch_directory(purpose: str):
+    """A private folder in the system's temporary folder, removed on every
+    exit of the block, by the signal handler, or, after a kill, by the next run.
+
+    Examples
+    --------
+    >>> with scratch_directory("build") as folder:  # doctest: +SKIP
+    ...     (folder / "log.txt").write_text("...")
+    """
+    folder = Path(tempfile.mkdtemp(prefix=f"fmu-moda-{purpose}-{tag()}-"))
+    with _registered_path(folder):
+        try:
+            yield folder
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)

@@ -4,15 +4,23 @@
     OUTDIR/<system>.fmu           with ``container=True``: one FMU of the deduced system
     OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode magnitudes
     OUTDIR/deduction.json         the machine-readable result (:mod:`fmu_moda.report`)
+    OUTDIR/.fmu-moda-bundle.json  the manifest: every file above, with its size and SHA-256
 
-The folder is built beside OUTDIR and renamed onto it only when everything
-is written, ``deduction.json`` last: a failed run leaves OUTDIR as it was,
-and never a half-written bundle that looks like a good one.
+The folder is built beside OUTDIR and put in its place only when everything
+is written, the manifest last: a failed run leaves OUTDIR as it was, and
+never a half-written bundle that looks like a good one.
+
+fmu-moda replaces a whole OUTDIR, so it only ever replaces one that holds
+nothing but what a previous run wrote there, as that run's manifest says
+(:func:`check_outdir`). A file a user added, or changed, keeps the folder
+from being replaced.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +35,10 @@ from .report import Gates, build_report, evaluate_gates, summary
 from .ssp import SspComponent, SspSystem, fmpy_master_support, write_ssp
 
 REPORT_FILE = "deduction.json"
+MANIFEST_FILE = ".fmu-moda-bundle.json"
+MANIFEST_SCHEMA = "fmu-moda.bundle-manifest"
+#: A manifest larger than this is not one fmu-moda wrote.
+MAX_MANIFEST_BYTES = 4 * 2**20
 
 
 @dataclass(frozen=True)
@@ -63,12 +75,148 @@ def ssp_system(deduction: Deduction) -> SspSystem:
     return SspSystem.from_interconnection(spec.system, components, spec.interconnection(), annotation)
 
 
-def _check_outdir(folder: Path) -> None:
-    if folder.exists() and not folder.is_dir():
-        raise UserError(f"{folder}: exists and is not a folder; choose another output folder with -o")
-    if folder.is_dir() and any(folder.iterdir()) and not (folder / REPORT_FILE).is_file():
-        raise UserError(f"{folder}: exists and is not an fmu-moda bundle (no {REPORT_FILE}); it would be "
-                        "replaced whole: choose another output folder with -o")
+def _protected_folders(workflow: Path | None) -> dict[Path, str]:
+    """Folders never taken as OUTDIR, whatever they hold: the file-system
+    root, the home folder, the current folder and the workflow's folder with
+    everything above them (the project root among them)."""
+    protected = {Path(os.path.realpath(Path.home())): "your home folder", Path("/"): "the file-system root"}
+    here = Path(os.path.realpath(Path.cwd()))
+    for folder in (here, *here.parents):
+        protected.setdefault(folder, "the current folder" if folder == here else "a parent of the current folder")
+    if workflow is not None:
+        folder = Path(os.path.realpath(workflow)).parent
+        for above in (folder, *folder.parents):
+            protected.setdefault(above, "the workflow's folder" if above == folder else "a parent of the workflow")
+    return protected
+
+
+def check_outdir(outdir: str | Path, workflow: str | Path | None = None) -> None:
+    """Refuse an output folder that fmu-moda may not replace.
+
+    Parameters
+    ----------
+    outdir : path-like
+        The bundle folder asked for.
+    workflow : path-like, optional
+        The workflow file, whose folder and parents are refused.
+
+    Raises
+    ------
+    UserError
+        If ``outdir`` is a protected folder, is not a folder, or holds an
+        entry that no previous bundle's manifest accounts for.
+    """
+    outdir = Path(outdir)
+    advice = "choose another output folder with -o"
+    real = Path(os.path.realpath(outdir))
+    what = _protected_folders(Path(workflow) if workflow is not None else None).get(real)
+    if what:
+        raise UserError(f"{outdir}: is {what}; fmu-moda replaces its output folder whole, so give it a "
+                        f"folder of its own: {advice}, e.g. -o out/bundle")
+    if outdir.is_symlink():
+        raise UserError(f"{outdir}: is a symbolic link; name the folder itself, or {advice}")
+    if outdir.exists() and not outdir.is_dir():
+        raise UserError(f"{outdir}: exists and is not a folder; {advice}")
+    existing = next(folder for folder in (real.parent, *real.parent.parents) if folder.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise UserError(f"{outdir}: fmu-moda cannot write in {existing} (a read-only file system, or no "
+                        f"permission); {advice}")
+    if outdir.is_dir():
+        problem = foreign_entry(outdir)
+        if problem:
+            raise UserError(f"{outdir}: {problem}; fmu-moda replaces its output folder whole and never deletes "
+                            f"what it did not write: move that out, or {advice}")
+
+
+def _file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        while chunk := stream.read(2**20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _entries(folder: Path) -> list[tuple[str, os.DirEntry]]:
+    """Every entry below ``folder``, sorted, as (relative path, entry); links are not followed."""
+    found = []
+    pending = [""]
+    while pending:
+        relative = pending.pop()
+        with os.scandir(folder / relative) as listing:
+            for entry in listing:
+                name = f"{relative}/{entry.name}" if relative else entry.name
+                found.append((name, entry))
+                if entry.is_dir(follow_symlinks=False):
+                    pending.append(name)
+    return sorted(found, key=lambda item: item[0])
+
+
+def write_manifest(folder: Path) -> dict:
+    """Write the manifest of every file in ``folder`` (the last file of a bundle)."""
+    files = {name: {"bytes": entry.stat(follow_symlinks=False).st_size, "sha256": _file_digest(Path(entry.path))}
+             for name, entry in _entries(folder) if entry.is_file(follow_symlinks=False)}
+    manifest = {"schema": MANIFEST_SCHEMA, "schema_version": 1, "files": files}
+    atomic.write_text(folder / MANIFEST_FILE, json.dumps(manifest, indent=1, sort_keys=True))
+    return manifest
+
+
+def _read_manifest(folder: Path) -> dict | None:
+    path = folder / MANIFEST_FILE
+    try:
+        if path.is_symlink() or not path.is_file() or path.stat().st_size > MAX_MANIFEST_BYTES:
+            return None
+        manifest = json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(manifest, dict) or manifest.get("schema") != MANIFEST_SCHEMA:
+        return None
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not all(
+            isinstance(record, dict) and isinstance(record.get("bytes"), int)
+            and isinstance(record.get("sha256"), str) for record in files.values()):
+        return None
+    return files
+
+
+def foreign_entry(folder: str | Path) -> str | None:
+    """What in ``folder`` a previous bundle did not write, said in a few
+    words; None if it is empty or holds only a bundle's own files, unchanged."""
+    folder = Path(folder)
+    entries = _entries(folder)
+    if not entries:
+        return None
+    files = _read_manifest(folder)
+    if files is None:
+        first = next((name for name, _ in entries if name != MANIFEST_FILE), entries[0][0])
+        return f"holds '{first}' and is not an fmu-moda bundle (it has no valid {MANIFEST_FILE})"
+    folders = {parent for name in files for parent in Path(name).parents if str(parent) != "."}
+    for name, entry in entries:
+        if name == MANIFEST_FILE:
+            continue
+        if entry.is_symlink():
+            return f"holds '{name}', a symbolic link fmu-moda did not write"
+        if entry.is_dir(follow_symlinks=False):
+            if Path(name) not in folders:
+                return f"holds the folder '{name}', which fmu-moda did not write"
+            continue
+        record = files.get(name)
+        if record is None or not entry.is_file(follow_symlinks=False):
+            return f"holds '{name}', which fmu-moda did not write"
+        if entry.stat(follow_symlinks=False).st_size != record["bytes"] or _file_digest(Path(entry.path)) != record["sha256"]:
+            return f"holds '{name}', changed since fmu-moda wrote it"
+    return None
+
+
+def _check_previous(outdir: Path):
+    """The check of the previous OUTDIR once it is moved aside (see
+    :func:`fmu_moda.atomic.staged_directory`): it may have changed since
+    :func:`check_outdir` looked."""
+    def check(previous: Path) -> None:
+        problem = foreign_entry(previous)
+        if problem:
+            raise UserError(f"{outdir}: {problem} (while this run was writing); it was left as it was: move "
+                            "that out, or choose another output folder with -o")
+    return check
 
 
 def _pairs(model) -> list[tuple[str, str]]:
@@ -92,8 +240,9 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
     deduction : Deduction
         From :func:`fmu_moda.deduction.deduce_workflow`.
     outdir : str or path-like
-        The bundle folder. An existing folder is replaced only if it is a
-        bundle itself (it holds ``deduction.json``) or is empty.
+        The bundle folder. An existing folder is replaced only if it is
+        empty or holds a previous bundle's files and nothing else
+        (:func:`check_outdir`).
     gates : Gates, optional
         Limits to check; their outcome is in the report (``passed``).
     container : bool, optional
@@ -107,13 +256,14 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
     """
     report_line = progress or (lambda line: None)
     outdir = Path(outdir)
-    _check_outdir(outdir)
+    workflow = Path(deduction.spec.source)
+    check_outdir(outdir, workflow if workflow.is_file() else None)
     name = slug(deduction.spec.system)
     froi = deduction.spec.criteria.froi
     full, deduced = deduction.full_model, deduction.model
     chosen = {c: deduction.component_models[c][r] for c, r in deduction.result.ranks.items()}
 
-    with atomic.staged_directory(outdir) as folder:
+    with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
         system = ssp_system(deduction)
         write_ssp(system, folder / f"{name}.ssp")
         support = fmpy_master_support(system, chosen)
@@ -149,9 +299,10 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         errors = figures.magnitude_errors(full, deduced, froi)
         outcomes = evaluate_gates(gates, deduction.result.system_rank, errors)
         report = build_report(deduction, errors, files, outcomes)
-        # Last: its presence marks the bundle as complete.
         atomic.write_text(folder / REPORT_FILE, json.dumps(_strict(report), indent=2, allow_nan=False,
                                                            default=_json))
+        # Last: it marks the bundle as complete, and as fmu-moda's to replace.
+        write_manifest(folder)
     return Bundle(outdir, report, summary(report, outdir))
 
 

@@ -1,16 +1,27 @@
-"""The ``fmu-moda`` command line. Thin: it parses arguments, calls the
-library, and turns a :class:`~fmu_moda.errors.UserError` into one line on
-stderr and exit code 2."""
+"""The ``fmu-moda`` command line.
+
+Thin: it parses arguments and calls the library. Every command runs under
+one policy (:func:`main`): a failure is one line on stderr and the exit code
+of :mod:`fmu_moda.errors`, never a traceback (``FMU_MODA_DEBUG=1`` shows
+it), and a signal ends the run cleanly (:mod:`fmu_moda.interrupts`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 from pathlib import Path
 
-from .errors import UserError
+from . import __version__, atomic, interrupts
+from .errors import EXIT_GATE_FAILED, EXIT_OK, UserError, failure
 
-EXIT_OK, EXIT_GATE_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+DESCRIPTION = ("Deduce the simplest physically meaningful linear model of a system of FMU components "
+               "that is still accurate for its inputs, outputs and frequency range (IO-MODA).")
+EPILOG = ("exit codes: 0 success, 1 a gate failed, 2 bad input or an I/O failure, 3 internal error, "
+          "130 interrupted. Set FMU_MODA_DEBUG=1 to see tracebacks.")
+DEBUG_VARIABLE = "FMU_MODA_DEBUG"
 
 
 def _export(arguments) -> int:
@@ -94,7 +105,7 @@ def _info(arguments) -> int:
 def _deduce(arguments) -> int:
     import warnings
 
-    from .bundle import write_bundle
+    from .bundle import check_outdir, write_bundle
     from .deduction import deduce_workflow
     from .report import Gates
 
@@ -106,6 +117,7 @@ def _deduce(arguments) -> int:
         raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
     workflow = Path(arguments.workflow)
     outdir = Path(arguments.output) if arguments.output else Path("out") / workflow.stem
+    check_outdir(outdir, workflow)  # before any FMU runs
     with warnings.catch_warnings():
         # The workflow's warnings (inputs held at their operating point) go
         # through the progress stream, once.
@@ -128,7 +140,8 @@ def _deduce(arguments) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fmu-moda", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="fmu-moda", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version", version=f"fmu-moda {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     export = commands.add_parser("export", help="export Modelica models as FMUs",
@@ -175,16 +188,42 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    arguments = parser.parse_args(argv)
+    """Run one command; return its exit code (see :mod:`fmu_moda.errors`)."""
+    arguments = build_parser().parse_args(argv)
     try:
-        return arguments.run(arguments)
-    except UserError as error:
-        print(f"fmu-moda: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("fmu-moda: interrupted", file=sys.stderr)
+        atomic.remove_stale_scratch()
+        code = interrupts.run_interruptible(arguments.run, arguments)
+        sys.stdout.flush()
+        return code
+    except KeyboardInterrupt:  # outside the main thread, where no handler is installed
+        _say("fmu-moda: interrupted")
         return 130
+    except Exception as error:
+        if os.environ.get(DEBUG_VARIABLE) == "1":
+            traceback.print_exception(error, file=sys.stderr)
+        code, line = failure(error)
+        if isinstance(error, BrokenPipeError):
+            _silence_stdout()
+        _say(f"fmu-moda: error: {line}")
+        return code
+
+
+def _say(line: str) -> None:
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe, point stdout at the null device, so that the
+    interpreter's last flush raises nothing more."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):  # a stdout without a file descriptor
+        pass
 
 
 if __name__ == "__main__":

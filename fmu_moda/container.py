@@ -23,7 +23,6 @@ from __future__ import annotations
 import logging
 import re
 import shutil
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,8 +76,9 @@ def _toolbox():
         from fmu_manipulation_toolbox.container import FMUContainer, FMUContainerError
         from fmu_manipulation_toolbox.operations import FMUError
     except ImportError:
-        raise UserError("building a container FMU needs fmu-manipulation-toolbox; install it with "
-                        f"\"pip install 'fmu-moda[container]'\" (fmu-manipulation-toolbox=={TOOLBOX_VERSION})") from None
+        raise UserError("building a container FMU needs fmu-manipulation-toolbox: install fmu-moda's extra "
+                        "'container' (pip install -e '.[container]' in a clone of fmu-moda, pip install "
+                        f"'fmu-moda[container]' otherwise; it brings fmu-manipulation-toolbox=={TOOLBOX_VERSION})") from None
     return FMUContainer, (FMUContainerError, FMUError)
 
 
@@ -173,7 +173,7 @@ def build_container(system: SspSystem, path: str | Path, step_size: float,
     logger.setLevel(logging.WARNING)
     logger.propagate = False
     try:
-        with tempfile.TemporaryDirectory(prefix="fmu-moda-container-") as folder:
+        with atomic.scratch_directory("container") as folder:
             folder = Path(folder)
             files = {}
             for component in system.components:

@@ -1,9 +1,27 @@
-"""The one exception type that reaches the user as a one-line message.
+"""What a failure means to the user: the exit code and the one line said.
 
 Every bad input (a broken FMU, a malformed workflow, a Modelica error) is
-raised as :class:`UserError`. The CLI prints ``str(error)`` on one line and
-exits with code 2; it never prints a traceback for these.
+raised as :class:`UserError`. :func:`failure` turns it, and every other
+exception, into an exit code and one line: the command line prints that line
+and never a traceback (unless ``FMU_MODA_DEBUG=1``).
+
+Exit codes
+----------
+0  success
+1  a gate the user set failed (the result is written and says so)
+2  bad input, or an input/output failure (permissions, a full disk, a closed pipe)
+3  an internal error: a bug in fmu-moda
+130, 143, 129  ended by SIGINT (Ctrl-C), SIGTERM or SIGHUP
 """
+
+from __future__ import annotations
+
+import errno
+
+EXIT_OK, EXIT_GATE_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
+
+#: Longest message of a foreign exception quoted in a line.
+_MAX_DETAIL = 200
 
 
 class UserError(Exception):
@@ -17,4 +35,56 @@ class UserError(Exception):
     """
 
     def __init__(self, message: str):
-        super().__init__(" ".join(str(message).split()))
+        line = " ".join(str(message).split())
+        # Escape control characters, so that no quoted input can drive the terminal.
+        super().__init__("".join(c if c.isprintable() else repr(c)[1:-1] for c in line))
+
+
+def _detail(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if len(text) <= _MAX_DETAIL else text[:_MAX_DETAIL] + "…"
+
+
+def _os_error(error: OSError) -> str:
+    where = error.filename if error.filename is not None else "a file"
+    if isinstance(error, BrokenPipeError) or error.errno == errno.EPIPE:
+        return "the output stream was closed before fmu-moda had written everything (broken pipe)"
+    if error.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"{where}: no space left on the device; free some space, or write elsewhere"
+    if error.errno == errno.EROFS:
+        return f"{where}: is on a read-only file system; write elsewhere (-o)"
+    if error.errno in (errno.EACCES, errno.EPERM):
+        return f"{where}: permission denied; check the permissions, or write elsewhere (-o)"
+    return f"{where}: {error.strerror or _detail(error)}"
+
+
+def failure(error: BaseException) -> tuple[int, str]:
+    """The exit code and the one line for an exception that ended a command.
+
+    Parameters
+    ----------
+    error : BaseException
+
+    Returns
+    -------
+    code : int
+        :data:`EXIT_BAD_INPUT` for bad input and I/O failures,
+        :data:`EXIT_INTERNAL_ERROR` for anything else.
+    line : str
+        What to print after ``fmu-moda: error:``; one line.
+
+    Examples
+    --------
+    >>> failure(UserError("w.yaml:3: froi: must be positive"))
+    (2, 'w.yaml:3: froi: must be positive')
+    """
+    if isinstance(error, UserError):
+        return EXIT_BAD_INPUT, str(error)
+    if isinstance(error, OSError):
+        return EXIT_BAD_INPUT, _os_error(error)
+    if isinstance(error, RecursionError):
+        return EXIT_BAD_INPUT, "the input is nested too deeply to be processed; simplify it"
+    if isinstance(error, MemoryError):
+        return EXIT_BAD_INPUT, "ran out of memory; the input is too large for this machine"
+    return EXIT_INTERNAL_ERROR, (f"internal error ({type(error).__name__}: {_detail(error)}); this is a bug in "
+                                 "fmu-moda: run again with FMU_MODA_DEBUG=1 to see the traceback, and report it")

@@ -9,8 +9,9 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     ``"fmu-moda.deduction"`` and ``1``. A change that removes or renames a
     key raises the version.
 ``status``
-    ``"complete"``: the file is written last, so a bundle folder without it
-    is not a finished deduction.
+    ``"complete"``: a bundle appears in its folder only once every file is
+    written (the manifest ``.fmu-moda-bundle.json`` last), so a folder
+    without it is not a finished deduction.
 ``passed``
     True unless a gate the user set failed (``gates``).
 ``system``, ``workflow``, ``algorithm``, ``tool``

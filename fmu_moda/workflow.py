@@ -45,6 +45,7 @@ import difflib
 import math
 import os
 import re
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +73,15 @@ CRITERIA_KEYS = ("froi", "alpha", "epsilon")
 OPTION_CHOICES = {"order": engine.ORDERS, "sigma": controllability.SIGMA_READINGS,
                   "redundancy": controllability.REDUNDANCY_TESTS, "cse_change": engine.CSE_CHANGES,
                   "cse_matching": engine.CSE_MATCHINGS}
+
+#: Bounds on what a workflow file may be, checked before and while it is parsed.
+MAX_WORKFLOW_BYTES = 2**20
+MAX_NESTING = 40
+#: Values in the file, counting each use of an alias (``*name``) as a copy.
+MAX_VALUES = 100_000
+MAX_COMPONENTS = 1_000
+#: Longest fragment of the file quoted in a message.
+MAX_QUOTE = 60
 
 #: Component names: no dots (they separate component and variable) and no spaces.
 COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
@@ -250,9 +260,55 @@ class _DuplicateKey(Exception):
         self.key, self.line = key, line
 
 
+class _TooLarge(Exception):
+    def __init__(self, line, message):
+        self.line, self.message = line, message
+
+
 class _LineLoader(yaml.SafeLoader):
     """PyYAML's safe loader, building :class:`_Mapping` and :class:`_Sequence`
-    with the line numbers (1-based) of their nodes and refusing duplicate keys."""
+    with the line numbers (1-based) of their nodes, refusing duplicate keys,
+    and bounding the nesting depth and the values that aliases expand to."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            target = self.anchors.get(event.anchor)
+            if target is not None and not hasattr(target, "expanded_size"):
+                raise _TooLarge(event.start_mark.line + 1, f"the alias *{_short(event.anchor)} is used inside "
+                                                           "the collection it names; a workflow cannot contain itself")
+            return super().compose_node(parent, index)
+        line = self.peek_event().start_mark.line + 1
+        self._depth += 1
+        if self._depth > MAX_NESTING:
+            raise _TooLarge(line, f"the YAML is nested more than {MAX_NESTING} levels deep here; a workflow "
+                                  "needs a few levels")
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        # Each node's size counts what its aliases stand for, so a few lines of
+        # aliases of aliases cannot stand for billions of values.
+        children = (node.value if isinstance(node, yaml.SequenceNode) else
+                    [item for pair in node.value for item in pair] if isinstance(node, yaml.MappingNode) else [])
+        node.expanded_size = 1 + sum(child.expanded_size for child in children)
+        if node.expanded_size > MAX_VALUES:
+            raise _TooLarge(line, f"the YAML here stands for more than {MAX_VALUES:,} values (counting what its "
+                                  "aliases repeat); a workflow needs far fewer")
+        return node
+
+
+# YAML 1.2 numbers: PyYAML resolves YAML 1.1, where 1e2 and 2e5 (without a
+# dot) are texts. Added after the YAML 1.1 resolvers, it only decides what
+# they leave as text.
+_LineLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
 def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode):
@@ -295,28 +351,89 @@ def parse_yaml(text: str, source: str):
     """
     try:
         return yaml.load(text, Loader=_LineLoader)  # a SafeLoader: no arbitrary objects
+    except _TooLarge as too_large:
+        raise UserError(f"{source}:{too_large.line}: {too_large.message}") from None
     except _DuplicateKey as duplicate:
         if duplicate.key is None:
             raise UserError(f"{source}:{duplicate.line}: a mapping key must be a plain value (a name), "
                             "not a list or mapping") from None
-        raise UserError(f"{source}:{duplicate.line}: key '{duplicate.key}' appears twice in the same "
+        raise UserError(f"{source}:{duplicate.line}: key {_quote(duplicate.key)} appears twice in the same "
                         "mapping; keep one of them") from None
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         line = f":{mark.line + 1}" if mark is not None else ""
-        what = error.problem or str(error)
+        what = _short(error.problem or type(error).__name__, 2 * MAX_QUOTE)
         if error.context and error.context_mark is not None:
             what += f" ({error.context} that starts at line {error.context_mark.line + 1})"
         raise UserError(f"{source}{line}: YAML syntax error: {what}; fix the YAML there (mind the "
                         "indentation, the ':' after each key and closing brackets and quotes)") from None
     except yaml.YAMLError as error:
-        raise UserError(f"{source}: YAML error: {error}; fix the YAML") from None
+        raise UserError(f"{source}: YAML error: {_short(error, 2 * MAX_QUOTE)}; fix the YAML") from None
+
+
+def read_workflow_text(path: str | os.PathLike, label: str) -> str:
+    """The text of a workflow file, read within :data:`MAX_WORKFLOW_BYTES`.
+
+    Only a regular file is read (never a device, a pipe or a folder), and
+    nothing of a file that is not text is ever quoted.
+
+    Raises
+    ------
+    UserError
+        For a missing, unreadable, oversized or binary file.
+    """
+    try:
+        # O_NONBLOCK: opening a named pipe must not wait for a writer.
+        descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise UserError(f"{label}: no such workflow file; check the path") from None
+    except PermissionError:
+        raise UserError(f"{label}: permission denied; fmu-moda cannot read this workflow") from None
+    except OSError as problem:
+        raise UserError(f"{label}: cannot open the workflow ({problem.strerror})") from None
+    mode = os.fstat(descriptor).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(descriptor)
+        if stat.S_ISDIR(mode):
+            raise UserError(f"{label}: is a folder; give the workflow .yaml file in it")
+        raise UserError(f"{label}: is not a regular file (a device, pipe or socket); give a workflow .yaml file")
+    with os.fdopen(descriptor, "rb") as stream:
+        try:
+            data = stream.read(MAX_WORKFLOW_BYTES + 1)
+        except OSError as problem:
+            raise UserError(f"{label}: cannot read the workflow ({problem.strerror})") from None
+    if len(data) > MAX_WORKFLOW_BYTES:
+        raise UserError(f"{label}: is larger than {MAX_WORKFLOW_BYTES:,} bytes, the limit of a workflow file; "
+                        "a workflow names its FMUs and their wiring in a few kilobytes")
+    if b"\0" in data:
+        raise UserError(f"{label}: is not a YAML workflow (it holds binary data); give a workflow .yaml file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UserError(f"{label}: is not a YAML workflow (it is not UTF-8 text); give a workflow .yaml file") from None
 
 
 # --------------------------------------------------------------------------- validation helpers
 
-def _closest(word: str, choices) -> str:
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=3, cutoff=0.5)
+def _short(text, limit: int = MAX_QUOTE) -> str:
+    """A fragment of the file fit to quote: printable, and at most ``limit`` characters."""
+    text = str(text) if not isinstance(text, str) else text
+    text = text[:limit + 1]
+    printable = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return printable if len(printable) <= limit else printable[:limit] + "…"
+
+
+def _quote(text) -> str:
+    """``text`` in quotes, as :func:`_short` makes it."""
+    return f"'{_short(text)}'"
+
+
+def _closest(word, choices) -> str:
+    """" (did you mean A or B?)" for a name close to some of ``choices``."""
+    if not isinstance(word, str) or len(word) > 2 * MAX_QUOTE:
+        return ""  # kept cheap: difflib is quadratic in the length
+    names = [str(c) for c in list(choices)[:MAX_COMPONENTS] if len(str(c)) <= 2 * MAX_QUOTE]
+    close = difflib.get_close_matches(word, names, n=3, cutoff=0.5)
     return f" (did you mean {' or '.join(close)}?)" if close else ""
 
 
@@ -365,7 +482,7 @@ class _Validator:
         by default the mapping's own)."""
         for name in mapping:
             if name not in allowed:
-                raise self.error(_key_line(mapping, name), f"{key}.{name}" if key else str(name),
+                raise self.error(_key_line(mapping, name), f"{key}.{_short(name)}" if key else _short(name),
                                  f"unknown key{_closest(name, allowed)}; the keys here are "
                                  f"{', '.join(allowed)}")
         for name in required:
@@ -380,9 +497,9 @@ def _kind(value) -> str:
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, (int, float)):
-        return f"the number {value!r}"
+        return f"the number {_short(repr(value))}"
     if isinstance(value, str):
-        return f"the text {value!r}"
+        return f"the text {_quote(value)}"
     if isinstance(value, dict):
         return "a mapping"
     if isinstance(value, list):
@@ -436,7 +553,7 @@ def _parameters(check: _Validator, value, line, key) -> tuple[dict, dict]:
     for name, item in mapping.items():
         item_line = _key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, key, f"parameter name {name!r} must be a text")
+            raise check.error(item_line, key, f"parameter name {_short(repr(name))} must be a text")
         if isinstance(item, (dict, list)) or item is None:
             raise check.error(item_line, f"{key}.{name}", f"must be a number, boolean or text, not {_kind(item)}")
         if isinstance(item, float) and not math.isfinite(item):
@@ -449,6 +566,9 @@ def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
     items = check.sequence(value, line, "components", "a list of components, each with a name and its variants")
     if not items:
         raise check.error(line, "components", "the list is empty; list every component with its variants")
+    if len(items) > MAX_COMPONENTS:
+        raise check.error(line, "components", f"{len(items):,} components, more than the {MAX_COMPONENTS:,} "
+                                              "fmu-moda deduces among; split the system")
     drafts, seen = [], {}
     for i, item in enumerate(items):
         key, item_line = f"components[{i}]", _item_line(items, i)
@@ -457,7 +577,7 @@ def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
         name = check.text(item["name"], _key_line(item, "name"), f"{key}.name", "a component name")
         if not COMPONENT_NAME.match(name):
             raise check.error(_key_line(item, "name"), f"{key}.name",
-                              f"'{name}' is not a usable component name; use letters, digits, '_' and '-' "
+                              f"{_quote(name)} is not a usable component name; use letters, digits, '_' and '-' "
                               "only (no dots or spaces), starting with a letter")
         if name in seen:
             raise check.error(_key_line(item, "name"), f"{key}.name",
@@ -497,11 +617,12 @@ def _reference(check: _Validator, text, line, key, components: Mapping[str, _Com
     component, dot, variable = text.partition(".")
     component, variable = component.strip(), variable.strip()
     if not dot or not component or not variable:
-        raise check.error(line, key, f"'{text}' must be 'component.variable', e.g. "
+        raise check.error(line, key, f"{_quote(text)} must be 'component.variable', e.g. "
                                      f"'{next(iter(components))}.v'")
     if component not in components:
-        raise check.error(line, key, f"'{text}' names no component '{component}'{_closest(component, components)}; "
-                                     f"the components are {', '.join(components)}")
+        raise check.error(line, key, f"{_quote(text)} names no component {_quote(component)}"
+                                     f"{_closest(component, components)}; the components are "
+                                     f"{_short(', '.join(components), 4 * MAX_QUOTE)}")
     return component, variable
 
 
@@ -515,7 +636,7 @@ def _connections(check: _Validator, value, line, components) -> list[tuple[tuple
         if isinstance(item, str):
             source, arrow, target = item.partition(ARROW)
             if not arrow or ARROW in target:
-                raise check.error(item_line, key, f"'{item}' must read 'component.output -> component.input'")
+                raise check.error(item_line, key, f"{_quote(item)} must read 'component.output -> component.input'")
         elif isinstance(item, dict):
             check.keys(item, ("from", "to"), key, required=("from", "to"))
             source, target = item["from"], item["to"]
@@ -537,7 +658,7 @@ def _inputs(check: _Validator, value, line, components) -> dict:
     for name, targets in mapping.items():
         key, item_line = f"inputs.{name}", _key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, "inputs", f"the input name {name!r} must be a text")
+            raise check.error(item_line, "inputs", f"the input name {_short(repr(name))} must be a text")
         listed = targets if isinstance(targets, list) else [targets]
         if not listed:
             raise check.error(item_line, key, "drives nothing; name the component input(s) it drives")
@@ -556,7 +677,7 @@ def _outputs(check: _Validator, value, line, components) -> dict:
     for name, source in mapping.items():
         key, item_line = f"outputs.{name}", _key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, "outputs", f"the output name {name!r} must be a text")
+            raise check.error(item_line, "outputs", f"the output name {_short(repr(name))} must be a text")
         if isinstance(source, list):
             raise check.error(item_line, key, "must be one 'component.output'; a system output is one signal")
         outputs[name] = (_reference(check, source, item_line, key, components), item_line)
@@ -611,7 +732,7 @@ def _options(check: _Validator, value, line, algorithm: str) -> Options:
     if value is not None:
         mapping = check.mapping(value, line, "options", "a mapping of option names to values")
         for name, item in mapping.items():
-            key, item_line = f"options.{name}", _key_line(mapping, name) or line
+            key, item_line = f"options.{_short(name)}", _key_line(mapping, name) or line
             if name == "co_check":
                 raise check.error(item_line, key, "is set by the algorithm; write 'algorithm: extended-moda' "
                                                   "for no c/o check")
@@ -631,7 +752,7 @@ def _options(check: _Validator, value, line, algorithm: str) -> Options:
                 if not isinstance(item, str):
                     raise check.error(item_line, key, f"must be a text, not {_kind(item)}")
                 if choices and item not in choices:
-                    raise check.error(item_line, key, f"'{item}' is not one of {', '.join(choices)}"
+                    raise check.error(item_line, key, f"{_quote(item)} is not one of {', '.join(choices)}"
                                                       f"{_closest(item, choices)}")
             chosen[name] = item
     try:
@@ -825,18 +946,18 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
         path = Path(workflow)
         label = source or os.fspath(workflow)
         folder = Path(base) if base is not None else path.parent
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise UserError(f"{label}: no such workflow file; check the path") from None
-        except (OSError, UnicodeDecodeError) as problem:
-            raise UserError(f"{label}: cannot read the workflow ({problem})") from None
-        data = parse_yaml(text, label)
+        data = parse_yaml(read_workflow_text(path, label), label)
     check = _Validator(label, folder)
     if data is None:
         raise check.error(None, "workflow", "the file is empty; write the system, components, inputs, "
                                             "outputs and criteria")
-    data = check.mapping(data, 1, "workflow", "a mapping of the keys system, components, inputs, outputs, criteria")
+    if not isinstance(data, dict) or not any(key in TOP_LEVEL_KEYS for key in data):
+        # Quote nothing: a file that is not a workflow may be anything (a
+        # password file parses as one long YAML text, or as a mapping).
+        kind = ("a mapping without any of the workflow's keys" if isinstance(data, dict) else
+                "a list" if isinstance(data, list) else "a single value")
+        raise UserError(f"{label}: is not a YAML workflow (its top level is {kind}; a workflow is a mapping of "
+                        f"the keys {', '.join(REQUIRED_KEYS)}); give a workflow file (see workflows/ for examples)")
 
     # 1. Everything the YAML says, without any FMU.
     check.keys(data, TOP_LEVEL_KEYS, "", required=REQUIRED_KEYS)

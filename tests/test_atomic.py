@@ -47,3 +47,146 @@ def test_staged_file_is_removed_on_failure(tmp_path):
             temporary.write_bytes(b"partial")
             raise RuntimeError
     assert list(tmp_path.iterdir()) == []
+
+
+def _dead_tag():
+    """The tag a killed run of this host would have left: a process that has exited."""
+    import subprocess
+    import sys
+
+    child = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    return atomic.tag().replace(f"-{os.getpid()}-", f"-{int(child.stdout)}-")
+
+
+def test_a_folder_is_replaced_by_an_exchange_and_never_missing(tmp_path, monkeypatch):
+    (tmp_path / "probe1").mkdir(), (tmp_path / "probe2").mkdir()
+    if not atomic._renameat2(tmp_path / "probe1", tmp_path / "probe2", atomic._RENAME_EXCHANGE):
+        pytest.skip("this system cannot exchange two folders atomically")
+    for probe in ("probe1", "probe2"):
+        (tmp_path / probe).rmdir()
+    folder = tmp_path / "bundle"
+    with atomic.staged_directory(folder) as staged:
+        (staged / "a").write_text("1")
+    seen = []
+    real_rename = os.rename
+
+    def watching_rename(source, target):  # only the fall-back renames; an exchange is one system call
+        seen.append(folder.exists())
+        real_rename(source, target)
+
+    monkeypatch.setattr(atomic.os, "rename", watching_rename)
+    with atomic.staged_directory(folder) as staged:
+        (staged / "a").write_text("2")
+    assert (folder / "a").read_text() == "2"
+    assert seen == []  # one exchange, no pair of renames
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
+
+
+def test_without_an_exchange_the_fallback_replaces_the_folder_too(tmp_path, monkeypatch):
+    monkeypatch.setattr(atomic, "_renameat2_function", None)
+    folder = tmp_path / "bundle"
+    for content in ("1", "2"):
+        with atomic.staged_directory(folder) as staged:
+            (staged / "a").write_text(content)
+    assert (folder / "a").read_text() == "2"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
+
+
+def test_a_refused_previous_folder_is_put_back_whole(tmp_path):
+    folder = tmp_path / "bundle"
+    folder.mkdir()
+    (folder / "mine.txt").write_text("keep me")
+
+    def refuse(previous):
+        assert (previous / "mine.txt").read_text() == "keep me"
+        raise ValueError("not a bundle")
+
+    with pytest.raises(ValueError):
+        with atomic.staged_directory(folder, check_previous=refuse) as staged:
+            (staged / "new").write_text("x")
+    assert sorted(p.name for p in folder.iterdir()) == ["mine.txt"]
+    assert (folder / "mine.txt").read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
+
+
+def test_keep_existing_drops_the_new_folder(tmp_path):
+    folder = tmp_path / "entry"
+    with atomic.staged_directory(folder) as staged:
+        (staged / "a").write_text("first")
+    with atomic.staged_directory(folder, keep_existing=True) as staged:
+        (staged / "a").write_text("second")
+    assert (folder / "a").read_text() == "first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["entry"]
+
+
+def test_debris_of_killed_runs_is_removed_and_nothing_else(tmp_path):
+    folder = tmp_path / "bundle"
+    folder.mkdir()
+    dead, alive = _dead_tag(), atomic.tag()
+    for name in (f".bundle.{dead}.abc.partial", f".bundle.{alive}.abc.partial", ".bundle.mine.partial",
+                 f".other.{dead}.abc.partial"):
+        (tmp_path / name).mkdir()
+    atomic.remove_stale(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["bundle", f".bundle.{alive}.abc.partial", ".bundle.mine.partial", f".other.{dead}.abc.partial"])
+
+
+def test_a_folder_moved_aside_by_a_killed_run_is_put_back(tmp_path):
+    old = tmp_path / f".bundle.{_dead_tag()}.old"
+    old.mkdir()
+    (old / "deduction.json").write_text("previous")
+    atomic.remove_stale(tmp_path / "bundle")
+    assert (tmp_path / "bundle" / "deduction.json").read_text() == "previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]
+
+
+def test_scratch_folders_are_removed_on_exit_and_after_a_kill(tmp_path, monkeypatch):
+    monkeypatch.setattr(atomic.tempfile, "tempdir", str(tmp_path))
+    with pytest.raises(KeyboardInterrupt):
+        with atomic.scratch_directory("build") as folder:
+            (folder / "log").write_text("x")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / f"fmu-moda-build-{_dead_tag()}-x1").mkdir()
+    (tmp_path / f"fmu-moda-build-{atomic.tag()}-x2").mkdir()
+    (tmp_path / "fmu-moda-notes").mkdir()
+    atomic.remove_stale_scratch()
+    assert sorted(p.name.split("-")[-1] for p in tmp_path.iterdir()) == ["notes", "x2"]
+
+
+def test_what_a_run_has_open_is_registered_for_the_signal_handler(tmp_path):
+    with atomic.staged_directory(tmp_path / "bundle") as staged:
+        with atomic.scratch_directory("build") as scratch:
+            assert {staged, scratch} <= atomic._registered
+            atomic.remove_registered()
+            assert not staged.exists() and not scratch.exists()
+        staged.mkdir()  # so that the block can finish
+    assert not atomic._registered
+
+
+REPLACER = """
+import sys
+from pathlib import Path
+from fmu_moda import atomic
+folder, name = Path(sys.argv[1]), sys.argv[2]
+for k in range(150):
+    with atomic.staged_directory(folder) as staged:
+        (staged / "who").write_text(name)
+        (staged / "part2").write_text(name)
+    assert folder.is_dir()  # never missing, whoever replaced it last
+"""
+
+
+def test_two_processes_replacing_one_folder_never_race(tmp_path):
+    import subprocess
+    import sys
+
+    folder = tmp_path / "bundle"
+    processes = [subprocess.Popen([sys.executable, "-c", REPLACER, str(folder), name], stderr=subprocess.PIPE,
+                                  text=True) for name in ("first", "second")]
+    for process in processes:
+        _, err = process.communicate(timeout=600)
+        assert process.returncode == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no stray .old or .partial
+    assert sorted(p.name for p in folder.iterdir()) == ["part2", "who"]
+    assert (folder / "who").read_text() == (folder / "part2").read_text()

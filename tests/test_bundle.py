@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fmu_moda.bundle import _check_outdir, _strict, slug
+from fmu_moda.bundle import MANIFEST_FILE, _strict, check_outdir, slug, write_manifest
 from fmu_moda.errors import UserError
 
 
@@ -23,19 +24,71 @@ def test_strict_json_has_no_non_finite_numbers():
     json.dumps(data, allow_nan=False)
 
 
-def test_only_bundles_or_empty_folders_are_replaced(tmp_path):
-    _check_outdir(tmp_path / "new")
+def _bundle(folder):
+    """A folder as a bundle leaves it: files, then the manifest."""
+    (folder / "figures").mkdir(parents=True)
+    (folder / "figures" / "bode.png").write_bytes(b"png")
+    (folder / "deduction.json").write_text("{}")
+    write_manifest(folder)
+    return folder
+
+
+def test_empty_and_new_folders_and_unchanged_bundles_may_be_replaced(tmp_path):
+    check_outdir(tmp_path / "new")
     (tmp_path / "empty").mkdir()
-    _check_outdir(tmp_path / "empty")
-    bundle = tmp_path / "bundle"
-    bundle.mkdir()
-    (bundle / "deduction.json").write_text("{}")
-    _check_outdir(bundle)
+    check_outdir(tmp_path / "empty")
+    check_outdir(_bundle(tmp_path / "bundle"))
+    manifest = json.loads((tmp_path / "bundle" / MANIFEST_FILE).read_text())
+    assert set(manifest["files"]) == {"figures/bode.png", "deduction.json"}
+
+
+def test_a_deduction_json_alone_does_not_make_a_bundle(tmp_path):
+    folder = tmp_path / "home"
+    (folder / "docs").mkdir(parents=True)
+    (folder / "docs" / "thesis.txt").write_text("years of work")
+    (folder / "deduction.json").write_text("{}")
+    with pytest.raises(UserError, match=r"holds 'deduction.json' and is not an fmu-moda bundle"):
+        check_outdir(folder)
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda b: (b / "NOTES.md").write_text("mine"), r"holds 'NOTES.md', which fmu-moda did not write"),
+    (lambda b: (b / "figures" / "mine.png").write_bytes(b"1"), r"'figures/mine.png', which fmu-moda did not"),
+    (lambda b: (b / "data").mkdir(), r"the folder 'data', which fmu-moda did not write"),
+    (lambda b: (b / "deduction.json").write_text('{"edited": 1}'), r"'deduction.json', changed since"),
+    (lambda b: (b / "link").symlink_to("/"), r"'link', a symbolic link"),
+    (lambda b: (b / MANIFEST_FILE).write_text("{}"), r"no valid \.fmu-moda-bundle\.json"),
+])
+def test_anything_a_bundle_did_not_write_is_refused(tmp_path, change, expected):
+    bundle = _bundle(tmp_path / "bundle")
+    change(bundle)
+    with pytest.raises(UserError, match=expected):
+        check_outdir(bundle)
+
+
+def test_a_file_is_not_an_output_folder(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(UserError, match="is not a folder"):
-        _check_outdir(tmp_path / "file")
-    other = tmp_path / "other"
-    other.mkdir()
-    (other / "data.csv").write_text("1")
-    with pytest.raises(UserError, match="not an fmu-moda bundle"):
-        _check_outdir(other)
+        check_outdir(tmp_path / "file")
+    (tmp_path / "real").mkdir()
+    (tmp_path / "alias").symlink_to(tmp_path / "real")
+    with pytest.raises(UserError, match="is a symbolic link"):
+        check_outdir(tmp_path / "alias")
+
+
+def test_the_current_folder_its_parents_home_root_and_the_workflows_folder_are_refused(tmp_path, monkeypatch):
+    project = tmp_path / "project"
+    (project / "workflows").mkdir(parents=True)
+    workflow = project / "workflows" / "w.yaml"
+    workflow.write_text("system: x")
+    monkeypatch.chdir(project / "workflows")
+    for folder, what in [(".", "the current folder"), ("..", "a parent of the current folder"),
+                         ("/", "the file-system root"), (Path.home(), "your home folder")]:
+        with pytest.raises(UserError, match=what):
+            check_outdir(folder)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(UserError, match="the workflow's folder"):
+        check_outdir(project / "workflows", workflow)
+    with pytest.raises(UserError, match="a parent of the workflow"):
+        check_outdir(project, workflow)
+    check_outdir(project / "out", workflow)

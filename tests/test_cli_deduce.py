@@ -150,8 +150,8 @@ def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, ca
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(bundle_module.figures, "bode_figure", broken)
-    with pytest.raises(RuntimeError):
-        main(["deduce", str(workflow), "-o", str(outdir), "--quiet"])
+    code, _, err = run(capsys, "deduce", workflow, "-o", outdir, "--quiet")
+    assert code == 3 and "internal error (RuntimeError: disk full)" in err
     after = {p.relative_to(outdir): p.read_bytes() for p in outdir.rglob("*") if p.is_file()}
     assert after == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no partial folder left

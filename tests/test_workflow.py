@@ -3,6 +3,7 @@ every kind of bad workflow, each a one-line error naming file, line and key."""
 
 import json
 import math
+import os
 import shutil
 import warnings
 from pathlib import Path
@@ -12,7 +13,8 @@ import pytest
 from fmu_moda.engine import Options
 from fmu_moda.errors import UserError
 from fmu_moda.modelica import library
-from fmu_moda.workflow import WorkflowWarning, load_workflow, parse_yaml
+from fmu_moda.workflow import (MAX_COMPONENTS, MAX_WORKFLOW_BYTES, WorkflowWarning, load_workflow,
+                               parse_yaml)
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 WORKFLOWS = REPOSITORY / "workflows"
@@ -376,3 +378,98 @@ def test_a_missing_example_fmu_is_built_from_its_source(tmp_path):
     assert any("CouplingR0" in line and "built" in line for line in lines)
     assert spec.component("Support").outputs == ("v", "a", "F_base")
     assert library.STAMP_FILE in {p.name for p in (tmp_path / "fmus" / "fig1").iterdir()}
+
+
+# --------------------------------------------------------------------------- numbers as engineers write them
+
+def test_yaml_1_2_numbers_are_numbers(load):
+    text, _ = edited("  froi: 100\n", "  froi: 1e2\n")
+    text = text.replace("parameters: {k_t: 185549}", "parameters: {k_t: 2e5}")
+    text = text.replace("  epsilon: 0.12\n", "  epsilon: 12E-2\n")
+    spec = load(text)
+    assert spec.criteria.froi == 100.0 and spec.criteria.epsilon == 0.12
+    assert spec.component("Tire").variants[1].parameters == {"k_t": 200000.0}
+    data = parse_yaml("a: [1e300, 1e-300, -3.5E-4, +2e5, .5e1, .inf, -.inf, '1e2', 1e2x, 12]\n", "t.yaml")
+    assert data["a"][:7] == [1e300, 1e-300, -3.5e-4, 2e5, 5.0, math.inf, -math.inf]
+    assert data["a"][7:] == ["1e2", "1e2x", 12]
+
+
+def test_a_number_too_large_for_a_float_is_refused_at_its_line(load):
+    text, line = edited("  froi: 100\n", "  froi: 1e400\n")
+    with pytest.raises(UserError, match=f"^{load.path}:{line}: criteria.froi: must be a finite number, not inf"):
+        load(text)
+
+
+# --------------------------------------------------------------------------- bounds on what is read
+
+def test_only_regular_files_of_bounded_size_are_read(tmp_path):
+    with pytest.raises(UserError, match=r"^/dev/zero: is not a regular file"):
+        load_workflow("/dev/zero")
+    with pytest.raises(UserError, match="is a folder; give the workflow .yaml file"):
+        load_workflow(tmp_path)
+    pipe = tmp_path / "pipe"
+    os.mkfifo(pipe)
+    with pytest.raises(UserError, match="is not a regular file"):
+        load_workflow(pipe)  # opening a pipe with no writer would block
+    large = tmp_path / "large.yaml"
+    large.write_text("system: x\n" + "# padding\n" * (MAX_WORKFLOW_BYTES // 10))
+    with pytest.raises(UserError, match=f"is larger than {MAX_WORKFLOW_BYTES:,} bytes"):
+        load_workflow(large)
+
+
+def test_deep_nesting_and_alias_bombs_are_refused_cheaply():
+    with pytest.raises(UserError, match=r"^deep.yaml:1: the YAML is nested more than 40 levels deep"):
+        parse_yaml("a: " + "[" * 5000 + "]" * 5000 + "\n", "deep.yaml")
+    lines = ['lol: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"l{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 9) + "]" for k in range(1, 10)]
+    bomb = "system: x\nalgorithm:\n" + "".join(f"  {line}\n" for line in lines)
+    assert len(bomb) < 2200
+    with pytest.raises(UserError, match=r"stands for more than 100,000 values"):
+        parse_yaml(bomb, "bomb.yaml")
+    with pytest.raises(UserError, match=r"the alias \*x is used inside the collection it names"):
+        parse_yaml("a: &x [1, *x]\n", "loop.yaml")
+
+
+def test_too_many_components_are_refused_before_any_fmu_is_read(tmp_path):
+    components = "".join(f"  - {{name: C{k}, variants: [C.fmu]}}\n" for k in range(MAX_COMPONENTS + 1))
+    path = tmp_path / "many.yaml"
+    path.write_text(BASE.split("components:")[0] + "components:\n" + components + "inputs: {u: C0.u}\n"
+                    "outputs: {y: C0.y}\n")
+    with pytest.raises(UserError, match=f"components: {MAX_COMPONENTS + 1:,} components, more than the"):
+        load_workflow(path)
+
+
+# --------------------------------------------------------------------------- what messages quote
+
+SECRET = "root:$y$j9T$HIDDENSALT$HIDDENHASHVALUE:19700:0:99999:7:::"
+
+
+@pytest.mark.parametrize("text", [
+    SECRET + "\ndaemon:*:19700:0:99999:7:::\n",                      # a shadow file
+    "root:x:0:0:root:/root:/bin/bash\nHIDDEN:x:1:1::/:/bin/false\n",   # a passwd file
+    "- HIDDEN\n- HIDDEN\n",
+])
+def test_a_file_that_is_not_a_workflow_is_not_quoted(tmp_path, text):
+    path = tmp_path / "secret"
+    path.write_text(text)
+    with pytest.raises(UserError, match="is not a YAML workflow") as raised:
+        load_workflow(path)
+    assert "HIDDEN" not in str(raised.value)
+    binary = tmp_path / "binary"
+    binary.write_bytes(b"\x7fELF\x00\x01HIDDEN")
+    with pytest.raises(UserError, match=r"is not a YAML workflow \(it holds binary data\)") as raised:
+        load_workflow(binary)
+    assert "HIDDEN" not in str(raised.value)
+
+
+def test_quoted_fragments_are_short_and_printable(load):
+    long_name = "x" * 5000
+    text, line = edited("  alpha: 0.1\n", f"  {long_name}: 0.1\n")
+    with pytest.raises(UserError) as raised:
+        load(text)
+    assert len(str(raised.value)) < 400 and "x" * 61 not in str(raised.value)
+    text, line = edited("system: two bodies\n", 'system: two bodies\nalgorithm: "\\e[31mred\\x07"\n')
+    with pytest.raises(UserError) as raised:
+        load(text)
+    message = str(raised.value)
+    assert "\x1b" not in message and "\x07" not in message and "\\x1b[31mred\\x07" in message

@@ -227,6 +227,9 @@ def _is_contained(name: str) -> bool:
 
 
 def _folder_files(folder: Path) -> list[str]:
+    if not (folder / MODEL_DESCRIPTION).is_file():
+        raise UserError(f"{describe(folder)}: is a folder but not an FMU (there is no {MODEL_DESCRIPTION} at "
+                        "its top level); give an .fmu file or an unzipped FMU folder")
     files = []
     for directory, subdirectories, names in os.walk(folder):
         for name in subdirectories + names:

@@ -11,13 +11,13 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import fmpy
 
 from ..errors import UserError
+from .. import atomic
 from . import archive
 from .description import FmuInterface
 
@@ -62,8 +62,8 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     log = Path(log)
     log.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as build_dir, _output_to(log), _cmake_on_path():
-            fmpy_build(folder, build_dir=build_dir)
+        with atomic.scratch_directory("build") as build_dir, _output_to(log), _cmake_on_path():
+            fmpy_build(folder, build_dir=str(build_dir))
     except FileNotFoundError as missing:
         raise UserError(f"{source}: has no binary for {interface.binary_platform}, and compiling its sources "
                         f"needs CMake and a C compiler ({missing.filename or missing} not found)") from None

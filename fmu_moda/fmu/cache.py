@@ -68,7 +68,7 @@ def runnable_folder(path: str | Path, interface: FmuInterface, digest: str, name
     folder = root / "fmus" / digest
     if folder.is_dir():
         return folder
-    with atomic.staged_directory(folder) as staging:
+    with atomic.staged_directory(folder, keep_existing=True) as staging:
         if path.is_dir():
             archive.copy_folder(path, staging)
         else:

@@ -13,7 +13,6 @@ share them.
 from __future__ import annotations
 
 import hashlib
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import fmpy
 from fmpy.model_description import ValidationError
 
 from ..errors import UserError
+from .. import atomic
 from . import archive
 
 #: FMI types read and written as 64-bit floats.
@@ -298,7 +298,7 @@ def _parse_interface(xml: bytes, source: str, names) -> FmuInterface:
 def _read_with_fmpy(xml: bytes, source: str):
     # fmpy reads an XML file by name; the bytes have passed parse_xml, so
     # fmpy's own parser meets no DTD and no entity.
-    with tempfile.TemporaryDirectory(prefix="fmu-moda-") as folder:
+    with atomic.scratch_directory("xml") as folder:
         path = Path(folder) / archive.MODEL_DESCRIPTION
         path.write_bytes(xml)
         try:

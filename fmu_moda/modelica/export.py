@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import re
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from importlib import resources
@@ -83,7 +82,7 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
     output = Path(output) if output is not None else source.with_name(f"{model}.fmu")
     explicit = symbolic.solve(frontend.load(source, model))
     files = generate_sources(explicit, fmi_version)
-    with tempfile.TemporaryDirectory(prefix="fmu-moda-export-") as folder:
+    with atomic.scratch_directory("export") as folder:
         folder = Path(folder)
         for name, data in files.items():
             (folder / name).parent.mkdir(parents=True, exist_ok=True)
@@ -146,7 +145,7 @@ def _compile(folder: Path, source: Path, model: str) -> None:
 
     (folder / "__guid__").unlink()
     interface = parse_interface((folder / "modelDescription.xml").read_bytes(), str(source))
-    with tempfile.TemporaryDirectory(prefix="fmu-moda-build-") as logs:
+    with atomic.scratch_directory("build-log") as logs:
         try:
             build.build_platform_binary(folder, interface, Path(logs) / "build.log")
         except UserError as problem:

@@ -127,12 +127,16 @@ def load(source: str | Path, model: str) -> FlatModel:
     if model not in classes:
         raise UserError(f"{source}: there is no model '{model}' in this file; it defines "
                         f"{', '.join(classes) or 'no model'}; pass one of them with --model")
-    session = rumoca.Session(roots=[])
+    # rumoca's objects must be freed by the thread that made them: keep none
+    # beyond this block, not even as the context of the UserError.
+    session, problem = rumoca.Session(roots=[]), None
     try:
-        compiled = session.load(str(source), model=model)
-        dae = compiled.to_dict("dae")
+        dae = session.load(str(source), model=model).to_dict("dae")
     except rumoca.RumocaError as error:
-        raise UserError(_describe_rumoca_error(error, source, text, model)) from None
+        problem = _describe_rumoca_error(error, source, text, model)
+    del session
+    if problem:
+        raise UserError(problem)
     if dae.get("schema_version") != DAE_SCHEMA:
         raise UserError(f"{source}: rumoca wrote DAE schema {dae.get('schema_version')}, "
                         f"the exporter reads schema {DAE_SCHEMA}; install the rumoca version "

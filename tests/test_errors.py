@@ -1,0 +1,40 @@
+"""What each failure means to the user (fmu_moda.errors): exit code and one line."""
+
+from __future__ import annotations
+
+import errno
+
+import pytest
+
+from fmu_moda.errors import EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR, UserError, failure
+
+
+def test_a_user_error_is_its_own_line():
+    assert failure(UserError("w.yaml:3: froi:\n must be\tpositive")) == (EXIT_BAD_INPUT, "w.yaml:3: froi: must be positive")
+    assert str(UserError("name '\x1b[2Jx'")) == "name '\\x1b[2Jx'"
+
+
+@pytest.mark.parametrize("error, expected", [
+    (OSError(errno.ENOSPC, "No space left on device", "out/a.png"), "out/a.png: no space left on the device"),
+    (OSError(errno.EDQUOT, "Disk quota exceeded", "out/a.png"), "out/a.png: no space left on the device"),
+    (OSError(errno.EROFS, "Read-only file system", "/mnt/out"), "/mnt/out: is on a read-only file system"),
+    (PermissionError(errno.EACCES, "Permission denied", "/srv/out"), "/srv/out: permission denied"),
+    (BrokenPipeError(errno.EPIPE, "Broken pipe"), "the output stream was closed"),
+    (OSError(errno.EIO, "Input/output error", "x"), "x: Input/output error"),
+    (OSError(errno.ENOSPC, "No space left on device"), "a file: no space left on the device"),
+])
+def test_input_output_failures_are_bad_input_in_one_line(error, expected):
+    code, line = failure(error)
+    assert code == EXIT_BAD_INPUT and line.startswith(expected) and "\n" not in line
+
+
+def test_resource_exhaustion_is_bad_input():
+    assert failure(RecursionError("maximum recursion depth exceeded"))[0] == EXIT_BAD_INPUT
+    assert failure(MemoryError())[0] == EXIT_BAD_INPUT
+
+
+def test_anything_else_is_an_internal_error_that_says_how_to_see_more():
+    code, line = failure(KeyError("x" * 1000 + "\nsecond line"))
+    assert code == EXIT_INTERNAL_ERROR
+    assert line.startswith("internal error (KeyError: 'xxx") and "FMU_MODA_DEBUG=1" in line
+    assert "\n" not in line and len(line) < 400
