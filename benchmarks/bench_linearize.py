@@ -7,6 +7,14 @@ per linearisation: the sizes, the directional-derivative sweeps, the model
 evaluations, all FMI calls, the first (cold: unpacking and loading) and the
 median (warm) wall time, and the time of a cache hit.
 
+Then the two costs of trusting vendor code less:
+
+- the isolation: the warm time in the FMU host (a child process) against
+  the same linearisation in this process, per FMU; the host's start-up; and
+  the share of the isolation in the paper's workflows from a cold cache
+  (``deduce_workflow`` with the host, against the same in this process);
+- the self-check: the warm in-process time with it against without it.
+
 Run:  python benchmarks/bench_linearize.py [--repeat N] [--fmi-version 2.0|3.0]
 """
 
@@ -20,8 +28,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmu_moda.fmu import cache, linearize
+import importlib
+from contextlib import contextmanager
+
+from fmu_moda.fmu import archive, cache, isolation, linearize
+from fmu_moda.fmu.description import read_interface
 from fmu_moda.modelica import export_fmu
+
+linearize_module = importlib.import_module("fmu_moda.fmu.linearize")
+WORKFLOWS = Path(__file__).resolve().parents[1] / "workflows"
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "fmus" / "quarter_car"
 
@@ -50,6 +65,73 @@ def measure(path: Path, method: str, repeat: int) -> dict:
             "warm": statistics.median(times[1:] or times), "hit": hit}
 
 
+@contextmanager
+def in_this_process():
+    """Linearise without the FMU host: the isolation's cost is the difference."""
+    real = isolation.call
+    isolation.call = lambda function, *arguments, source, timeout: linearize_module.linearize_folder(*arguments)
+    try:
+        yield
+    finally:
+        isolation.call = real
+
+
+@contextmanager
+def without_self_check():
+    real = linearize_module._self_check
+    linearize_module._self_check = lambda *arguments: 0.0
+    try:
+        yield
+    finally:
+        linearize_module._self_check = real
+
+
+def warm_in_process(path: Path, method: str, repeat: int, check: bool = True) -> float:
+    interface = read_interface(path)
+    folder = cache.runnable_folder(path, interface, archive.content_digest(path), archive.listing(path))
+    times = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        if check:
+            linearize_module.linearize_folder(folder, interface, interface.default_start_time, [], method)
+        else:
+            with without_self_check():
+                linearize_module.linearize_folder(folder, interface, interface.default_start_time, [], method)
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
+def host_start_up() -> float:
+    isolation.shutdown()
+    started = time.perf_counter()
+    isolation.prestart()
+    isolation._host.connection.send(("fmu_moda.fmu.linearize:linearize_folder", ()))  # a bad request ...
+    isolation._host.connection.recv()  # ... answered once the host has started
+    return time.perf_counter() - started
+
+
+def workflow_share(folder: Path) -> None:
+    from fmu_moda.deduction import deduce_workflow
+
+    print("\nThe isolation in the paper's workflows, each from a cold cache (deduce_workflow, no bundle):")
+    print(f"{'workflow':<40} {'in host s':>9} {'in process s':>12} {'share':>6}")
+    for workflow in sorted(WORKFLOWS.glob("quarter_car_*.yaml")):
+        seconds = []
+        for isolated in (True, False):
+            os.environ[cache.ENVIRONMENT_VARIABLE] = str(folder / f"cache-{workflow.stem}-{isolated}")
+            cache.clear_memory()
+            isolation.shutdown()
+            started = time.perf_counter()
+            if isolated:
+                deduce_workflow(workflow, progress=lambda line: None)
+            else:
+                with in_this_process():
+                    deduce_workflow(workflow, progress=lambda line: None)
+            seconds.append(time.perf_counter() - started)
+        share = (seconds[0] - seconds[1]) / seconds[0]
+        print(f"{workflow.name:<40} {seconds[0]:>9.2f} {seconds[1]:>12.2f} {100 * share:>5.1f}%")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=20, help="linearisations per FMU and method")
@@ -60,7 +142,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-linearize-") as folder:
         os.environ[cache.ENVIRONMENT_VARIABLE] = str(Path(folder) / "cache")
         header = (f"{'model':<14} {'FMI':<4} {'method':<24} {'nx':>2} {'nu':>2} {'ny':>2} {'sweeps':>6} "
-                  f"{'evals':>5} {'FMI calls':>9} {'cold ms':>8} {'warm ms':>8} {'hit ms':>7}")
+                  f"{'evals':>5} {'FMI calls':>9} {'cold ms':>8} {'warm ms':>8} {'hit ms':>7} "
+                  f"{'in-proc ms':>10} {'isolation':>9} {'no check ms':>11} {'check':>6}")
         print(header)
         print("-" * len(header))
         for version in versions:
@@ -69,9 +152,15 @@ def main() -> None:
                 for method in ("directional_derivatives", "finite_differences"):
                     r = measure(path, method, max(arguments.repeat, 1))
                     s = r["stats"]
+                    here = warm_in_process(path, method, max(arguments.repeat, 1))
+                    unchecked = warm_in_process(path, method, max(arguments.repeat, 1), check=False)
                     print(f"{name:<14} {version:<4} {s.method:<24} {r['n']:>2} {r['m']:>2} {r['p']:>2} "
                           f"{s.directional_derivative_sweeps:>6} {s.evaluations:>5} {s.total_fmi_calls:>9} "
-                          f"{1e3 * r['cold']:>8.2f} {1e3 * r['warm']:>8.2f} {1e3 * r['hit']:>7.3f}")
+                          f"{1e3 * r['cold']:>8.2f} {1e3 * r['warm']:>8.2f} {1e3 * r['hit']:>7.3f} "
+                          f"{1e3 * here:>10.2f} {r['warm'] / here:>8.2f}x {1e3 * unchecked:>11.2f} "
+                          f"{here / unchecked:>5.2f}x")
+        print(f"\nThe FMU host starts in {host_start_up():.2f} s (once per run, overlapping the validation).")
+        workflow_share(Path(folder))
 
 
 if __name__ == "__main__":

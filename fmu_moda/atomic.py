@@ -68,6 +68,20 @@ def _registered_path(path: Path):
             _registered.discard(path)
 
 
+def register(path: str | Path) -> Path:
+    """Have :func:`remove_registered` remove ``path`` too (a temporary file
+    made elsewhere) until :func:`unregister`."""
+    path = Path(path)
+    with commit_lock:
+        _registered.add(path)
+    return path
+
+
+def unregister(path: str | Path) -> None:
+    with commit_lock:
+        _registered.discard(Path(path))
+
+
 def remove_registered() -> None:
     """Remove every temporary file and folder that exists right now.
 

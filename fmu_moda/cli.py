@@ -71,9 +71,10 @@ def _linearize(arguments) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FmuWarning)
         model, stats = linearize(arguments.fmu, _assignments(arguments.param, "--param"),
-                                 _assignments(arguments.input, "--input"), arguments.time)
-    for warning in caught:
-        print(f"fmu-moda: warning: {warning.message}", file=sys.stderr)
+                                 _assignments(arguments.input, "--input"), arguments.time,
+                                 timeout=_timeout(arguments.fmu_timeout))
+    for message in dict.fromkeys(str(warning.message) for warning in caught):
+        print(f"fmu-moda: warning: {message}", file=sys.stderr)
     if arguments.format == "npz":
         atomic.write_bytes(arguments.output, model.to_npz_bytes())
         return EXIT_OK
@@ -95,6 +96,12 @@ def _linearize(arguments) -> int:
     return EXIT_OK
 
 
+def _timeout(seconds: float) -> float:
+    if not seconds > 0:
+        raise UserError(f"--fmu-timeout {seconds:g}: give the seconds an FMU may take, more than 0, e.g. 300")
+    return seconds
+
+
 def _info(arguments) -> int:
     from .fmu import info
 
@@ -107,6 +114,7 @@ def _deduce(arguments) -> int:
 
     from .bundle import check_outdir, write_bundle
     from .deduction import deduce_workflow
+    from .fmu import FmuWarning
     from .report import Gates
 
     quiet = arguments.quiet or arguments.json
@@ -118,12 +126,13 @@ def _deduce(arguments) -> int:
     workflow = Path(arguments.workflow)
     outdir = Path(arguments.output) if arguments.output else Path("out") / workflow.stem
     check_outdir(outdir, workflow)  # before any FMU runs
-    with warnings.catch_warnings():
-        # The workflow's warnings (inputs held at their operating point) go
-        # through the progress stream, once.
-        warnings.simplefilter("ignore")
-        deduction = deduce_workflow(workflow, progress=progress)
-    for warning in deduction.spec.warnings:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout))
+    # The workflow's warnings (inputs held at their operating point) are in
+    # the spec; those of the FMUs are said once each.
+    said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
+    for warning in dict.fromkeys(said):
         if not arguments.quiet:
             print(f"fmu-moda: warning: {warning}", file=sys.stderr)
     bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
@@ -165,6 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     linearize.add_argument("--time", type=float, help="time of the operating point (default: the FMU's start time)")
     linearize.add_argument("--format", choices=("text", "json", "npz"), default="text")
     linearize.add_argument("-o", "--output", help="write to this file instead of stdout")
+    linearize.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
+                           help="stop the FMU if it takes longer (default 300); its code runs in a child process")
     linearize.set_defaults(run=_linearize)
 
     deduce = commands.add_parser("deduce", help="deduce the proper model of a workflow's system (IO-MODA)",
@@ -177,6 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fail (exit 1) if any input-output pair's relative magnitude error over the FROI exceeds X")
     deduce.add_argument("--max-rank", type=int, metavar="N", help="fail (exit 1) if the system rank exceeds N")
     deduce.add_argument("--container", action="store_true", help="also write one FMU of the deduced system")
+    deduce.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
+                        help="stop an FMU that takes longer to be linearised (default 300)")
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")
     deduce.set_defaults(run=_deduce)

@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 
 from .assembly import connect
 from .engine import DeductionResult, deduce
-from .fmu import LinearizationStats, linearize
+from .fmu import LinearizationStats, isolation, linearize
 from .linear_model import LinearModel
 from .workflow import WorkflowSpec, load_workflow
 
@@ -117,10 +117,10 @@ def _linearization_key(variant) -> tuple:
     return Path(os.path.abspath(variant.fmu)), tuple(sorted(variant.parameters.items()))
 
 
-def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | None = None
-                         ) -> tuple[dict, tuple[Linearization, ...]]:
+def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | None = None,
+                         fmu_timeout: float | None = None) -> tuple[dict, tuple[Linearization, ...]]:
     """Linearise every variant of every component, each distinct
-    (FMU, parameter values) once.
+    (FMU, parameter values) once, each FMU given ``fmu_timeout`` seconds.
 
     Returns
     -------
@@ -136,7 +136,7 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
     done: dict[tuple, Linearization] = {}
     for number, (key, users) in enumerate(served.items(), start=1):
         path, parameters = users[0][1].fmu, dict(key[1])
-        model, stats = linearize(path, parameters)
+        model, stats = linearize(path, parameters, timeout=fmu_timeout)
         done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))
         names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)
@@ -166,7 +166,7 @@ def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple
 
 def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
                     progress: Callable[[str], None] | None = None, *,
-                    base: str | os.PathLike | None = None) -> Deduction:
+                    base: str | os.PathLike | None = None, fmu_timeout: float | None = None) -> Deduction:
     """Deduce the proper input-output model of a workflow's system.
 
     Parameters
@@ -179,6 +179,9 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     base : path-like, optional
         For a path or mapping: the folder FMU paths are relative to
         (default the workflow file's folder, or the current folder).
+    fmu_timeout : float, optional
+        Seconds each FMU may take to be linearised (default 300); vendor
+        code runs in a child process (:mod:`fmu_moda.fmu.isolation`).
 
     Returns
     -------
@@ -191,10 +194,11 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
         candidate that is not Hurwitz (:class:`~fmu_moda.controllability.NotHurwitz`).
     """
     report = progress or _stderr
+    isolation.prestart()  # its start-up overlaps the validation
     spec = workflow if isinstance(workflow, WorkflowSpec) else load_workflow(workflow, base=base, progress=report)
 
     start = time.perf_counter()
-    component_models, linearizations = linearize_components(spec, report)
+    component_models, linearizations = linearize_components(spec, report, fmu_timeout)
     seconds_linearizing = time.perf_counter() - start
 
     assemble = candidate_assembler(spec, component_models)

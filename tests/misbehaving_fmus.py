@@ -49,3 +49,30 @@ def misbehaving(fmu: Path, target: Path, behaviour: str) -> Path:
                 data = _patch(data.decode(), behaviour).encode()
             new.writestr(info.filename, data)
     return target
+
+
+#: The ways the hand-written FMU ``c_fmus/readout.c`` reads out its outputs.
+READOUTS = {"honest": 0, "stale_after_derivatives": 1, "refreshed_by_derivatives": 2, "inconsistent": 3}
+_C_FMUS = Path(__file__).parent / "c_fmus"
+
+
+def readout_fmu(target: Path, readout: str) -> Path:
+    """Compile ``c_fmus/readout.c`` for this platform with the read-out
+    behaviour ``readout`` (a key of :data:`READOUTS`) and zip it as ``target``."""
+    import os
+    import subprocess
+    import tempfile
+
+    import fmpy
+    from fmpy import platform
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    with tempfile.TemporaryDirectory() as folder:
+        library = Path(folder) / "readout.so"
+        subprocess.run(["gcc", "-shared", "-fPIC", "-O1", "-Wall", f"-DBEHAVIOUR={READOUTS[readout]}",
+                        f"-I{headers}", str(_C_FMUS / "readout.c"), "-o", str(library)], check=True,
+                       env={**os.environ, "LC_ALL": "C"})
+        with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.write(_C_FMUS / "readout.xml", "modelDescription.xml")
+            archive.write(library, f"binaries/{platform}/readout{fmpy.sharedLibraryExtension}")
+    return target

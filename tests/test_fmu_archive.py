@@ -88,12 +88,26 @@ def test_symbolic_links_are_refused(tmp_path):
         archive.checked_members(fmu)
 
 
-def test_duplicate_members_are_refused(tmp_path):
+def test_duplicate_members_with_different_content_are_refused(tmp_path):
     with pytest.warns(UserWarning):  # zipfile itself warns about the duplicate
         fmu = make_zip(tmp_path / "m.fmu", [("modelDescription.xml", DESCRIPTION),
                                            ("modelDescription.xml", b"<other/>")])
-    with pytest.raises(UserError, match="'modelDescription.xml' appears twice"):
+    with pytest.raises(UserError, match="'modelDescription.xml' appears twice with different content"):
         archive.checked_members(fmu)
+
+
+def test_duplicate_members_with_the_same_content_are_used_once_with_a_warning(tmp_path):
+    # As the Reference FMUs' own CMake project writes some of them.
+    with pytest.warns(UserWarning):
+        fmu = make_zip(tmp_path / "m.fmu", [("modelDescription.xml", DESCRIPTION), ("sources/a.c", b"int a;"),
+                                           ("sources/a.c", b"int a;"), ("modelDescription.xml", DESCRIPTION)])
+    with pytest.warns(archive.FmuWarning, match=r"m\.fmu: the archive stores modelDescription\.xml, sources/a\.c "
+                                                r"twice with the same content; fmu-moda uses one copy"):
+        members = archive.checked_members(fmu)
+    assert [m.filename for m in members] == ["modelDescription.xml", "sources/a.c"]
+    with pytest.warns(archive.FmuWarning):
+        archive.extract(fmu, tmp_path / "out")
+    assert (tmp_path / "out" / "sources" / "a.c").read_bytes() == b"int a;"
 
 
 def test_zip_bomb_is_refused(tmp_path, monkeypatch):

@@ -260,3 +260,31 @@ def test_info_of_a_bad_fmu_is_a_user_error(tmp_path):
     bad.write_text("no zip")
     with pytest.raises(UserError, match="is not a zip archive"):
         info(bad)
+
+
+# -- messages for FMUs that are not what they claim -----------------------------------
+
+def test_an_fmi2_description_that_claims_3_0_says_what_the_binary_exports(tmp_path):
+    claimed = FMI2.replace('fmiVersion="2.0"', 'fmiVersion="3.0"')
+    binary = b"\x7fELF...fmi2GetVersion\x00fmi2Instantiate\x00..."
+    fmu = make_fmu(tmp_path / "m.fmu", claimed, {f"binaries/{fmpy.platform}/Crafted.so": binary})
+    with pytest.raises(UserError, match=r'claims fmiVersion "3\.0" but is written as FMI 2\.0 \(its variables are '
+                                        r'ScalarVariable elements\), and its binaries export the FMI 2\.0 functions'):
+        read_interface(fmu)
+    # The other way round, without a binary.
+    claimed = FMI3.replace('fmiVersion="3.0"', 'fmiVersion="2.0"')
+    with pytest.raises(UserError, match=r'claims fmiVersion "2\.0" but is written as FMI 3\.0 \(its variables are '
+                                        r'Float64 elements, not ScalarVariable\), and it has no binary'):
+        read_interface(make_fmu(tmp_path / "n.fmu", claimed, {}))
+
+
+def test_scheduled_execution_is_named_as_not_supported(tmp_path):
+    from fmu_moda.fmu import linearize
+
+    scheduled = FMI3.replace('<ModelExchange modelIdentifier="Crafted3" providesDirectionalDerivatives="true"/>\n'
+                             '  <CoSimulation modelIdentifier="Crafted3" providesDirectionalDerivatives="false"/>',
+                             '<ScheduledExecution modelIdentifier="Crafted3"/>')
+    assert parse(scheduled).scheduled_execution
+    fmu = make_fmu(tmp_path / "s.fmu", scheduled, {})
+    with pytest.raises(UserError, match="is Scheduled Execution only, an FMI 3.0 interface fmu-moda does not support"):
+        linearize(fmu)

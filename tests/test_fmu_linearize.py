@@ -278,22 +278,27 @@ def test_call_counts(exported, version):
     _, dd = linearize(path, method="auto")
     assert dd.directional_derivative_sweeps == n + m
     assert dd.fmi_calls[f"{prefix}GetDirectionalDerivative"] == n + m
-    # One evaluation at the operating point, two for each probe (states, inputs).
-    assert dd.evaluations == 1 + 2 * 2
+    # One evaluation at the operating point, two for each probe (states,
+    # inputs), one for the self-check.
+    assert dd.evaluations == 1 + 2 * 2 + 1
     _, fd = linearize(path, method="finite_differences")
     assert fd.directional_derivative_sweeps == 0
-    assert fd.evaluations == 2 * (n + m) + 1
+    assert fd.evaluations == 2 * (n + m) + 1 + 1
     derivatives = "fmi2GetDerivatives" if version == "2.0" else "fmi3GetContinuousStateDerivatives"
     assert fd.fmi_calls[derivatives] == fd.evaluations
+    # The outputs twice per evaluation (before and after the derivatives),
+    # once after the initialisation, and the inputs once.
+    get = "fmi2GetReal" if version == "2.0" else "fmi3GetFloat64"
+    assert fd.fmi_calls[get] == 2 * fd.evaluations + 2
     assert f"{prefix}GetDirectionalDerivative" not in fd.fmi_calls
     assert fd.total_fmi_calls == sum(fd.fmi_calls.values()) > fd.evaluations
 
 
 def test_stateless_component_counts(exported):
     _, fd = linearize(component(exported, "TireR0"), method="finite_differences")
-    assert fd.evaluations == 2 * 3 + 1
+    assert fd.evaluations == 2 * 3 + 1 + 1
     _, dd = linearize(component(exported, "TireR0"))
-    assert dd.directional_derivative_sweeps == 3 and dd.evaluations == 1 + 2
+    assert dd.directional_derivative_sweeps == 3 and dd.evaluations == 1 + 2 + 1
 
 
 def test_result_converts_to_a_named_statespace(exported):
@@ -343,7 +348,7 @@ def test_fmi3_fmu_that_refreshes_outputs_with_its_derivatives(lazy_pendulum):
     result, stats = linearize(lazy_pendulum)
     assert result.states == ("phi", "w") and result.outputs == ("h", "p")
     assert_matches(result, lazy_oracle(), NONLINEAR_FD)
-    assert stats.method == "finite differences" and stats.evaluations == 2 * 3 + 1
+    assert stats.method == "finite differences" and stats.evaluations == 2 * 3 + 1 + 1
     result, _ = linearize(lazy_pendulum, parameters={"L": 2.0, "w": -0.5}, inputs={"tau": 3.0})
     assert_matches(result, lazy_oracle(L=2.0, w=-0.5, tau=3.0), NONLINEAR_FD)
 
@@ -387,17 +392,17 @@ def test_wrong_directional_derivatives_fall_back_to_finite_differences(exported,
         result, stats = linearize(path)
     assert stats.directional_derivatives_rejected and stats.method == "finite differences"
     assert stats.directional_derivative_sweeps == 5
-    assert stats.evaluations == 1 + 2 * 2 + 2 * 5  # probes, then the whole finite-difference Jacobian
+    assert stats.evaluations == 1 + 2 * 2 + 2 * 5 + 1  # probes, the finite-difference Jacobian, the self-check
     assert len(stats.warnings) == 1
     assert_matches(result, rank1(K_T, C_T, M_US, deflection=True), LINEAR_FD)
     with pytest.warns(FmuWarning, match="disagree with finite differences"):
         _, again = linearize(path)  # a cached result still carries its warning
     assert again.cache == "memory"
-    with pytest.warns(FmuWarning, match="keeping them as demanded"):
-        forced, kept = linearize(path, method="directional_derivatives")
-    assert kept.method == "directional derivatives" and not kept.directional_derivatives_rejected
-    # The FMU's own (wrong) entry: the fall-back, not the FMU, made the result above right.
-    assert forced.A[1, 0] == pytest.approx(1.5 * K_T / M_US, rel=EXACT)
+    # Demanded, the wrong directional derivatives are refused: fmu-moda never
+    # returns a model it knows to be wrong.
+    with pytest.raises(UserError, match=r"directional derivatives of der\(v\) disagree with finite differences "
+                                        r"\(relative error 0\.33\); fmu-moda returns no model it knows to be wrong"):
+        linearize(path, method="directional_derivatives")
 
 
 # -- compiling, folders and caches ---------------------------------------------------
@@ -686,3 +691,69 @@ def test_a_freed_instance_leaves_no_dangling_logger_behind(example_fmus, tmp_pat
                             capture_output=True, text=True, env={**os.environ, "FMU_MODA_CACHE": str(tmp_path)})
     assert result.returncode == 0, result.stderr[-500:]
     assert "survived" in result.stdout and "does not match" in result.stdout
+
+
+# -- FMUs that read out their outputs as vendors' do ------------------------------------
+
+READOUT_A = np.array([[-1.0, 1.0], [0.0, -2.0]])
+READOUT_B = np.array([[0.0], [1.0]])
+READOUT_C = np.array([[1.0, 0.0], [-1.0, 3.0]])
+READOUT_D = np.array([[2.0], [0.0]])
+
+
+@pytest.fixture(scope="module")
+def readouts(tmp_path_factory):
+    """The hand-written C FMU of c_fmus/readout.c, compiled for each read-out."""
+    from misbehaving_fmus import READOUTS, readout_fmu
+
+    folder = tmp_path_factory.mktemp("readouts")
+    return {name: readout_fmu(folder / f"{name}.fmu", name) for name in READOUTS}
+
+
+@pytest.mark.parametrize("readout, fresh_read", [("honest", "consistent"),
+                                                 ("stale_after_derivatives", "consistent"),
+                                                 ("refreshed_by_derivatives", "after derivatives")])
+def test_outputs_are_right_whatever_call_computes_them(readouts, readout, fresh_read):
+    # The hand-derived matrices of the C source; a linear model, so finite
+    # differences are exact but for rounding (about FD_STEP**2 relative).
+    model, stats = linearize(readouts[readout], use_cache=False)
+    for got, want in ((model.A, READOUT_A), (model.B, READOUT_B), (model.C, READOUT_C), (model.D, READOUT_D)):
+        np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-8)
+    assert stats.output_readout == fresh_read and stats.self_check_error < 1e-6
+
+
+def test_an_fmu_whose_outputs_no_order_of_reads_makes_consistent_is_refused(readouts):
+    with pytest.raises(UserError, match=r"inconsistent\.fmu: the outputs y1, y2 read differently before and after "
+                                        r"fmi2GetDerivatives at the same point.*refuses it"):
+        linearize(readouts["inconsistent"], use_cache=False)
+
+
+def test_a_wrong_jacobian_never_comes_back(readouts, monkeypatch):
+    # Whatever went wrong before it, the self-check against the FMU itself
+    # refuses a model that does not reproduce the FMU.
+    import importlib
+
+    module = importlib.import_module("fmu_moda.fmu.linearize")
+    real = module._finite_difference_jacobian
+
+    def wrong(*arguments):
+        jacobian = real(*arguments)
+        jacobian[3, 1] = 0.0  # d y2 / d x2 lost, as a stale output loses it
+        return jacobian
+
+    monkeypatch.setattr(module, "_finite_difference_jacobian", wrong)
+    monkeypatch.setattr(module.isolation, "call", lambda function, *arguments, source, timeout:
+                        module.linearize_folder(*arguments))  # in this process, so that the patch applies
+    with pytest.raises(UserError, match=r"the linearisation does not reproduce the FMU in the rows y2 "
+                                        r"\(relative error [0-9.]+ on a fresh evaluation"):
+        linearize(readouts["honest"], use_cache=False)
+
+
+def test_sources_that_do_not_implement_the_declared_fmi_version_are_named(exported, tmp_path, private_cache):
+    # An FMI 3.0 FMU without a binary whose source defines no FMI 3.0 function:
+    # compiled on first use, the library is checked before it is loaded.
+    path = rezip(component(exported, "TireR1", "3.0"), tmp_path / "Hollow.fmu", drop=("binaries/",),
+                 replace={"sources/fmi3_runtime.c": lambda text: b"int not_an_fmu(void) { return 0; }\n"})
+    with pytest.raises(UserError, match=r"Hollow\.fmu: has no binary for .*, so fmu-moda compiled its sources, but "
+                                        r"the library exports no FMI functions, not those of FMI 3\.0"):
+        linearize(path)

@@ -14,11 +14,16 @@ info(path)
 read_interface(path)
     The :class:`FmuInterface` (inputs, outputs, parameters, states, units,
     start values), without instantiating the FMU.
+
+Vendor code (an FMU's library) runs only in a child process, the FMU host
+(:mod:`~fmu_moda.fmu.isolation`): a crash or hang there is an error of one
+FMU, never the end of fmu-moda's process.
 """
 
+from . import isolation
 from .description import FmuInterface, InterfaceKind, State, Variable, read_interface
 from .info import info
 from .linearize import FmuWarning, LinearizationStats, linearize
 
 __all__ = ["FmuInterface", "FmuWarning", "InterfaceKind", "LinearizationStats", "State", "Variable",
-           "info", "linearize", "read_interface"]
+           "info", "isolation", "linearize", "read_interface"]

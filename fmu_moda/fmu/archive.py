@@ -14,6 +14,7 @@ import hashlib
 import os
 import shutil
 import stat
+import warnings
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -24,6 +25,8 @@ from ..errors import UserError
 
 #: Largest modelDescription.xml (or buildDescription.xml) read, in bytes.
 MAX_XML_BYTES = 64 * 2**20
+#: Largest binary whose exported functions are looked up, in bytes.
+MAX_LIBRARY_BYTES = 256 * 2**20
 #: Largest total uncompressed size of an archive, in bytes.
 MAX_UNPACKED_BYTES = 4 * 2**30
 #: Largest ratio of uncompressed to compressed size of a whole archive ...
@@ -33,6 +36,11 @@ MAX_COMPRESSION_RATIO = 200
 RATIO_FREE_BYTES = 64 * 2**20
 
 MODEL_DESCRIPTION = "modelDescription.xml"
+
+
+class FmuWarning(UserWarning):
+    """Something about an FMU that the user should know but that did not stop the work."""
+
 _CHUNK = 2**20
 
 
@@ -63,6 +71,38 @@ def listing(path: str | Path) -> list[str]:
     if path.is_dir():
         return sorted(_folder_files(path))
     return [info.filename for info in checked_members(path) if not info.is_dir()]
+
+
+#: The FMI function every binary of a version exports, as it appears in the
+#: binary's table of symbol names.
+_VERSION_SYMBOLS = {"2.0": b"fmi2GetVersion\0", "3.0": b"fmi3GetVersion\0"}
+
+
+def library_exports(library: bytes) -> list[str]:
+    """The FMI versions whose functions a compiled library exports, read off
+    its bytes: loading it would run its code."""
+    return [version for version, symbol in _VERSION_SYMBOLS.items() if symbol in library]
+
+
+def exported_fmi_versions(path: str | Path, names: list[str]) -> list[str]:
+    """The FMI versions that the binaries in an FMU export (see :func:`library_exports`)."""
+    path = Path(path)
+    found: set[str] = set()
+    for name in names:
+        if not (name.startswith("binaries/") and name.endswith((".so", ".dll", ".dylib"))):
+            continue
+        try:
+            if path.is_dir():
+                member = path / name
+                data = member.read_bytes() if member.stat().st_size <= MAX_LIBRARY_BYTES else b""
+            else:
+                with zipfile.ZipFile(path) as archive:
+                    info = archive.getinfo(name)
+                    data = archive.read(info) if info.file_size <= MAX_LIBRARY_BYTES else b""
+        except (OSError, KeyError, zipfile.BadZipFile, zlib.error):
+            continue
+        found.update(library_exports(data))
+    return sorted(found)
 
 
 def read_model_description(path: str | Path) -> bytes:
@@ -132,9 +172,11 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
     """The members of an FMU archive, after every safety check.
 
     Refuses a file that is not a zip archive, an empty or corrupt one, member
-    paths that leave the target folder, symbolic links, duplicate names,
-    encrypted members and archives whose uncompressed size is out of all
-    proportion to their size (zip bombs).
+    paths that leave the target folder, symbolic links, a name stored twice
+    with different content, encrypted members and archives whose
+    uncompressed size is out of all proportion to their size (zip bombs). A
+    name stored twice with the same content is returned once, with an
+    :class:`FmuWarning`.
     """
     path = _existing_file(Path(path))
     source = describe(path)
@@ -148,7 +190,8 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
         raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
     if not members:
         raise UserError(f"{source}: is an empty zip archive; an FMU holds at least {MODEL_DESCRIPTION}")
-    seen = set()
+    seen: dict[str, zipfile.ZipInfo] = {}
+    duplicates = []
     total = 0
     for info in members:
         name = info.filename
@@ -160,15 +203,43 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
                             f"fmu-moda refuses FMUs with links")
         if info.flag_bits & 0x1:
             raise UserError(f"{source}: archive member '{name}' is encrypted; FMUs are not")
-        if name in seen:
-            raise UserError(f"{source}: archive member '{name}' appears twice; export the FMU again")
-        seen.add(name)
         total += info.file_size
+        if name in seen:
+            duplicates.append((seen[name], info))
+        else:
+            seen[name] = info
     compressed = max(path.stat().st_size, 1)
     if total > MAX_UNPACKED_BYTES or (total > RATIO_FREE_BYTES and total > MAX_COMPRESSION_RATIO * compressed):
         raise UserError(f"{source}: unpacks to {total} bytes from {compressed}, out of all proportion "
                         f"(a zip bomb?); fmu-moda refuses it")
-    return members
+    if duplicates:
+        _check_duplicates(path, duplicates)
+    return list(seen.values())
+
+
+def _check_duplicates(path: Path, duplicates: list[tuple[zipfile.ZipInfo, zipfile.ZipInfo]]) -> None:
+    """Accept members stored twice with the same content (some build tools
+    write them so), with a warning; refuse any whose copies differ."""
+    source = describe(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for first, again in duplicates:
+                if _member_digest(archive, first) != _member_digest(archive, again):
+                    raise UserError(f"{source}: archive member '{first.filename}' appears twice with different "
+                                    "content; fmu-moda cannot tell which is meant: export the FMU again")
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, NotImplementedError, RuntimeError) as problem:
+        raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
+    names = sorted({first.filename for first, _ in duplicates})
+    warnings.warn(f"{source}: the archive stores {', '.join(names[:6])}{' …' if len(names) > 6 else ''} twice "
+                  "with the same content; fmu-moda uses one copy", FmuWarning, stacklevel=3)
+
+
+def _member_digest(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> str:
+    digest = hashlib.sha256()
+    with archive.open(info) as member:  # bounded by its declared size, its CRC checked
+        while chunk := member.read(_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def extract(path: str | Path, target: str | Path) -> Path:

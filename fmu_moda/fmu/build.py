@@ -77,6 +77,13 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     library = library_path(folder, interface)
     if not library.is_file():
         raise UserError(f"{source}: compiling its sources did not produce {library.name}; see the build log {log}")
+    version = "2.0" if interface.major_version == 2 else "3.0"
+    exported = archive.library_exports(library.read_bytes())
+    if version not in exported:
+        said = f"the FMI {' and '.join(exported)} functions" if exported else "no FMI functions"
+        raise UserError(f"{source}: has no binary for {interface.binary_platform}, so fmu-moda compiled its "
+                        f"sources, but the library exports {said}, not those of FMI {version} that its "
+                        "modelDescription.xml declares; the sources do not implement this FMU")
     return library
 
 

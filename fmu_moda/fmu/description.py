@@ -144,6 +144,8 @@ class FmuInterface:
     description, generation_tool, generation_date : str or None
     problems : tuple of str
         What fmpy's validation found wrong without preventing the reading.
+    scheduled_execution : bool
+        Whether it declares the FMI 3.0 Scheduled Execution interface (not supported).
     """
 
     source: str
@@ -165,6 +167,7 @@ class FmuInterface:
     generation_tool: str | None = None
     generation_date: str | None = None
     problems: tuple[str, ...] = ()
+    scheduled_execution: bool = False
 
     @property
     def major_version(self) -> int:
@@ -219,7 +222,18 @@ def read_interface(path: str | Path) -> FmuInterface:
     source = archive.describe(path)
     names = archive.listing(path)
     xml = archive.read_model_description(path)
-    return parse_interface(xml, source, names)
+    try:
+        return parse_interface(xml, source, names)
+    except _VersionMismatch as mismatch:
+        exported = archive.exported_fmi_versions(path, names)
+        said = (f"its binaries export the FMI {' and '.join(exported)} functions" if exported
+                else "it has no binary that says otherwise")
+        raise UserError(f"{mismatch}, and {said}; export the FMU again, with the modelDescription.xml of the "
+                        "FMI version its binary implements") from None
+
+
+class _VersionMismatch(UserError):
+    """A model description written in the form of another FMI version than it claims."""
 
 
 def parse_interface(xml: bytes, source: str, names: list[str] | tuple[str, ...] = ()) -> FmuInterface:
@@ -265,6 +279,7 @@ def _parse_interface(xml: bytes, source: str, names) -> FmuInterface:
         raise UserError(f"{source}: FMI {version} is not supported; export the model as FMI 2.0 or 3.0")
     if version != "2.0" and not (version.startswith("3.") and version.split(".")[0] == "3"):
         raise UserError(f"{source}: unknown FMI version '{version}'; fmu-moda reads FMI 2.0 and 3.0")
+    _check_form(root, version, source)
     description, problems = _read_with_fmpy(xml, source)
     interfaces = {tag: _interface_kind(root, tag, version) for tag in ("ModelExchange", "CoSimulation")}
     variables = tuple(_variable(v) for v in description.modelVariables)
@@ -292,7 +307,23 @@ def _parse_interface(xml: bytes, source: str, names) -> FmuInterface:
         generation_tool=description.generationTool,
         generation_date=description.generationDateAndTime,
         problems=tuple(problems),
+        scheduled_execution=root.find("ScheduledExecution") is not None,
     )
+
+
+def _check_form(root, version: str, source: str) -> None:
+    """Refuse a model description that claims one FMI version and is written
+    in the other's form (FMI 2.0 lists ScalarVariable elements, 3.0 typed ones)."""
+    variables = root.find("ModelVariables")
+    if variables is None:
+        return
+    written_as_2 = variables.find("ScalarVariable") is not None
+    if version.startswith("3") and written_as_2:
+        raise _VersionMismatch(f"{source}: modelDescription.xml claims fmiVersion \"{version}\" but is written "
+                               "as FMI 2.0 (its variables are ScalarVariable elements)")
+    if version == "2.0" and not written_as_2 and len(variables):
+        raise _VersionMismatch(f"{source}: modelDescription.xml claims fmiVersion \"2.0\" but is written as "
+                               f"FMI 3.0 (its variables are {variables[0].tag} elements, not ScalarVariable)")
 
 
 def _read_with_fmpy(xml: bytes, source: str):

@@ -36,6 +36,15 @@ _FMI2_LISTENERS: dict[str, object] = {}
 _FMI2_LOGGER = None
 _INSTANCE_NUMBERS = iter(range(1, 1 << 62))
 
+#: Called with the name of each FMI call just before it is made (the FMU
+#: host records it, to name the call after a crash); None for nothing.
+call_observer = None
+
+
+def _observe(name: str) -> None:
+    if call_observer is not None:
+        call_observer(name)
+
 
 def _fmi2_dispatch(environment, instance_name, status, category, message):
     name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
@@ -114,6 +123,7 @@ class ModelExchangeInstance:
         from fmpy.fmi3 import FMU3Model
 
         model = FMU2Model if self._version == 2 else FMU3Model
+        _observe("loading the library")
         try:
             # fmpy turns the folder into a resources URI, which needs an absolute path.
             return model(guid=self.interface.instantiation_token, unzipDirectory=str(folder.resolve()),
@@ -126,7 +136,9 @@ class ModelExchangeInstance:
     def instantiate(self) -> None:
         """Create the instance, with a logger that keeps the FMU's last messages."""
         source = self.interface.source
-        self.calls[f"{self._prefix}Instantiate" + ("" if self._version == 2 else "ModelExchange")] += 1
+        name = f"{self._prefix}Instantiate" + ("" if self._version == 2 else "ModelExchange")
+        self.calls[name] += 1
+        _observe(name)
         try:
             if self._version == 2:
                 self._fmu.instantiate(callbacks=self._fmi2_callbacks())
@@ -154,11 +166,13 @@ class ModelExchangeInstance:
             return
         if self._failure is None:
             self.calls[f"{self._prefix}Terminate"] += 1
+            _observe(f"{self._prefix}Terminate")
             try:
                 self._fmu.terminate()
             except Exception:
                 pass  # freeing still works
         self.calls[f"{self._prefix}FreeInstance"] += 1
+        _observe(f"{self._prefix}FreeInstance")
         self._fmu.freeInstance()
         _FMI2_LISTENERS.pop(self._name, None)
 
@@ -255,6 +269,11 @@ class ModelExchangeInstance:
                    self._pointer(nominals), self._n)
         return nominals
 
+    @property
+    def derivatives_call(self) -> str:
+        """The FMI name of the call that returns the state derivatives."""
+        return "fmi2GetDerivatives" if self._version == 2 else "fmi3GetContinuousStateDerivatives"
+
     def get_derivatives(self) -> np.ndarray:
         """The state derivatives at the current states, inputs and time.
 
@@ -283,6 +302,7 @@ class ModelExchangeInstance:
     def _call(self, name: str, function, *args, **kwargs):
         name = self._prefix + name
         self.calls[name] += 1
+        _observe(name)
         try:
             return function(*args, **kwargs)
         except FMICallException as failed:

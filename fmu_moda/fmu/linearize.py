@@ -12,9 +12,21 @@ The Jacobian comes from the FMU's directional derivatives where it declares
 them, one sweep per state and input, each checked against a cheap
 finite-difference probe (vendor FMUs ship wrong ones); otherwise, or when the
 probe disagrees, from central finite differences, 2(n_x + n_u) + 1 model
-evaluations. Every evaluation sets the states and inputs, then reads the
-derivatives and only then the outputs, since some FMUs refresh their outputs
-only when their derivatives are evaluated.
+evaluations.
+
+Every evaluation sets the states and inputs, then reads the outputs, the
+derivatives and the outputs again: vendor FMUs disagree on which call
+computes what. Some compute their outputs only in the derivatives call
+(the first read is stale), others mark every value as up to date in the
+derivatives call after computing the derivatives alone (a read after it
+would be stale, the read before is not). A stale read is the value of the
+previous point; where the two reads differ and neither is, no order of
+reads gives the outputs consistently, and the FMU is refused.
+
+Last, every linearisation is checked against the FMU itself: one fresh
+evaluation in a random direction of states and inputs must match
+``A dx + B du`` and ``C dx + D du``; a mismatch is an error naming the rows,
+never a model returned.
 """
 
 from __future__ import annotations
@@ -29,12 +41,13 @@ import numpy as np
 
 from ..errors import UserError
 from ..linear_model import LinearModel
-from . import archive, cache
+from . import archive, cache, isolation
+from .archive import FmuWarning
 from .description import FmuInterface, Variable, parse_interface
 from .instance import ModelExchangeInstance
 
 #: Bumped when a change would give different matrices for the same key.
-ALGORITHM_VERSION = 1
+ALGORITHM_VERSION = 2
 #: Relative step of central differences: the cube root of the machine
 #: epsilon balances the O(h²) truncation and the O(eps/h) rounding error.
 FD_STEP = float(np.finfo(float).eps) ** (1.0 / 3.0)
@@ -47,12 +60,10 @@ PROBE_RTOL = 1e-4
 PROBE_ROUNDING = 1e3
 #: Seed of the probe's pseudo-random directions, so results are reproducible.
 PROBE_SEED = 2000
+#: Seed of the self-check's direction (another than the probe's).
+SELF_CHECK_SEED = 2001
 
 METHODS = ("auto", "directional_derivatives", "finite_differences")
-
-
-class FmuWarning(UserWarning):
-    """Something about an FMU that the user should know but that did not stop the work."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,12 @@ class LinearizationStats:
         The operating point, in the order of the model's names.
     warnings : tuple of str
         What went wrong without stopping the work (e.g. the fall-back).
+    self_check_error : float
+        The largest relative error of the self-check: the model's prediction
+        against a fresh evaluation of the FMU in a random direction.
+    output_readout : str
+        Which read of the outputs was fresh: ``"consistent"`` (both),
+        ``"before derivatives"`` or ``"after derivatives"``.
     cache : str
         ``""`` when computed now, else ``"memory"`` or ``"disk"``; the counts
         are those of the original computation.
@@ -100,6 +117,8 @@ class LinearizationStats:
     output_values: tuple[float, ...]
     derivative_values: tuple[float, ...]
     warnings: tuple[str, ...] = ()
+    self_check_error: float = 0.0
+    output_readout: str = "consistent"
     cache: str = ""
 
     @property
@@ -119,8 +138,8 @@ class LinearizationStats:
 
 
 def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | None = None,
-              time: float | None = None, *, method: str = "auto",
-              use_cache: bool = True) -> tuple[LinearModel, LinearizationStats]:
+              time: float | None = None, *, method: str = "auto", use_cache: bool = True,
+              timeout: float | None = None) -> tuple[LinearModel, LinearizationStats]:
     """Linearise the FMU at ``path`` about its operating point.
 
     Parameters
@@ -140,10 +159,13 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     method : {"auto", "directional_derivatives", "finite_differences"}
         ``"auto"`` uses the directional derivatives where the FMU declares
         them, checked by a probe, and finite differences otherwise or where
-        the probe disagrees. ``"directional_derivatives"`` keeps them even
-        then (with a warning); ``"finite_differences"`` never uses them.
+        the probe disagrees. ``"directional_derivatives"`` refuses the FMU
+        then; ``"finite_differences"`` never uses them.
     use_cache : bool
         Reuse (and store) the result in the in-memory and on-disk cache.
+    timeout : float, optional
+        Seconds the FMU may take to be linearised, in the FMU host
+        (:mod:`~fmu_moda.fmu.isolation`); default 300.
 
     Returns
     -------
@@ -156,7 +178,8 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     ------
     UserError
         For an unreadable or unusable FMU, an unknown variable or a bad
-        value, an FMI call that fails, or a derivative that is NaN or infinite.
+        value, an FMI call that fails, a derivative that is NaN or infinite,
+        or an FMU whose code crashed, ended the process or timed out.
     """
     started = perf_counter()
     if method not in METHODS:
@@ -181,14 +204,25 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
         _emit(found[1])  # what was wrong with the FMU still is
         return found
     folder = cache.runnable_folder(path, interface, digest, names)
-    with ModelExchangeInstance(folder, interface) as fmu:
-        fmu.initialize(t0, start_values)
-        model, stats = _linearize_instance(fmu, interface, t0, method)
-    stats = replace(stats, fmi_calls=dict(fmu.calls), seconds=perf_counter() - started)
+    # The host may have started in another working folder: an absolute path.
+    model, stats = isolation.call("fmu_moda.fmu.linearize:linearize_folder", folder.resolve(), interface, t0,
+                                  start_values, method, source=source, timeout=timeout)
+    stats = replace(stats, seconds=perf_counter() - started)
     _emit(stats)
     if use_cache:
         cache.store(key, {"model": model.to_dict(), "stats": stats.to_dict()})
     return model, stats
+
+
+def linearize_folder(folder: Path, interface: FmuInterface, time: float, start_values: list,
+                     method: str) -> tuple[LinearModel, LinearizationStats]:
+    """Instantiate the runnable FMU in ``folder``, initialise it and linearise
+    it. Vendor code runs here: it is called in the FMU host
+    (:mod:`~fmu_moda.fmu.isolation`), never in fmu-moda's own process."""
+    with ModelExchangeInstance(folder, interface) as fmu:
+        fmu.initialize(time, start_values)
+        model, stats = _linearize_instance(fmu, interface, time, method)
+    return model, replace(stats, fmi_calls=dict(fmu.calls))
 
 
 def _from_cache(key: str, source: str) -> tuple[LinearModel, LinearizationStats] | None:
@@ -216,6 +250,7 @@ def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, tim
     evaluate = _Evaluation(fmu, interface)
     x0 = fmu.get_states()
     u0 = fmu.get_reals([v.value_reference for v in inputs])
+    evaluate.previous = fmu.get_reals(evaluate.outputs)  # the point of the initialisation
     z0 = np.concatenate([x0, u0])
     scale = _scales(fmu, interface, z0)
     f0 = evaluate(z0)
@@ -230,18 +265,17 @@ def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, tim
         disagreeing = _probe(evaluate, jacobian, z0, scale, len(states))
         if disagreeing:
             rows, error = disagreeing
-            demanded = method == "directional_derivatives"
-            notes.append(f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} disagree "
-                         f"with finite differences (relative error {error:.2g}); "
-                         + ("keeping them as demanded" if demanded else
-                            "using central finite differences instead"))
-            if not demanded:
-                jacobian, rejected = None, True
-            elif not np.all(np.isfinite(jacobian)):
-                raise UserError(f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} "
-                                f"are not finite; linearise with finite differences")
+            said = (f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} disagree "
+                    f"with finite differences (relative error {error:.2g})")
+            if method == "directional_derivatives":
+                raise UserError(f"{said}; fmu-moda returns no model it knows to be wrong: linearise with "
+                                "finite differences, or let fmu-moda choose")
+            notes.append(f"{said}; using central finite differences instead")
+            jacobian, rejected = None, True
     if jacobian is None:
         jacobian = _finite_difference_jacobian(evaluate, z0, scale)
+
+    check_error = _self_check(evaluate, jacobian, z0, f0, scale)
 
     n = len(states)
     model = LinearModel(A=jacobian[:n, :n], B=jacobian[:n, n:], C=jacobian[n:, :n], D=jacobian[n:, n:],
@@ -255,12 +289,13 @@ def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, tim
         evaluations=evaluate.count, fmi_calls=dict(fmu.calls), seconds=0.0, time=float(time),
         state_values=tuple(x0.tolist()), input_values=tuple(u0.tolist()),
         output_values=tuple(f0[n:].tolist()), derivative_values=tuple(f0[:n].tolist()),
-        warnings=tuple(notes))
+        warnings=tuple(notes), self_check_error=check_error, output_readout=evaluate.readout)
     return model, stats
 
 
 class _Evaluation:
-    """F(z) = [ẋ; y] at z = [x; u], counted, with the derivatives read before the outputs."""
+    """F(z) = [ẋ; y] at z = [x; u], counted; the outputs read before and
+    after the derivatives, the fresh read kept (see the module's docstring)."""
 
     def __init__(self, fmu: ModelExchangeInstance, interface: FmuInterface):
         self.fmu = fmu
@@ -269,17 +304,41 @@ class _Evaluation:
         self.inputs = [v.value_reference for v in interface.real_inputs]
         self.outputs = [v.value_reference for v in interface.real_outputs]
         self.count = 0
+        self.previous = np.zeros(len(self.outputs))  # the outputs of the previous point
+        self.readout = "consistent"
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         self.count += 1
         self.fmu.set_states(z[:self.n])
         self.fmu.set_reals(self.inputs, z[self.n:])
-        derivatives = self.fmu.get_derivatives()  # first: some FMUs refresh outputs only here
-        outputs = self.fmu.get_reals(self.outputs)
+        before = self.fmu.get_reals(self.outputs)  # some FMUs compute outputs only when asked for them
+        derivatives = self.fmu.get_derivatives()
+        after = self.fmu.get_reals(self.outputs)  # others only in the derivatives call
+        outputs = self._fresh(before, after)
+        self.previous = outputs
         values = np.concatenate([derivatives, outputs])
         if not np.all(np.isfinite(values)):
             self._refuse(values, z)
         return values
+
+    def _fresh(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """The outputs at this point: where the two reads differ, the one
+        that is not the previous point's value."""
+        differ = before != after
+        if not differ.any():
+            return after
+        stale_after = differ & (after == self.previous) & (before != self.previous)
+        stale_before = differ & (before == self.previous) & (after != self.previous)
+        neither = differ & ~stale_after & ~stale_before
+        if neither.any():
+            names = [self.interface.real_outputs[i].name for i in np.flatnonzero(neither)[:5]]
+            what = f"the output {names[0]} reads" if len(names) == 1 else f"the outputs {', '.join(names)} read"
+            raise UserError(f"{self.interface.source}: {what} differently before and after "
+                            f"{self.fmu.derivatives_call} at the same point, and neither read is the value of the "
+                            "previous point: no order of reads gives the FMU's outputs consistently, so fmu-moda "
+                            "refuses it rather than linearise it wrongly; report it to its supplier")
+        self.readout = "before derivatives" if stale_after.any() else "after derivatives"
+        return np.where(stale_after, before, after)
 
     def _refuse(self, values: np.ndarray, z: np.ndarray):
         bad = int(np.flatnonzero(~np.isfinite(values))[0])
@@ -292,6 +351,39 @@ class _Evaluation:
                               [v.name for v in self.interface.real_inputs], z))
         raise UserError(f"{self.interface.source}: {what} is {values[bad]} at the operating point"
                         f"{' (' + point + ')' if point else ''}; check the parameters, inputs and start values")
+
+
+def _self_check(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, f0: np.ndarray,
+                scale: np.ndarray) -> float:
+    """One fresh evaluation in a random direction of states and inputs
+    against the model's prediction ``J dz``; the worst relative error.
+
+    Raises
+    ------
+    UserError
+        Naming the rows where the model does not reproduce the FMU.
+    """
+    if jacobian.size == 0:
+        return 0.0
+    rng = np.random.default_rng(SELF_CHECK_SEED)
+    direction = scale * rng.uniform(0.5, 1.0, len(z0)) * rng.choice([-1.0, 1.0], len(z0))
+    z1 = z0 + FD_STEP * direction
+    measured = evaluate(z1) - f0
+    predicted = jacobian @ (z1 - z0)
+    eps = float(np.finfo(float).eps)
+    # A forward difference: its truncation error is O(FD_STEP) relative, its rounding O(eps |F|).
+    allowed = (PROBE_RTOL * (np.abs(jacobian) @ np.abs(z1 - z0) + np.abs(measured))
+               + PROBE_ROUNDING * eps * np.maximum(np.abs(f0), np.abs(measured + f0)))
+    error = np.abs(measured - predicted)
+    relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
+    bad = np.flatnonzero(error > allowed)
+    if bad.size:
+        rows = ", ".join(_row_name(evaluate.interface, i) for i in bad[:5])
+        raise UserError(f"{evaluate.interface.source}: the linearisation does not reproduce the FMU in the rows "
+                        f"{rows} (relative error {float(relative[bad].max()):.2g} on a fresh evaluation in a random "
+                        "direction of states and inputs); the FMU answers inconsistently, so fmu-moda refuses it "
+                        "rather than return a wrong model")
+    return float(np.max(np.where(np.abs(measured) + np.abs(predicted) > 0, relative, 0.0)))
 
 
 def _directional_jacobian(fmu: ModelExchangeInstance, interface: FmuInterface) -> np.ndarray:
@@ -380,7 +472,12 @@ def _declared_nominal(variable: Variable) -> float:
 
 def _require_model_exchange(interface: FmuInterface) -> None:
     if interface.model_exchange is None:
-        kinds = "Co-Simulation only" if interface.co_simulation is not None else "without any FMI interface"
+        if interface.co_simulation is not None:
+            kinds = "Co-Simulation only"
+        elif interface.scheduled_execution:
+            kinds = "Scheduled Execution only, an FMI 3.0 interface fmu-moda does not support"
+        else:
+            kinds = "without any FMI interface"
         raise UserError(f"{interface.source}: is {kinds}; linearisation needs the Model Exchange interface "
                         f"(continuous states and their derivatives): export the FMU with Model Exchange")
 

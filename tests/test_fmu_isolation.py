@@ -1,0 +1,80 @@
+"""Vendor code in a child process (fmu_moda.fmu.isolation): an FMU that
+crashes, aborts, exits or hangs is one clear error, and fmu-moda goes on."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fmu_moda.errors import UserError
+from fmu_moda.fmu import cache, isolation, linearize
+from misbehaving_fmus import misbehaving
+
+
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory) -> Path:
+    """A cache of this module's own (each broken FMU is compiled once)."""
+    folder = tmp_path_factory.mktemp("cache")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(cache.ENVIRONMENT_VARIABLE, str(folder))
+        cache.clear_memory()
+        yield folder
+    cache.clear_memory()
+
+
+@pytest.fixture(scope="module")
+def broken(example_fmus, tmp_path_factory):
+    """behaviour -> a TireR1 whose fmi2GetDerivatives does it."""
+    folder = tmp_path_factory.mktemp("broken")
+    return {behaviour: misbehaving(example_fmus["TireR1"], folder / f"Tire_{behaviour}.fmu", behaviour)
+            for behaviour in ("segfault", "abort", "exit", "hang")}
+
+
+@pytest.mark.parametrize("behaviour, expected", [
+    ("segfault", "the FMU's own code crashed with SIGSEGV (a segmentation fault) in fmi2GetDerivatives"),
+    ("abort", "the FMU's own code crashed with SIGABRT (an abort) in fmi2GetDerivatives"),
+    ("exit", "the FMU's own code ended its process with exit code 3 in fmi2GetDerivatives"),
+])
+def test_a_crashing_fmu_is_one_error_and_the_next_fmu_works(broken, example_fmus, private_cache, tmp_path,
+                                                            monkeypatch, behaviour, expected):
+    monkeypatch.chdir(tmp_path)  # where a core dump would land
+    with pytest.raises(UserError) as raised:
+        linearize(broken[behaviour])
+    message = str(raised.value)
+    assert message.startswith(f"{broken[behaviour]}: {expected}; fmu-moda stopped using it")
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith("core")]
+    model, _ = linearize(example_fmus["TireR1"])  # a new host serves the next FMU
+    assert model.A.shape == (2, 2)
+
+
+def test_a_hanging_fmu_is_stopped_at_the_timeout(broken, private_cache):
+    with pytest.raises(UserError, match=r"the FMU did not return in fmi2GetDerivatives within 1.5 s; fmu-moda "
+                                        r"stopped it \(allow it longer with --fmu-timeout"):
+        linearize(broken["hang"], timeout=1.5)
+
+
+def test_what_was_linearised_before_a_crash_stays_in_the_cache(broken, example_fmus, private_cache):
+    linearize(example_fmus["SuspensionR1"])
+    with pytest.raises(UserError):
+        linearize(broken["segfault"])
+    cache.clear_memory()
+    _, stats = linearize(example_fmus["SuspensionR1"])
+    assert stats.cache == "disk"
+
+
+def test_the_host_runs_only_the_functions_it_serves():
+    with pytest.raises(ValueError):
+        isolation.call("os:system", "true", source="x")
+
+
+def test_the_cli_says_it_in_one_line(broken, private_cache):
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "linearize", str(broken["segfault"])],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.count("\n") == 1 and "SIGSEGV" in result.stderr and "Traceback" not in result.stderr
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "linearize", str(broken["hang"]),
+                             "--fmu-timeout", "1"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 2 and "within 1 s" in result.stderr and result.stderr.count("\n") == 1
