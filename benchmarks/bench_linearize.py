@@ -105,8 +105,7 @@ def host_start_up() -> float:
     isolation.shutdown()
     started = time.perf_counter()
     isolation.prestart()
-    isolation._host.connection.send(("fmu_moda.fmu.linearize:linearize_folder", ()))  # a bad request ...
-    isolation._host.connection.recv()  # ... answered once the host has started
+    isolation._host.wait_until_ready()
     return time.perf_counter() - started
 
 

@@ -75,6 +75,18 @@ def ssp_system(deduction: Deduction) -> SspSystem:
     return SspSystem.from_interconnection(spec.system, components, spec.interconnection(), annotation)
 
 
+def array_variables(deduction: Deduction) -> str:
+    """Which chosen variants have FMI 3.0 array variables, said in a few
+    words ("" for none)."""
+    found = []
+    for component, rank in deduction.result.ranks.items():
+        interface = deduction.spec.component(component).variants[rank].interface
+        names = [v.name for v in interface.variables if v.dimensions]
+        if names:
+            found.append(f"{component} has the array variables {', '.join(names[:6])}")
+    return "; ".join(found)
+
+
 def _protected_folders(workflow: Path | None) -> dict[Path, str]:
     """Folders never taken as OUTDIR, whatever they hold: the file-system
     root, the home folder, the current folder and the workflow's folder with
@@ -263,15 +275,28 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
     full, deduced = deduction.full_model, deduction.model
     chosen = {c: deduction.component_models[c][r] for c, r in deduction.result.ranks.items()}
 
+    arrays = array_variables(deduction)
+    if arrays and container:
+        raise UserError(f"--container: {arrays}; fmu-moda builds container FMUs of scalar signals only: "
+                        "leave out --container")
+
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
-        system = ssp_system(deduction)
-        write_ssp(system, folder / f"{name}.ssp")
-        support = fmpy_master_support(system, chosen)
-        report_line(f"wrote {outdir / (name + '.ssp')}")
-        files = {"ssp": f"{name}.ssp", "container": None, "figures": {},
-                 "ssp_simulation": {"fmpy_master": support.simulates, "reason": support.reason,
-                                    "algebraic_loops": [list(loop) for loop in support.loops],
-                                    "delayed_loop_gain": support.loop_gain}}
+        if arrays:
+            # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
+            reason = f"{arrays}, which SSP 1.0 cannot describe; no SSP was written"
+            files = {"ssp": None, "container": None, "figures": {},
+                     "ssp_simulation": {"fmpy_master": False, "reason": reason, "algebraic_loops": [],
+                                        "delayed_loop_gain": None}}
+            report_line(f"no SSP: {reason}")
+        else:
+            system = ssp_system(deduction)
+            write_ssp(system, folder / f"{name}.ssp")
+            support = fmpy_master_support(system, chosen)
+            report_line(f"wrote {outdir / (name + '.ssp')}")
+            files = {"ssp": f"{name}.ssp", "container": None, "figures": {},
+                     "ssp_simulation": {"fmpy_master": support.simulates, "reason": support.reason,
+                                        "algebraic_loops": [list(loop) for loop in support.loops],
+                                        "delayed_loop_gain": support.loop_gain}}
         if container:
             from .container import build_container
 

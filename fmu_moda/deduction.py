@@ -114,7 +114,17 @@ def _stderr(line: str) -> None:
 
 def _linearization_key(variant) -> tuple:
     """What makes two variants the same linearisation: the FMU file and the values set."""
-    return Path(os.path.abspath(variant.fmu)), tuple(sorted(variant.parameters.items()))
+    return Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
+                                                          for name, value in variant.parameters.items()))
+
+
+def _hashable(value):
+    """An array parameter's nested lists as nested tuples."""
+    return tuple(_hashable(item) for item in value) if isinstance(value, list) else value
+
+
+def _plain(value):
+    return [_plain(item) for item in value] if isinstance(value, tuple) else value
 
 
 def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | None = None,
@@ -135,7 +145,7 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
             served.setdefault(_linearization_key(variant), []).append((component.name, variant))
     done: dict[tuple, Linearization] = {}
     for number, (key, users) in enumerate(served.items(), start=1):
-        path, parameters = users[0][1].fmu, dict(key[1])
+        path, parameters = users[0][1].fmu, {name: _plain(value) for name, value in key[1]}
         model, stats = linearize(path, parameters, timeout=fmu_timeout)
         done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))

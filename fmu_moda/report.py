@@ -51,7 +51,8 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     Each distinct FMU and parameter set linearised: ``fmu``, ``parameters``,
     the ``variants`` it serves, and its statistics.
 ``bundle``
-    The files of the bundle, relative to its folder: ``ssp``,
+    The files of the bundle, relative to its folder: ``ssp`` (null where a
+    chosen variant has array variables, which SSP 1.0 cannot describe),
     ``container`` (or null) and ``figures``; and ``ssp_simulation``, whether
     fmpy's SSP master can simulate the SSP and why.
 ``gates``
@@ -167,7 +168,10 @@ def summary(report: dict, outdir) -> str:
     simulation = report["bundle"]["ssp_simulation"]
     verdict = {True: "simulates with fmpy's SSP master", False: "does not simulate with fmpy's SSP master",
                None: "may not simulate with fmpy's SSP master"}[simulation["fmpy_master"]]
-    lines.append(f"  {report['bundle']['ssp']} {verdict}: {simulation['reason']}")
+    if report["bundle"]["ssp"] is None:
+        lines.append(f"  no SSP: {simulation['reason']}")
+    else:
+        lines.append(f"  {report['bundle']['ssp']} {verdict}: {simulation['reason']}")
     if report["bundle"]["container"]:
         lines.append(f"  container FMU: {report['bundle']['container']['file']} "
                      f"(fixed step {report['bundle']['container']['step_size']:.3g} s)")

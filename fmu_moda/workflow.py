@@ -18,9 +18,9 @@ A workflow is a YAML file. FMU paths are relative to the workflow file::
           - fmu: ../fmus/quarter_car/TireR0.fmu
           - fmu: ../fmus/quarter_car/TireR1.fmu
             parameters: {k_t: 185549}  # this variant only; overrides the above
-      - ...
+      - ...                            # an FMI 3.0 array parameter: a list of rows, A: [[0, 1], [-4, -2]]
     connections:                       # component output -> component input
-      - Tire.v -> Suspension.v_base
+      - Tire.v -> Suspension.v_base    # an array element: Plant.y[2] -> Ctrl.u[1]
       - {from: Suspension.F_base, to: Tire.F_top}
     inputs:                            # system input -> the inputs it drives
       road_velocity: Tire.v_base       # one, or a list
@@ -554,12 +554,19 @@ def _parameters(check: _Validator, value, line, key) -> tuple[dict, dict]:
         item_line = _key_line(mapping, name) or line
         if not isinstance(name, str):
             raise check.error(item_line, key, f"parameter name {_short(repr(name))} must be a text")
-        if isinstance(item, (dict, list)) or item is None:
-            raise check.error(item_line, f"{key}.{name}", f"must be a number, boolean or text, not {_kind(item)}")
+        if isinstance(item, list):  # an array parameter: plain nested lists
+            item = _plain_list(item)
+        elif isinstance(item, dict) or item is None:
+            raise check.error(item_line, f"{key}.{name}", f"must be a number, boolean, text or list (for an "
+                                                          f"array), not {_kind(item)}")
         if isinstance(item, float) and not math.isfinite(item):
             raise check.error(item_line, f"{key}.{name}", f"must be a finite number, not {item!r}")
         values[name], lines[name] = item, item_line
     return values, lines
+
+
+def _plain_list(items: list) -> list:
+    return [_plain_list(item) if isinstance(item, list) else item for item in items]
 
 
 def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
@@ -763,9 +770,15 @@ def _options(check: _Validator, value, line, algorithm: str) -> Options:
 
 # --------------------------------------------------------------------------- FMU interfaces
 
-def _signals(interface: FmuInterface) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The inputs and outputs that a linearisation has: continuous scalar reals."""
-    return (tuple(v.name for v in interface.real_inputs), tuple(v.name for v in interface.real_outputs))
+def _signals(check: _Validator, interface: FmuInterface, values: Mapping, variant) -> tuple[tuple, tuple]:
+    """The inputs and outputs that a linearisation has: continuous reals, an
+    array element by element (``u[1]``), sized by the structural parameters
+    among ``values``."""
+    try:
+        return (tuple(interface.element_names(interface.real_inputs, values)),
+                tuple(interface.element_names(interface.real_outputs, values)))
+    except UserError as problem:
+        raise check.error(variant.line, variant.key, str(problem)) from None
 
 
 def _settable(interface: FmuInterface) -> dict:
@@ -774,7 +787,26 @@ def _settable(interface: FmuInterface) -> dict:
             if v.causality != "input" and v.settable_before_initialization}
 
 
-def _check_value(check: _Validator, variable, value, line, key) -> None:
+def _check_value(check: _Validator, interface: FmuInterface, variable, value, values: Mapping, line,
+                 key) -> None:
+    """``value`` fits ``variable``: its type, and for an array its size at
+    the structural parameters' ``values``."""
+    if variable.dimensions:
+        elements = _array_elements(value)
+        if elements is None:
+            raise check.error(line, key, f"is an array parameter of the FMU; give a list of its elements (a list "
+                                         f"of rows for a matrix), not {_kind(value)}")
+        try:
+            shape = interface.shape(variable, values)
+        except UserError as problem:
+            raise check.error(line, key, str(problem)) from None
+        if len(elements) != math.prod(shape):
+            raise check.error(line, key, f"is an array of {' x '.join(map(str, shape))} = {math.prod(shape)} "
+                                         f"values; {len(elements)} are given: give every element, row by row")
+        for element in elements:
+            _check_value(check, interface, dataclasses.replace(variable, dimensions=(), shape=()), element,
+                         values, line, key)
+        return
     kind = variable.type
     if kind in ("Real", "Float64", "Float32"):
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -788,6 +820,16 @@ def _check_value(check: _Validator, variable, value, line, key) -> None:
         wanted = "an integer"
     if not ok:
         raise check.error(line, key, f"is a {kind} parameter of the FMU; give {wanted}, not {_kind(value)}")
+
+
+def _array_elements(value) -> list | None:
+    """The elements of a (nested) list, row-major; None if ``value`` is not a list."""
+    if not isinstance(value, list):
+        return None
+    elements = []
+    for item in value:
+        elements.extend(_array_elements(item) if isinstance(item, list) else [item])
+    return elements
 
 
 def _build_examples(check: _Validator, variants: list, progress: Callable[[str], None] | None) -> None:
@@ -831,23 +873,7 @@ def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
 
 
 def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) -> Component:
-    """Check the variants' interfaces and parameters; merge the parameters."""
-    first = draft.variants[0]
-    inputs, outputs = _signals(interfaces[first.fmu])
-    for variant in draft.variants[1:]:
-        other_inputs, other_outputs = _signals(interfaces[variant.fmu])
-        for kind, mine, theirs in (("input", inputs, other_inputs), ("output", outputs, other_outputs)):
-            if set(mine) != set(theirs):
-                missing = [name for name in mine if name not in theirs]
-                extra = [name for name in theirs if name not in mine]
-                differences = "; ".join(
-                    part for part in (f"it lacks the {kind}s {', '.join(missing)}" if missing else "",
-                                      f"it has the {kind}s {', '.join(extra)} that rank 0 has not" if extra else "")
-                    if part)
-                raise check.error(variant.line, variant.key,
-                                  f"{variant.fmu_as_written} has other {kind}s than rank 0 "
-                                  f"({first.fmu_as_written}): {differences}; every variant of a component "
-                                  f"must have the same inputs and outputs, so that one wiring fits every rank")
+    """Check the variants' parameters and interfaces; merge the parameters."""
     settable = {variant.rank: _settable(interfaces[variant.fmu]) for variant in draft.variants}
     for name, line in draft.parameter_lines.items():
         if not any(name in names for names in settable.values()):
@@ -869,9 +895,26 @@ def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) ->
         for name, value in values.items():
             line = variant.parameter_lines.get(name) or draft.parameter_lines.get(name)
             key = variant.key if name in variant.parameters else draft.key
-            _check_value(check, names[name], value, line, f"{key}.parameters.{name}")
+            _check_value(check, interfaces[variant.fmu], names[name], value, values, line,
+                         f"{key}.parameters.{name}")
         variants.append(Variant(variant.rank, variant.fmu, variant.fmu_as_written, values,
                                 interfaces[variant.fmu], variant.line))
+    first = draft.variants[0]
+    inputs, outputs = _signals(check, interfaces[first.fmu], variants[0].parameters, first)
+    for variant, resolved in zip(draft.variants[1:], variants[1:]):
+        other_inputs, other_outputs = _signals(check, interfaces[variant.fmu], resolved.parameters, variant)
+        for kind, mine, theirs in (("input", inputs, other_inputs), ("output", outputs, other_outputs)):
+            if set(mine) != set(theirs):
+                missing = [name for name in mine if name not in theirs]
+                extra = [name for name in theirs if name not in mine]
+                differences = "; ".join(
+                    part for part in (f"it lacks the {kind}s {', '.join(missing)}" if missing else "",
+                                      f"it has the {kind}s {', '.join(extra)} that rank 0 has not" if extra else "")
+                    if part)
+                raise check.error(variant.line, variant.key,
+                                  f"{variant.fmu_as_written} has other {kind}s than rank 0 "
+                                  f"({first.fmu_as_written}): {differences}; every variant of a component "
+                                  f"must have the same inputs and outputs, so that one wiring fits every rank")
     return Component(draft.name, tuple(variants), inputs, outputs, draft.line)
 
 

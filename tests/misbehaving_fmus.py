@@ -76,3 +76,41 @@ def readout_fmu(target: Path, readout: str) -> Path:
             archive.write(_C_FMUS / "readout.xml", "modelDescription.xml")
             archive.write(library, f"binaries/{platform}/readout{fmpy.sharedLibraryExtension}")
     return target
+
+
+def _fmi3_stubs(header: Path, defined: str) -> str:
+    """C definitions, failing, of every FMI 3.0 function in ``header`` that
+    the C text ``defined`` does not define (fmpy binds them all on load)."""
+    import re
+
+    text = header.read_text()
+    stubs = ['#include "fmi3Functions.h"\n']
+    for returns, name, parameters in re.findall(r"typedef\s+([\w\s\*]+?)\s*(fmi3\w+)TYPE\s*\(([^;]*?)\);", text,
+                                                  flags=re.DOTALL):
+        if re.search(rf"\b{name}\s*\(", defined):
+            continue
+        body = ("return fmi3Error;" if returns.strip() == "fmi3Status" else
+                "" if returns.strip() == "void" else "return 0;")
+        stubs.append(f"{returns} {name}({parameters}) {{ {body} }}\n")
+    return "".join(stubs)
+
+
+def statespace_fmu(target: Path) -> Path:
+    """Compile ``c_fmus/statespace.c`` (FMI 3.0, arrays) and zip it as ``target``."""
+    import subprocess
+    import tempfile
+
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    source = (_C_FMUS / "statespace.c").read_text()
+    with tempfile.TemporaryDirectory() as folder:
+        stubs = Path(folder) / "stubs.c"
+        stubs.write_text(_fmi3_stubs(headers / "fmi3FunctionTypes.h", source))
+        library = Path(folder) / "statespace.so"
+        subprocess.run(["gcc", "-shared", "-fPIC", "-O1", "-Wall", f"-I{headers}", str(_C_FMUS / "statespace.c"),
+                        str(stubs), "-o", str(library)], check=True)
+        with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.write(_C_FMUS / "statespace.xml", "modelDescription.xml")
+            archive.write(library, f"binaries/{fmpy.platform_tuple}/statespace{fmpy.sharedLibraryExtension}")
+    return target

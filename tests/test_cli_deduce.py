@@ -197,3 +197,19 @@ def test_container_fmu_is_written_validated_and_simulates(project, tmp_path, cap
     # A step of road velocity: the head accelerates, then settles; the run is finite throughout.
     acceleration = result["head_acceleration"]
     assert np.all(np.isfinite(acceleration)) and np.abs(acceleration).max() > 0
+
+
+def test_a_system_of_array_fmus_is_deduced_and_said_to_have_no_ssp(tmp_path, capsys):
+    from misbehaving_fmus import statespace_fmu
+    from test_deduction import LOOP
+
+    statespace_fmu(tmp_path / "StateSpace.fmu")
+    (tmp_path / "loop.yaml").write_text(LOOP)
+    code, out, err = run(capsys, "deduce", tmp_path / "loop.yaml", "-o", tmp_path / "out")
+    assert code == 0, err
+    report = json.loads((tmp_path / "out" / "deduction.json").read_text())
+    assert report["bundle"]["ssp"] is None and "SSP 1.0 cannot describe" in report["bundle"]["ssp_simulation"]["reason"]
+    assert "no SSP: Plant has the array variables A, B, C, D" in out
+    assert report["deduced_model"]["states"] == ["Plant.x[1]", "Plant.x[2]", "Ctrl.x[1]"]
+    code, _, err = run(capsys, "deduce", tmp_path / "loop.yaml", "-o", tmp_path / "c", "--container")
+    assert code == 2 and "--container: Plant has the array variables" in err

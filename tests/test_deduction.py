@@ -209,3 +209,53 @@ def test_an_unstable_system_is_a_user_error_naming_the_candidate(project):
         deduce_workflow(workflow, base=project / "workflows", progress=lambda line: None)
     assert isinstance(raised.value, UserError)
     assert "Subsystem1=1, Coupling=0, Subsystem2=0: A is not Hurwitz" in str(raised.value)
+
+
+# --------------------------------------------------------------------------- FMI 3.0 arrays in a workflow
+
+LOOP = """\
+system: array loop
+criteria: {froi: 10, alpha: 0.1, epsilon: 0.12}
+components:
+  - name: Plant
+    parameters: {n: 2, m: 1, r: 2, A: [[-1, 2], [0, -3]], B: [[1], [0.5]], C: [[1, 0], [0.25, 1]], D: [[0], [0]]}
+    variants: [StateSpace.fmu]
+  - name: Ctrl
+    parameters: {n: 1, m: 3, r: 1, A: [[-4]], B: [[1, 2, 1]], C: [[3]], D: [[-0.5, 0, 1]]}
+    variants: [StateSpace.fmu]
+connections:
+  - Plant.y[1] -> Ctrl.u[1]
+  - Plant.y[2] -> Ctrl.u[2]
+  - Ctrl.y[1] -> Plant.u[1]
+inputs: {reference: "Ctrl.u[3]"}
+outputs: {position: "Plant.y[1]"}
+"""
+
+
+def test_array_elements_are_connected_and_array_parameters_set(tmp_path):
+    from misbehaving_fmus import statespace_fmu
+
+    statespace_fmu(tmp_path / "StateSpace.fmu")
+    (tmp_path / "loop.yaml").write_text(LOOP)
+    deduction = deduce_workflow(tmp_path / "loop.yaml", progress=lambda line: None)
+    # Hand-derived: u_p = C_c x_c + D_c [y_p; r], y_p = C_p x_p (D_p = 0).
+    Ap, Bp, Cp = np.array([[-1, 2], [0, -3]]), np.array([[1], [0.5]]), np.array([[1, 0], [0.25, 1]])
+    Ac, Bc, Cc, Dc = np.array([[-4.0]]), np.array([[1, 2, 1]]), np.array([[3.0]]), np.array([[-0.5, 0, 1]])
+    closed = np.block([[Ap + Bp @ Dc[:, :2] @ Cp, Bp @ Cc], [Bc[:, :2] @ Cp, Ac]])
+    full = deduction.full_model
+    assert full.states == ("Plant.x[1]", "Plant.x[2]", "Ctrl.x[1]")
+    # Finite differences of linear FMUs: exact but for rounding, about 1e-10 relative.
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(full.A)), np.sort_complex(np.linalg.eigvals(closed)),
+                               rtol=1e-8)
+    np.testing.assert_allclose(full.A, closed, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(full.B, np.vstack([Bp @ Dc[:, 2:], Bc[:, 2:]]), rtol=0, atol=1e-8)
+
+
+def test_an_array_parameter_of_the_wrong_size_names_its_line(tmp_path):
+    from misbehaving_fmus import statespace_fmu
+
+    statespace_fmu(tmp_path / "StateSpace.fmu")
+    (tmp_path / "loop.yaml").write_text(LOOP.replace("A: [[-4]]", "A: [[-4, 1]]"))
+    with pytest.raises(UserError, match=r"loop\.yaml:8: components\[1\] \(Ctrl\)\.parameters\.A: is an array of "
+                                        r"1 x 1 = 1 values; 2 are given"):
+        deduce_workflow(tmp_path / "loop.yaml", progress=lambda line: None)

@@ -78,3 +78,14 @@ def test_the_cli_says_it_in_one_line(broken, private_cache):
     result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "linearize", str(broken["hang"]),
                              "--fmu-timeout", "1"], capture_output=True, text=True, timeout=600)
     assert result.returncode == 2 and "within 1 s" in result.stderr and result.stderr.count("\n") == 1
+
+
+def test_a_host_that_cannot_start_is_fmu_modas_failure_not_the_fmus(example_fmus, private_cache, monkeypatch):
+    isolation.shutdown()
+    monkeypatch.setattr(isolation.sys, "executable", "/bin/false")
+    cache.clear_memory()
+    with pytest.raises(RuntimeError, match=r"the FMU host \(a child process of fmu-moda\) did not start"):
+        linearize(example_fmus["TireR1"], use_cache=False)
+    monkeypatch.undo()
+    model, _ = linearize(example_fmus["TireR1"], use_cache=False)  # the next host starts
+    assert model.A.shape == (2, 2)

@@ -757,3 +757,59 @@ def test_sources_that_do_not_implement_the_declared_fmi_version_are_named(export
     with pytest.raises(UserError, match=r"Hollow\.fmu: has no binary for .*, so fmu-moda compiled its sources, but "
                                         r"the library exports no FMI functions, not those of FMI 3\.0"):
         linearize(path)
+
+
+# -- FMI 3.0 arrays ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def statespace(tmp_path_factory) -> Path:
+    """The hand-written FMI 3.0 FMU of c_fmus/statespace.c: der(x) = A x + B u,
+    y = C x + D u, gain[k] = k x[1], sized by the structural parameters n, m, r."""
+    from misbehaving_fmus import statespace_fmu
+
+    return statespace_fmu(tmp_path_factory.mktemp("statespace") / "StateSpace.fmu")
+
+
+def test_array_variables_are_linearised_element_by_element(statespace):
+    # The start values of c_fmus/statespace.xml: n = 2, m = 1, r = 2.
+    model, stats = linearize(statespace, use_cache=False)
+    assert model.states == ("x[1]", "x[2]") and model.inputs == ("u[1]",)
+    assert model.outputs == ("y[1]", "y[2]", "gain[1]", "gain[2]", "gain[3]")
+    np.testing.assert_allclose(model.A, [[-1, 2], [0, -3]], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(model.B, [[1], [0.5]], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(model.C, [[1, 0], [0.25, 1], [1, 0], [2, 0], [3, 0]], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(model.D, [[0], [4], [0], [0], [0]], rtol=0, atol=1e-9)
+    assert stats.method == "finite differences"
+
+
+def test_structural_parameters_size_the_arrays_that_parameters_fill(statespace):
+    # Non-square, non-identity matrices: 3 states, 2 inputs, 1 output; the
+    # model is linear, so finite differences are exact but for rounding.
+    A = [[-1, 2, 0], [0, -3, 1], [0.5, 0, -4]]
+    B = [[1, 0], [0, 2], [3, 0]]
+    C = [[1, 2, 3]]
+    D = [[5, 6]]
+    model, _ = linearize(statespace, {"n": 3, "m": 2, "r": 1, "A": A, "B": B, "C": C, "D": "5 6"},
+                         inputs={"u": [0.1, -0.2]}, use_cache=False)
+    assert model.states == ("x[1]", "x[2]", "x[3]") and model.inputs == ("u[1]", "u[2]")
+    np.testing.assert_allclose(model.A, A, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(model.B, B, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(model.C, [C[0], [1, 0, 0], [2, 0, 0], [3, 0, 0]], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(model.D, [D[0], [0, 0], [0, 0], [0, 0]], rtol=0, atol=1e-8)
+    with pytest.raises(UserError, match=r"'A' is an array of 3 x 3 = 9 values, but 4 were given"):
+        linearize(statespace, {"n": 3, "A": [[1, 2], [3, 4]]})
+    with pytest.raises(UserError, match=r"'n' is an integer variable \(UInt64\); 1.5 is not an integer"):
+        linearize(statespace, {"n": 1.5})
+
+
+def test_the_cli_takes_array_parameters_as_text(statespace, capsys):
+    from fmu_moda.cli import main
+
+    code = main(["linearize", str(statespace), "--param", "n=1", "--param", "A=[[-7]]", "--param", "B=[[2]]",
+                 "--param", "C=[[1], [3]]", "--param", "D=[[0], [0]]", "--format", "json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    import json
+
+    data = json.loads(captured.out)
+    assert data["states"] == ["x[1]"] and data["A"] == [[pytest.approx(-7.0)]]

@@ -130,4 +130,6 @@ def _plain(value):
         value = value.item()
     if isinstance(value, (bool, int, float, str)):
         return [type(value).__name__, value]
+    if isinstance(value, (list, tuple)):  # the elements of an array
+        return ["array", [_plain(item) for item in value]]
     raise UserError(f"the value {value!r} is not a number, boolean or string")

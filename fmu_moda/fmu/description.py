@@ -13,14 +13,16 @@ share them.
 from __future__ import annotations
 
 import hashlib
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Mapping
 
 import fmpy
 from fmpy.model_description import ValidationError
 
-from ..errors import UserError
 from .. import atomic
+from ..errors import UserError
 from . import archive
 
 #: FMI types read and written as 64-bit floats.
@@ -50,7 +52,11 @@ class Variable:
     nominal : float or None
     description : str or None
     shape : tuple of int
-        ``()`` for a scalar.
+        ``()`` for a scalar; for an FMI 3.0 array, its sizes at the start
+        values of the structural parameters (see :meth:`FmuInterface.shape`).
+    dimensions : tuple of int or str
+        Each dimension of an array: a fixed size, or the name of the
+        structural parameter that sets it.
     """
 
     name: str
@@ -64,15 +70,32 @@ class Variable:
     nominal: float | None = None
     description: str | None = None
     shape: tuple[int, ...] = ()
+    dimensions: tuple[int | str, ...] = ()
 
     @property
     def is_real(self) -> bool:
-        """A scalar 64-bit float: a variable that can be linearised."""
-        return self.type in REAL_TYPES and not self.shape
+        """A scalar 64-bit float: one signal."""
+        return self.type in REAL_TYPES and not self.dimensions
 
     @property
     def is_continuous_real(self) -> bool:
-        return self.is_real and self.variability == "continuous"
+        """A continuous 64-bit float, scalar or array: what is linearised."""
+        return self.type in REAL_TYPES and self.variability == "continuous"
+
+    def element_names(self, shape: tuple[int, ...] | None = None) -> list[str]:
+        """Its scalars' names: the name of a scalar, else ``x[1]``, ``A[2,3]``
+        in Modelica notation, row-major as FMI 3.0 lays the values out.
+
+        Examples
+        --------
+        >>> Variable("A", "Float64", 4, "parameter", "fixed", dimensions=(2, 2)).element_names((2, 2))
+        ['A[1,1]', 'A[1,2]', 'A[2,1]', 'A[2,2]']
+        """
+        shape = self.shape if shape is None else shape
+        if not self.dimensions:
+            return [self.name]
+        return [f"{self.name}[{','.join(map(str, index))}]"
+                for index in itertools.product(*(range(1, size + 1) for size in shape))]
 
     @property
     def settable_before_initialization(self) -> bool:
@@ -175,13 +198,37 @@ class FmuInterface:
 
     @property
     def real_inputs(self) -> tuple[Variable, ...]:
-        """The inputs that enter B and D: continuous scalar reals."""
+        """The inputs that enter B and D: continuous reals, scalars or arrays."""
         return tuple(v for v in self.inputs if v.is_continuous_real)
 
     @property
     def real_outputs(self) -> tuple[Variable, ...]:
-        """The outputs that enter C and D: continuous scalar reals."""
+        """The outputs that enter C and D: continuous reals, scalars or arrays."""
         return tuple(v for v in self.outputs if v.is_continuous_real)
+
+    def shape(self, variable: Variable, values: Mapping[str, object] | None = None) -> tuple[int, ...]:
+        """The sizes of ``variable`` when the structural parameters have
+        ``values`` (by name; the others their start values)."""
+        values = values or {}
+        sizes = []
+        for dimension in variable.dimensions:
+            if isinstance(dimension, int):
+                sizes.append(dimension)
+                continue
+            value = values.get(dimension, self.variable(dimension).start)
+            try:
+                size = int(value)
+            except (TypeError, ValueError):
+                size = -1
+            if size < 0 or size != value and float(value) != size:
+                raise UserError(f"{self.source}: the structural parameter '{dimension}' sizes '{variable.name}' "
+                                f"and must be a whole number of at least 0, not {value!r}")
+            sizes.append(size)
+        return tuple(sizes)
+
+    def element_names(self, variables, values: Mapping[str, object] | None = None) -> list[str]:
+        """The names of the scalars of ``variables`` (see :meth:`Variable.element_names`)."""
+        return [name for v in variables for name in v.element_names(self.shape(v, values))]
 
     @property
     def binary_platform(self) -> str:
@@ -374,7 +421,13 @@ def _variable(v) -> Variable:
                     causality=v.causality, variability=v.variability, initial=v.initial,
                     start=_start(v), unit=unit or None,
                     nominal=_float_or_none(nominal), description=v.description,
-                    shape=tuple(v.shape or ()))
+                    shape=tuple(v.shape or ()), dimensions=tuple(_dimension(d) for d in v.dimensions or ()))
+
+
+def _dimension(dimension) -> int | str:
+    if dimension.start is not None:
+        return int(dimension.start)
+    return dimension.variable.name
 
 
 def _start(v):

@@ -83,6 +83,9 @@ class ModelExchangeInstance:
         The unzipped FMU, with this platform's binary.
     interface : FmuInterface
         Its interface (from :func:`description.parse_interface`).
+    n_states : int, optional
+        The number of continuous states, where arrays make it more than the
+        number of state variables.
 
     Attributes
     ----------
@@ -90,7 +93,7 @@ class ModelExchangeInstance:
         How often each FMI function has been called, by its FMI name.
     """
 
-    def __init__(self, folder: str | Path, interface: FmuInterface):
+    def __init__(self, folder: str | Path, interface: FmuInterface, n_states: int | None = None):
         self.interface = interface
         self.calls: Counter[str] = Counter()
         self._version = interface.major_version
@@ -98,7 +101,7 @@ class ModelExchangeInstance:
         self._log: deque[str] = deque(maxlen=20)
         self._instantiated = False
         self._failure: str | None = None  # "error" or "fatal" once an FMI call has failed
-        self._n = len(interface.states)
+        self._n = len(interface.states) if n_states is None else n_states
         self._x = np.zeros(max(self._n, 1))
         self._dx = np.zeros(max(self._n, 1))
         self._name = f"fmu_moda_{next(_INSTANCE_NUMBERS)}"
@@ -225,15 +228,17 @@ class ModelExchangeInstance:
         if setter is None:
             raise UserError(f"{self.interface.source}: cannot set '{variable.name}' of type {variable.type}")
         fmi_name = setter[0].upper() + setter[1:]
-        self._call(fmi_name, getattr(self._fmu, setter), [variable.value_reference], [value])
+        values = list(value) if isinstance(value, (list, tuple)) else [value]  # an array's elements
+        self._call(fmi_name, getattr(self._fmu, setter), [variable.value_reference], values)
 
-    def get_reals(self, references: list[int]) -> np.ndarray:
-        """The values of the 64-bit float variables with these value references."""
+    def get_reals(self, references: list[int], count: int | None = None) -> np.ndarray:
+        """The values of the 64-bit float variables with these value
+        references: ``count`` of them where arrays hold several (FMI 3.0)."""
         if not references:
             return np.zeros(0)
         if self._version == 2:
             return np.array(self._call("GetReal", self._fmu.getReal, references))
-        return np.array(self._call("GetFloat64", self._fmu.getFloat64, references))
+        return np.array(self._call("GetFloat64", self._fmu.getFloat64, references, count or len(references)))
 
     def set_reals(self, references: list[int], values) -> None:
         """Set the 64-bit float variables with these value references."""

@@ -33,7 +33,6 @@ import sys
 import tempfile
 import threading
 from multiprocessing.connection import Connection
-from pathlib import Path
 
 from .. import atomic
 from ..errors import UserError
@@ -71,6 +70,20 @@ class _Host:
         finally:
             theirs.close()
         self.connection = Connection(ours.detach())
+        self.ready = False
+
+    def wait_until_ready(self) -> None:
+        """The host says "ready" once it has started; a host that dies
+        before is fmu-moda's failure, not an FMU's."""
+        if self.ready:
+            return
+        try:
+            self.connection.recv()
+        except (EOFError, OSError):
+            self.process.wait()
+            raise RuntimeError(f"the FMU host (a child process of fmu-moda) did not start (exit code "
+                               f"{self.process.returncode}); see the messages above") from None
+        self.ready = True
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -129,11 +142,12 @@ def prestart() -> None:
 
 @atexit.register
 def shutdown() -> None:
-    """End the host (it also ends by itself once this process is gone)."""
+    """End the host now; it holds nothing that needs saving (it also ends
+    by itself once this process is gone)."""
     global _host
     with _lock:
         if _host is not None:
-            _host.close()
+            _host.close(kill=True)
             _host = None
 
 
@@ -162,6 +176,12 @@ def call(function: str, *arguments, source: str, timeout: float | None = None):
     limit = DEFAULT_TIMEOUT if timeout is None else float(timeout)
     with _lock:
         host = _running_host()
+        try:
+            host.wait_until_ready()
+        except RuntimeError:
+            host.close()
+            _host = None
+            raise
         try:
             host.connection.send((function, arguments))
             answered = host.connection.poll(limit)
@@ -231,6 +251,7 @@ def serve(descriptor: int, board: str, parent: int) -> None:
 
     instance.call_observer = _CallBoard(board)
     connection = Connection(descriptor)
+    connection.send(("ready", None))
     functions = {}
     while True:
         try:

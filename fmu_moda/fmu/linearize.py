@@ -189,7 +189,6 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
     names = archive.listing(path)
     interface = parse_interface(archive.read_model_description(path), source, names)
     _require_model_exchange(interface)
-    _require_scalars(interface)
     if method == "directional_derivatives" and not interface.model_exchange.provides_directional_derivatives:
         flag = "providesDirectionalDerivative" + ("s" if interface.major_version == 3 else "")
         raise UserError(f"{source}: does not provide directional derivatives ({flag} is not true); "
@@ -219,10 +218,79 @@ def linearize_folder(folder: Path, interface: FmuInterface, time: float, start_v
     """Instantiate the runnable FMU in ``folder``, initialise it and linearise
     it. Vendor code runs here: it is called in the FMU host
     (:mod:`~fmu_moda.fmu.isolation`), never in fmu-moda's own process."""
-    with ModelExchangeInstance(folder, interface) as fmu:
+    layout = scalars(interface, {variable.name: value for variable, value in start_values})
+    with ModelExchangeInstance(folder, interface, n_states=len(layout.states)) as fmu:
         fmu.initialize(time, start_values)
-        model, stats = _linearize_instance(fmu, interface, time, method)
+        model, stats = _linearize_instance(fmu, interface, layout, time, method)
     return model, replace(stats, fmi_calls=dict(fmu.calls))
+
+
+@dataclass(frozen=True)
+class Scalars:
+    """The scalars a linearisation reads and writes: every state, input and
+    output, an array element by element (``x[1]``, ``y[2]``), row-major.
+
+    Attributes
+    ----------
+    states, derivatives : tuple of str
+        The states' names, and those of their derivatives (the rows of A).
+    state_units : tuple of str or None
+    state_nominals : tuple of float
+        The declared nominal value of each state (1 where none is).
+    inputs, outputs : tuple of Variable
+        The continuous real inputs and outputs, scalar or array.
+    input_names, output_names : tuple of str
+    input_units, output_units : tuple of str or None
+    input_nominals : tuple of float
+    input_count, output_count : int
+        How many values the input and output variables hold.
+    arrays : bool
+        Whether any of them is an array.
+    """
+
+    states: tuple[str, ...]
+    derivatives: tuple[str, ...]
+    state_units: tuple
+    state_nominals: tuple[float, ...]
+    inputs: tuple[Variable, ...]
+    input_names: tuple[str, ...]
+    input_units: tuple
+    input_nominals: tuple[float, ...]
+    outputs: tuple[Variable, ...]
+    output_names: tuple[str, ...]
+    output_units: tuple
+    arrays: bool
+
+    @property
+    def input_count(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def output_count(self) -> int:
+        return len(self.output_names)
+
+
+def scalars(interface: FmuInterface, values: dict | None = None) -> Scalars:
+    """The :class:`Scalars` of ``interface`` when its structural parameters
+    have ``values`` (by name; the others their start values)."""
+    values = values or {}
+
+    def repeat(variables, what):
+        return tuple(item for v in variables for item in [what(v)] * len(v.element_names(interface.shape(v, values))))
+
+    state_variables = [s.variable for s in interface.states]
+    inputs, outputs = interface.real_inputs, interface.real_outputs
+    everything = state_variables + list(inputs) + list(outputs)
+    return Scalars(
+        states=tuple(interface.element_names(state_variables, values)),
+        derivatives=tuple(interface.element_names([s.derivative for s in interface.states], values)),
+        state_units=repeat(state_variables, lambda v: v.unit),
+        state_nominals=repeat(state_variables, _declared_nominal),
+        inputs=inputs, input_names=tuple(interface.element_names(inputs, values)),
+        input_units=repeat(inputs, lambda v: v.unit), input_nominals=repeat(inputs, _declared_nominal),
+        outputs=outputs, output_names=tuple(interface.element_names(outputs, values)),
+        output_units=repeat(outputs, lambda v: v.unit),
+        arrays=any(v.dimensions for v in everything))
 
 
 def _from_cache(key: str, source: str) -> tuple[LinearModel, LinearizationStats] | None:
@@ -242,27 +310,29 @@ def _emit(stats: LinearizationStats) -> None:
         warnings.warn(message, FmuWarning, stacklevel=3)
 
 
-def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, time: float,
+def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, layout: Scalars, time: float,
                         method: str) -> tuple[LinearModel, LinearizationStats]:
     """Linearise an initialised instance in continuous-time mode at its current point."""
-    states = interface.states
-    inputs, outputs = interface.real_inputs, interface.real_outputs
-    evaluate = _Evaluation(fmu, interface)
+    evaluate = _Evaluation(fmu, interface, layout)
     x0 = fmu.get_states()
-    u0 = fmu.get_reals([v.value_reference for v in inputs])
-    evaluate.previous = fmu.get_reals(evaluate.outputs)  # the point of the initialisation
+    u0 = fmu.get_reals(evaluate.inputs, layout.input_count)
+    evaluate.previous = fmu.get_reals(evaluate.outputs, layout.output_count)  # the point of the initialisation
     z0 = np.concatenate([x0, u0])
-    scale = _scales(fmu, interface, z0)
+    scale = _scales(fmu, layout, z0)
     f0 = evaluate(z0)
+    n = len(layout.states)
 
     provided = interface.model_exchange.provides_directional_derivatives
     jacobian, notes, rejected = None, [], False
     sweeps = 0
-    used = method == "directional_derivatives" or (method == "auto" and provided)
+    if layout.arrays and method == "directional_derivatives":
+        raise UserError(f"{interface.source}: fmu-moda does not use directional derivatives of array variables; "
+                        "linearise it with finite differences, or let fmu-moda choose")
+    used = method == "directional_derivatives" or (method == "auto" and provided and not layout.arrays)
     if used:
         jacobian = _directional_jacobian(fmu, interface)
         sweeps = jacobian.shape[1] if jacobian.size else 0
-        disagreeing = _probe(evaluate, jacobian, z0, scale, len(states))
+        disagreeing = _probe(evaluate, jacobian, z0, scale, n)
         if disagreeing:
             rows, error = disagreeing
             said = (f"{interface.source}: the FMU's directional derivatives of {', '.join(rows)} disagree "
@@ -277,12 +347,11 @@ def _linearize_instance(fmu: ModelExchangeInstance, interface: FmuInterface, tim
 
     check_error = _self_check(evaluate, jacobian, z0, f0, scale)
 
-    n = len(states)
     model = LinearModel(A=jacobian[:n, :n], B=jacobian[:n, n:], C=jacobian[n:, :n], D=jacobian[n:, n:],
-                        states=[s.name for s in states], inputs=[v.name for v in inputs],
-                        outputs=[v.name for v in outputs],
-                        state_units=[s.unit for s in states], input_units=[v.unit for v in inputs],
-                        output_units=[v.unit for v in outputs], name=interface.model_name)
+                        states=list(layout.states), inputs=list(layout.input_names),
+                        outputs=list(layout.output_names), state_units=list(layout.state_units),
+                        input_units=list(layout.input_units), output_units=list(layout.output_units),
+                        name=interface.model_name)
     stats = LinearizationStats(
         method="directional derivatives" if used and not rejected else "finite differences",
         directional_derivatives_rejected=rejected, directional_derivative_sweeps=sweeps,
@@ -297,23 +366,25 @@ class _Evaluation:
     """F(z) = [ẋ; y] at z = [x; u], counted; the outputs read before and
     after the derivatives, the fresh read kept (see the module's docstring)."""
 
-    def __init__(self, fmu: ModelExchangeInstance, interface: FmuInterface):
+    def __init__(self, fmu: ModelExchangeInstance, interface: FmuInterface, layout: Scalars):
         self.fmu = fmu
         self.interface = interface
-        self.n = len(interface.states)
-        self.inputs = [v.value_reference for v in interface.real_inputs]
-        self.outputs = [v.value_reference for v in interface.real_outputs]
+        self.layout = layout
+        self.n = len(layout.states)
+        self.inputs = [v.value_reference for v in layout.inputs]
+        self.outputs = [v.value_reference for v in layout.outputs]
         self.count = 0
-        self.previous = np.zeros(len(self.outputs))  # the outputs of the previous point
+        self.previous = np.zeros(layout.output_count)  # the outputs of the previous point
         self.readout = "consistent"
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         self.count += 1
         self.fmu.set_states(z[:self.n])
         self.fmu.set_reals(self.inputs, z[self.n:])
-        before = self.fmu.get_reals(self.outputs)  # some FMUs compute outputs only when asked for them
+        count = self.layout.output_count
+        before = self.fmu.get_reals(self.outputs, count)  # some FMUs compute outputs only when asked for them
         derivatives = self.fmu.get_derivatives()
-        after = self.fmu.get_reals(self.outputs)  # others only in the derivatives call
+        after = self.fmu.get_reals(self.outputs, count)  # others only in the derivatives call
         outputs = self._fresh(before, after)
         self.previous = outputs
         values = np.concatenate([derivatives, outputs])
@@ -331,7 +402,7 @@ class _Evaluation:
         stale_before = differ & (before == self.previous) & (after != self.previous)
         neither = differ & ~stale_after & ~stale_before
         if neither.any():
-            names = [self.interface.real_outputs[i].name for i in np.flatnonzero(neither)[:5]]
+            names = [self.layout.output_names[i] for i in np.flatnonzero(neither)[:5]]
             what = f"the output {names[0]} reads" if len(names) == 1 else f"the outputs {', '.join(names)} read"
             raise UserError(f"{self.interface.source}: {what} differently before and after "
                             f"{self.fmu.derivatives_call} at the same point, and neither read is the value of the "
@@ -342,13 +413,10 @@ class _Evaluation:
 
     def _refuse(self, values: np.ndarray, z: np.ndarray):
         bad = int(np.flatnonzero(~np.isfinite(values))[0])
-        if bad < self.n:
-            what = f"the derivative {self.interface.states[bad].derivative.name}"
-        else:
-            what = f"the output {self.interface.real_outputs[bad - self.n].name}"
+        what = (f"the derivative {self.layout.derivatives[bad]}" if bad < self.n
+                else f"the output {self.layout.output_names[bad - self.n]}")
         point = ", ".join(f"{name}={value:.6g}" for name, value in
-                          zip([s.name for s in self.interface.states] +
-                              [v.name for v in self.interface.real_inputs], z))
+                          zip(self.layout.states + self.layout.input_names, z))
         raise UserError(f"{self.interface.source}: {what} is {values[bad]} at the operating point"
                         f"{' (' + point + ')' if point else ''}; check the parameters, inputs and start values")
 
@@ -378,7 +446,7 @@ def _self_check(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, f0:
     relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
     bad = np.flatnonzero(error > allowed)
     if bad.size:
-        rows = ", ".join(_row_name(evaluate.interface, i) for i in bad[:5])
+        rows = ", ".join(_row_name(evaluate.layout, i) for i in bad[:5])
         raise UserError(f"{evaluate.interface.source}: the linearisation does not reproduce the FMU in the rows "
                         f"{rows} (relative error {float(relative[bad].max()):.2g} on a fresh evaluation in a random "
                         "direction of states and inputs); the FMU answers inconsistently, so fmu-moda refuses it "
@@ -422,7 +490,7 @@ def _probe(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, scale: n
     """
     if not np.all(np.isfinite(jacobian)):
         bad = np.flatnonzero(~np.all(np.isfinite(jacobian), axis=1))
-        return [_row_name(evaluate.interface, i) for i in bad[:5]], math.inf
+        return [_row_name(evaluate.layout, i) for i in bad[:5]], math.inf
     if jacobian.shape[0] == 0:
         return None
     rng = np.random.default_rng(PROBE_SEED)
@@ -447,21 +515,20 @@ def _probe(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, scale: n
         worst = max(worst, float(np.max(np.where(error > allowed, relative, 0.0))))
     if not bad_rows:
         return None
-    return [_row_name(evaluate.interface, i) for i in sorted(bad_rows)[:5]], worst
+    return [_row_name(evaluate.layout, i) for i in sorted(bad_rows)[:5]], worst
 
 
-def _row_name(interface: FmuInterface, row: int) -> str:
-    n = len(interface.states)
-    return interface.states[row].derivative.name if row < n else interface.real_outputs[row - n].name
+def _row_name(layout: Scalars, row: int) -> str:
+    n = len(layout.states)
+    return layout.derivatives[row] if row < n else layout.output_names[row - n]
 
 
-def _scales(fmu: ModelExchangeInstance, interface: FmuInterface, z0: np.ndarray) -> np.ndarray:
+def _scales(fmu: ModelExchangeInstance, layout: Scalars, z0: np.ndarray) -> np.ndarray:
     # Steps scale with the larger of the nominal value and the magnitude (FMI nominals default to 1).
-    nominals = []
-    runtime = fmu.get_nominals() if interface.states else np.zeros(0)
-    for state, value in zip(interface.states, runtime):
-        nominals.append(value if np.isfinite(value) and value > 0 else _declared_nominal(state.variable))
-    nominals += [_declared_nominal(v) for v in interface.real_inputs]
+    runtime = fmu.get_nominals() if layout.states else np.zeros(0)
+    nominals = [value if np.isfinite(value) and value > 0 else declared
+                for value, declared in zip(runtime, layout.state_nominals)]
+    nominals += list(layout.input_nominals)
     return np.maximum(np.abs(z0), np.array(nominals, dtype=float))
 
 
@@ -482,13 +549,6 @@ def _require_model_exchange(interface: FmuInterface) -> None:
                         f"(continuous states and their derivatives): export the FMU with Model Exchange")
 
 
-def _require_scalars(interface: FmuInterface) -> None:
-    for variable in ([s.variable for s in interface.states] + list(interface.inputs) + list(interface.outputs)):
-        if variable.shape:
-            raise UserError(f"{interface.source}: '{variable.name}' is an array; fmu-moda linearises "
-                            f"FMUs with scalar states, inputs and outputs only")
-
-
 def _start_values(interface: FmuInterface, parameters: dict, inputs: dict) -> list[tuple[Variable, object]]:
     values = []
     for name, value in parameters.items():
@@ -500,14 +560,43 @@ def _start_values(interface: FmuInterface, parameters: dict, inputs: dict) -> li
             raise UserError(f"{interface.source}: '{name}' (causality {variable.causality}, variability "
                             f"{variable.variability}) cannot be set; only parameters and variables with "
                             f"an exact or approximate start value can")
-        values.append((variable, _convert(variable, value, interface.source)))
+        values.append((variable, value))
     for name, value in inputs.items():
         variable = interface.variable(name)
         if variable.causality != "input":
             known = ", ".join(v.name for v in interface.inputs) or "none"
             raise UserError(f"{interface.source}: '{name}' is not an input of the FMU (its inputs: {known})")
-        values.append((variable, _convert(variable, value, interface.source)))
-    return values
+        values.append((variable, value))
+    # Structural parameters first: they size the arrays set after them.
+    values.sort(key=lambda item: item[0].causality != "structuralParameter")
+    structural = {variable.name: _convert(variable, value, interface.source) for variable, value in values
+                  if variable.causality == "structuralParameter"}
+    return [(variable, _convert_sized(interface, variable, value, structural)) for variable, value in values]
+
+
+def _convert_sized(interface: FmuInterface, variable: Variable, value, structural: dict):
+    """``value`` converted to ``variable``'s type: for an array, the list of
+    its elements, row-major, from a nested list or a text of numbers."""
+    if not variable.dimensions:
+        return _convert(variable, value, interface.source)
+    elements = _flatten(value, variable.name, interface.source)
+    size = math.prod(interface.shape(variable, structural))
+    if len(elements) != size:
+        shape = " x ".join(map(str, interface.shape(variable, structural)))
+        raise UserError(f"{interface.source}: '{variable.name}' is an array of {shape} = {size} values, but "
+                        f"{len(elements)} were given; give every element, row by row")
+    return [_convert(variable, element, interface.source) for element in elements]
+
+
+def _flatten(value, name: str, source: str) -> list:
+    if isinstance(value, str):
+        text = value.replace("[", " ").replace("]", " ").replace(",", " ").replace(";", " ")
+        return text.split()
+    if isinstance(value, (list, tuple)):
+        return [element for item in value for element in _flatten(item, name, source)]
+    if isinstance(value, np.ndarray):
+        return value.ravel().tolist()
+    return [value]
 
 
 def _convert(variable: Variable, value, source: str):
