@@ -63,16 +63,23 @@ def _linearize(arguments) -> int:
     import warnings
 
     from . import atomic
-    from .fmu import FmuWarning, linearize
+    from .fmu import FmuWarning, identify, linearize
     from .linear_model import format_text
 
     if arguments.format == "npz" and not arguments.output:
         raise UserError("--format npz writes a binary file: name it with -o FILE.npz")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FmuWarning)
-        model, stats = linearize(arguments.fmu, _assignments(arguments.param, "--param"),
-                                 _assignments(arguments.input, "--input"), arguments.time,
-                                 timeout=_timeout(arguments.fmu_timeout))
+        if arguments.identify:
+            model, stats = identify(arguments.fmu, _assignments(arguments.param, "--param"),
+                                    _assignments(arguments.input, "--input"), arguments.time, step=arguments.step,
+                                    timeout=_timeout(arguments.fmu_timeout))
+        else:
+            if arguments.step is not None:
+                raise UserError("--step is the communication step of --identify; give both, or neither")
+            model, stats = linearize(arguments.fmu, _assignments(arguments.param, "--param"),
+                                     _assignments(arguments.input, "--input"), arguments.time,
+                                     timeout=_timeout(arguments.fmu_timeout))
     for message in dict.fromkeys(str(warning.message) for warning in caught):
         print(f"fmu-moda: warning: {message}", file=sys.stderr)
     if arguments.format == "npz":
@@ -86,7 +93,9 @@ def _linearize(arguments) -> int:
             "linearization": stats.to_dict()}, indent=2)
     else:
         how = stats.method + (f", {stats.directional_derivative_sweeps} sweeps"
-                              if stats.method == "directional derivatives" else "")
+                              if stats.method == "directional derivatives" else
+                              f" from co-simulation at a step of {stats.step_size:g} s, fit error "
+                              f"{stats.fit_error:.2g}" if stats.method == "identification" else "")
         text = (f"{arguments.fmu} linearised at t = {stats.time:g} ({how}; {stats.evaluations} "
                 f"evaluations, {stats.total_fmi_calls} FMI calls)\n\n" + format_text(model))
     if arguments.output:
@@ -174,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     linearize.add_argument("--time", type=float, help="time of the operating point (default: the FMU's start time)")
     linearize.add_argument("--format", choices=("text", "json", "npz"), default="text")
     linearize.add_argument("-o", "--output", help="write to this file instead of stdout")
+    linearize.add_argument("--identify", action="store_true",
+                           help="identify a linear model from co-simulation (for an FMU without Model Exchange)")
+    linearize.add_argument("--step", type=float, metavar="SECONDS",
+                           help="with --identify: the communication step (default: the FMU's default experiment)")
     linearize.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
                            help="stop the FMU if it takes longer (default 300); its code runs in a child process")
     linearize.set_defaults(run=_linearize)

@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 
 from .assembly import connect
 from .engine import DeductionResult, deduce
-from .fmu import LinearizationStats, isolation, linearize
+from .fmu import LinearizationStats, identify, isolation, linearize
 from .linear_model import LinearModel
 from .workflow import WorkflowSpec, load_workflow
 
@@ -114,8 +114,9 @@ def _stderr(line: str) -> None:
 
 def _linearization_key(variant) -> tuple:
     """What makes two variants the same linearisation: the FMU file and the values set."""
-    return Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
-                                                          for name, value in variant.parameters.items()))
+    return (Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
+                                                           for name, value in variant.parameters.items())),
+            variant.identify, variant.step)
 
 
 def _hashable(value):
@@ -146,7 +147,10 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
     done: dict[tuple, Linearization] = {}
     for number, (key, users) in enumerate(served.items(), start=1):
         path, parameters = users[0][1].fmu, {name: _plain(value) for name, value in key[1]}
-        model, stats = linearize(path, parameters, timeout=fmu_timeout)
+        if users[0][1].identify:
+            model, stats = identify(path, parameters, step=users[0][1].step, timeout=fmu_timeout)
+        else:
+            model, stats = linearize(path, parameters, timeout=fmu_timeout)
         done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))
         names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)

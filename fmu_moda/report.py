@@ -29,7 +29,9 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     The converged critical system eigenvalues.
 ``chosen_variants``
     Per component: ``rank``, ``fmu`` (as the workflow writes it),
-    ``model_name`` and ``parameters``.
+    ``model_name``, ``parameters``, and ``identified`` with ``fit_error``:
+    whether its model was identified from co-simulation, and the relative
+    error of that model on an excitation the fit did not use (null if not).
 ``deduced_model``, ``full_model``
     ``states``, ``inputs``, ``outputs`` and ``eigenvalues`` of the deduced
     model and of the full model (every component at its highest rank, whose
@@ -112,6 +114,15 @@ def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[d
     return outcomes
 
 
+def _chosen(deduction, name: str, rank: int) -> dict:
+    variant = deduction.variant(name)
+    fit_error = next((item.stats.fit_error for item in deduction.linearizations
+                      if (name, rank) in item.variants), None)
+    return {"rank": rank, "fmu": variant.fmu_as_written, "model_name": variant.interface.model_name,
+            "parameters": dict(variant.parameters), "identified": variant.identify,
+            "fit_error": fit_error if variant.identify else None}
+
+
 def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict]) -> dict:
     """The content of ``deduction.json`` (see the module's docstring)."""
     spec, result = deduction.spec, deduction.result
@@ -129,10 +140,7 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
                      "alpha": spec.criteria.alpha, "epsilon": spec.criteria.epsilon},
         "options": asdict(spec.options),
         "critical_eigenvalues": engine["critical_eigenvalues"],
-        "chosen_variants": {name: {"rank": rank, "fmu": deduction.variant(name).fmu_as_written,
-                                   "model_name": deduction.variant(name).interface.model_name,
-                                   "parameters": dict(deduction.variant(name).parameters)}
-                            for name, rank in result.ranks.items()},
+        "chosen_variants": {name: _chosen(deduction, name, rank) for name, rank in result.ranks.items()},
         "deduced_model": _model_facts(deduction.model),
         "full_model": {"ranks": {name: components[name].max_rank for name in result.ranks},
                        **_model_facts(deduction.full_model)},
@@ -158,7 +166,9 @@ def summary(report: dict, outdir) -> str:
              f"epsilon {report['criteria']['epsilon']:g})"]
     for name, rank in ranks.items():
         variant = report["chosen_variants"][name]
-        lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}")
+        identified = (f" (identified from co-simulation, fit error {variant['fit_error']:.2g})"
+                      if variant.get("identified") else "")
+        lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}{identified}")
     for error in report["frequency_response_error"]:
         lines.append(f"  {error['input']} -> {error['output']}: largest magnitude error over the FROI "
                      f"{100 * error['max_relative_error']:.2f} % at {error['frequency']:.3g} rad/s")

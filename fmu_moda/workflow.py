@@ -18,6 +18,8 @@ A workflow is a YAML file. FMU paths are relative to the workflow file::
           - fmu: ../fmus/quarter_car/TireR0.fmu
           - fmu: ../fmus/quarter_car/TireR1.fmu
             parameters: {k_t: 185549}  # this variant only; overrides the above
+          - fmu: ../suppliers/TireCS.fmu   # Co-Simulation only: a model identified
+            identify: true                 # from its responses, at its default step
       - ...                            # an FMI 3.0 array parameter: a list of rows, A: [[0, 1], [-4, -2]]
     connections:                       # component output -> component input
       - Tire.v -> Suspension.v_base    # an array element: Plant.y[2] -> Ctrl.u[1]
@@ -66,7 +68,7 @@ TOP_LEVEL_KEYS = ("system", "description", "algorithm", "criteria", "options", "
                   "connections", "inputs", "outputs", "hold")
 REQUIRED_KEYS = ("system", "criteria", "components", "inputs", "outputs")
 COMPONENT_KEYS = ("name", "parameters", "variants")
-VARIANT_KEYS = ("fmu", "parameters")
+VARIANT_KEYS = ("fmu", "parameters", "identify", "step")
 CRITERIA_KEYS = ("froi", "alpha", "epsilon")
 
 #: The allowed values of the engine's text options.
@@ -111,6 +113,11 @@ class Variant:
         What the FMU's model description declares.
     line : int or None
         Line of the variant in the workflow file.
+    identify : bool
+        Identify a linear model from co-simulation (for an FMU without
+        Model Exchange) instead of linearising it.
+    step : float or None
+        The communication step of the identification (default: the FMU's).
     """
 
     rank: int
@@ -119,6 +126,8 @@ class Variant:
     parameters: dict
     interface: FmuInterface = field(repr=False, compare=False)
     line: int | None = None
+    identify: bool = False
+    step: float | None = None
 
 
 @dataclass(frozen=True)
@@ -230,7 +239,8 @@ class WorkflowSpec:
             "components": [{"name": c.name, "inputs": list(c.inputs), "outputs": list(c.outputs),
                             "variants": [{"rank": v.rank, "fmu": v.fmu_as_written, "path": str(v.fmu),
                                           "model_name": v.interface.model_name,
-                                          "parameters": dict(v.parameters)} for v in c.variants]}
+                                          "parameters": dict(v.parameters), "identify": v.identify,
+                                          "step": v.step} for v in c.variants]}
                            for c in self.components],
             "connections": [{"from": c.source, "to": c.target} for c in self.connections],
             "inputs": {name: list(targets) for name, targets in self.inputs.items()},
@@ -532,6 +542,8 @@ class _VariantDraft:
     parameter_lines: Mapping
     key: str
     line: int | None
+    identify: bool = False
+    step: float | None = None
 
 
 @dataclass
@@ -613,7 +625,22 @@ def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
                                          _key_line(variant, "parameters") or variant_line,
                                          f"{variant_key}.parameters")
             resolved = Path(os.path.normpath(check.base / written))
-            variants.append(_VariantDraft(rank, resolved, written, own, own_lines, variant_key, variant_line))
+            identify = variant.get("identify", False)
+            if not isinstance(identify, bool):
+                raise check.error(_key_line(variant, "identify") or variant_line, f"{variant_key}.identify",
+                                  f"must be true or false, not {_kind(identify)}")
+            step = variant.get("step")
+            if step is not None:
+                if not identify:
+                    raise check.error(_key_line(variant, "step"), f"{variant_key}.step",
+                                      "is the communication step of an identification; add 'identify: true' or "
+                                      "remove it")
+                step = check.number(step, _key_line(variant, "step"), f"{variant_key}.step")
+                if not step > 0:
+                    raise check.error(_key_line(variant, "step"), f"{variant_key}.step",
+                                      f"{step:g} must be more than 0 seconds")
+            variants.append(_VariantDraft(rank, resolved, written, own, own_lines, variant_key, variant_line,
+                                          identify, step))
         drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, item_line))
     return drafts
 
@@ -897,8 +924,19 @@ def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) ->
             key = variant.key if name in variant.parameters else draft.key
             _check_value(check, interfaces[variant.fmu], names[name], value, values, line,
                          f"{key}.parameters.{name}")
-        variants.append(Variant(variant.rank, variant.fmu, variant.fmu_as_written, values,
-                                interfaces[variant.fmu], variant.line))
+        interface = interfaces[variant.fmu]
+        if interface.model_exchange is None and not variant.identify:
+            kind = "Co-Simulation only" if interface.co_simulation is not None else "without Model Exchange"
+            raise check.error(variant.line, variant.key,
+                              f"{variant.fmu_as_written} is {kind}, so it cannot be linearised; add 'identify: "
+                              "true' to identify a linear model from co-simulation" if interface.co_simulation
+                              else f"{variant.fmu_as_written} is {kind}; fmu-moda cannot use it")
+        if variant.identify and interface.co_simulation is None:
+            raise check.error(variant.line, f"{variant.key}.identify",
+                              f"{variant.fmu_as_written} has no Co-Simulation interface to identify from; "
+                              "remove 'identify: true'")
+        variants.append(Variant(variant.rank, variant.fmu, variant.fmu_as_written, values, interface,
+                                variant.line, variant.identify, variant.step))
     first = draft.variants[0]
     inputs, outputs = _signals(check, interfaces[first.fmu], variants[0].parameters, first)
     for variant, resolved in zip(draft.variants[1:], variants[1:]):

@@ -11,6 +11,8 @@ linearize(path, parameters=None, inputs=None, time=None)
     operating point, and :class:`LinearizationStats`.
 info(path)
     A text summary in the manner of ``fmpy info``.
+identify(path, parameters=None, inputs=None, time=None, step=None)
+    A linear model of a Co-Simulation FMU identified from its responses.
 read_interface(path)
     The :class:`FmuInterface` (inputs, outputs, parameters, states, units,
     start values), without instantiating the FMU.
@@ -22,8 +24,9 @@ FMU, never the end of fmu-moda's process.
 
 from . import isolation
 from .description import FmuInterface, InterfaceKind, State, Variable, read_interface
+from .identification import identify
 from .info import info
 from .linearize import FmuWarning, LinearizationStats, linearize
 
 __all__ = ["FmuInterface", "FmuWarning", "InterfaceKind", "LinearizationStats", "State", "Variable",
-           "info", "isolation", "linearize", "read_interface"]
+           "identify", "info", "isolation", "linearize", "read_interface"]

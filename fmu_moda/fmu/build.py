@@ -21,15 +21,25 @@ from .. import atomic
 from . import archive
 from .description import FmuInterface
 
+
+def _identifier(interface: FmuInterface) -> str:
+    """The model identifier fmu-moda loads: Model Exchange's, else Co-Simulation's."""
+    kind = interface.model_exchange or interface.co_simulation
+    if kind is None:
+        raise UserError(f"{interface.source}: declares neither Model Exchange nor Co-Simulation; fmu-moda "
+                        "cannot load it")
+    return kind.model_identifier
+
+
 def library_path(folder: str | Path, interface: FmuInterface) -> Path:
-    """Where fmpy loads the Model Exchange library of this FMU from."""
-    identifier = interface.model_exchange.model_identifier
+    """Where fmpy loads the library of this FMU from (Model Exchange's, else Co-Simulation's)."""
+    identifier = _identifier(interface)
     return Path(folder) / "binaries" / interface.binary_platform / (identifier + fmpy.sharedLibraryExtension)
 
 
 def has_platform_binary(names: list[str], interface: FmuInterface) -> bool:
-    """Whether the FMU's files (as listed) hold this platform's Model Exchange library."""
-    identifier = interface.model_exchange.model_identifier
+    """Whether the FMU's files (as listed) hold this platform's library."""
+    identifier = _identifier(interface)
     wanted = f"binaries/{interface.binary_platform}/{identifier}{fmpy.sharedLibraryExtension}"
     return wanted in names
 

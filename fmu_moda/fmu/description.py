@@ -169,6 +169,8 @@ class FmuInterface:
         What fmpy's validation found wrong without preventing the reading.
     scheduled_execution : bool
         Whether it declares the FMI 3.0 Scheduled Execution interface (not supported).
+    default_step_size : float or None
+        The DefaultExperiment's stepSize, where it gives one.
     """
 
     source: str
@@ -191,6 +193,7 @@ class FmuInterface:
     generation_date: str | None = None
     problems: tuple[str, ...] = ()
     scheduled_execution: bool = False
+    default_step_size: float | None = None
 
     @property
     def major_version(self) -> int:
@@ -355,6 +358,7 @@ def _parse_interface(xml: bytes, source: str, names) -> FmuInterface:
         generation_date=description.generationDateAndTime,
         problems=tuple(problems),
         scheduled_execution=root.find("ScheduledExecution") is not None,
+        default_step_size=_float_or_none(experiment.stepSize) if experiment is not None else None,
     )
 
 

@@ -93,6 +93,8 @@ class ModelExchangeInstance:
         How often each FMI function has been called, by its FMI name.
     """
 
+    _instantiate_suffix = "ModelExchange"
+
     def __init__(self, folder: str | Path, interface: FmuInterface, n_states: int | None = None):
         self.interface = interface
         self.calls: Counter[str] = Counter()
@@ -139,7 +141,7 @@ class ModelExchangeInstance:
     def instantiate(self) -> None:
         """Create the instance, with a logger that keeps the FMU's last messages."""
         source = self.interface.source
-        name = f"{self._prefix}Instantiate" + ("" if self._version == 2 else "ModelExchange")
+        name = f"{self._prefix}Instantiate" + ("" if self._version == 2 else self._instantiate_suffix)
         self.calls[name] += 1
         _observe(name)
         try:
@@ -200,6 +202,9 @@ class ModelExchangeInstance:
         else:
             self._call("EnterInitializationMode", self._fmu.enterInitializationMode, startTime=time)
         self._call("ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._enter_run_mode()
+
+    def _enter_run_mode(self) -> None:
         self._event_iteration()
         self._call("EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
 
@@ -340,3 +345,42 @@ class ModelExchangeInstance:
 
     def _log_fmi3(self, environment, status, category, message):
         self._remember(status, category, message)
+
+
+class CoSimulationInstance(ModelExchangeInstance):
+    """An instantiated Co-Simulation FMU: the calls of Model Exchange that
+    Co-Simulation shares, plus communication steps and FMU states."""
+
+    _instantiate_suffix = "CoSimulation"
+
+    def _load(self, folder: Path):
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        model = FMU2Slave if self._version == 2 else FMU3Slave
+        _observe("loading the library")
+        try:
+            return model(guid=self.interface.instantiation_token, unzipDirectory=str(folder.resolve()),
+                         modelIdentifier=self.interface.co_simulation.model_identifier, instanceName=self._name)
+        except Exception as problem:
+            raise UserError(f"{self.interface.source}: cannot load its Co-Simulation library "
+                            f"({' '.join(str(problem).split())})") from None
+
+    def _enter_run_mode(self) -> None:
+        pass  # Co-Simulation steps from the end of the initialisation
+
+    def do_step(self, time: float, step: float) -> None:
+        """Advance the FMU from ``time`` by one communication step."""
+        self._call("DoStep", self._fmu.doStep, time, step)
+
+    def get_state(self):
+        """The FMU's state, to rewind to (:meth:`set_state`)."""
+        if self._version == 2:
+            return self._call("GetFMUstate", self._fmu.getFMUstate)
+        return self._call("GetFMUState", self._fmu.getFMUState)
+
+    def set_state(self, state) -> None:
+        if self._version == 2:
+            self._call("SetFMUstate", self._fmu.setFMUstate, state)
+        else:
+            self._call("SetFMUState", self._fmu.setFMUState, state)

@@ -100,6 +100,10 @@ class LinearizationStats:
     output_readout : str
         Which read of the outputs was fresh: ``"consistent"`` (both),
         ``"before derivatives"`` or ``"after derivatives"``.
+    fit_error, step_size : float or None
+        For a model identified from co-simulation
+        (:mod:`~fmu_moda.fmu.identification`): the relative error on an
+        excitation not used for the fit, and the communication step.
     cache : str
         ``""`` when computed now, else ``"memory"`` or ``"disk"``; the counts
         are those of the original computation.
@@ -119,6 +123,8 @@ class LinearizationStats:
     warnings: tuple[str, ...] = ()
     self_check_error: float = 0.0
     output_readout: str = "consistent"
+    fit_error: float | None = None
+    step_size: float | None = None
     cache: str = ""
 
     @property
@@ -193,7 +199,7 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
         flag = "providesDirectionalDerivative" + ("s" if interface.major_version == 3 else "")
         raise UserError(f"{source}: does not provide directional derivatives ({flag} is not true); "
                         f"linearise with finite differences")
-    start_values = _start_values(interface, parameters or {}, inputs or {})
+    start_values = values_to_set(interface, parameters or {}, inputs or {})
     t0 = interface.default_start_time if time is None else _finite(time, "time", source)
     key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
                                   {v.name: value for v, value in start_values if v.causality == "input"},
@@ -545,11 +551,15 @@ def _require_model_exchange(interface: FmuInterface) -> None:
             kinds = "Scheduled Execution only, an FMI 3.0 interface fmu-moda does not support"
         else:
             kinds = "without any FMI interface"
+        ask = (": ask fmu-moda to identify a linear model from co-simulation instead, with --identify (and "
+               "--step SECONDS), or 'identify: true' on the variant in a workflow"
+               if interface.co_simulation is not None else ": export the FMU with Model Exchange")
         raise UserError(f"{interface.source}: is {kinds}; linearisation needs the Model Exchange interface "
-                        f"(continuous states and their derivatives): export the FMU with Model Exchange")
+                        f"(continuous states and their derivatives){ask}")
 
 
-def _start_values(interface: FmuInterface, parameters: dict, inputs: dict) -> list[tuple[Variable, object]]:
+def values_to_set(interface: FmuInterface, parameters: dict, inputs: dict) -> list[tuple[Variable, object]]:
+    """The values to set before initialisation, checked and converted; structural parameters first."""
     values = []
     for name, value in parameters.items():
         variable = interface.variable(name)

@@ -48,7 +48,7 @@ def model_identifier_for(model: str) -> str:
 
 
 def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
-               fmi_version: str = "2.0") -> ExportedFMU:
+               fmi_version: str = "2.0", model_exchange: bool = True) -> ExportedFMU:
     """Export ``model`` from the Modelica file ``source`` as an FMU.
 
     Parameters
@@ -62,6 +62,9 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
     fmi_version : {"2.0", "3.0"}
         The FMI version of the FMU. Both offer Model Exchange and
         Co-Simulation, exact directional derivatives and FMU state get/set.
+    model_exchange : bool, optional
+        False leaves the Model Exchange interface out of the model
+        description: a Co-Simulation-only FMU.
 
     Returns
     -------
@@ -81,7 +84,7 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
     source = Path(source)
     output = Path(output) if output is not None else source.with_name(f"{model}.fmu")
     explicit = symbolic.solve(frontend.load(source, model))
-    files = generate_sources(explicit, fmi_version)
+    files = generate_sources(explicit, fmi_version, model_exchange)
     with atomic.scratch_directory("export") as folder:
         folder = Path(folder)
         for name, data in files.items():
@@ -94,7 +97,8 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
                        len(explicit.inputs), len(explicit.outputs), len(explicit.parameters))
 
 
-def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str) -> dict[str, bytes]:
+def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str,
+                     model_exchange: bool = True) -> dict[str, bytes]:
     """All files of the FMU but its binary, keyed by path inside the archive.
 
     The GUID is a hash of everything else, so it changes exactly when the
@@ -108,12 +112,13 @@ def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str) -> dict
     shared = c_folder.joinpath("model_runtime.h").read_bytes()
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     draft_header = codegen.model_header(explicit, slots, placeholder)
-    draft_xml = model_description.write(explicit, slots, identifier, placeholder, fmi_version, [runtime_name])
+    draft_xml = model_description.write(explicit, slots, identifier, placeholder, fmi_version, [runtime_name],
+                                        model_exchange)
     guid = model_description.guid_from(fmi_version, draft_xml.decode(), draft_header, runtime.decode(),
                                        shared.decode())
     files = {
         "modelDescription.xml": model_description.write(explicit, slots, identifier, guid, fmi_version,
-                                                        [runtime_name]),
+                                                        [runtime_name], model_exchange),
         "sources/model.h": codegen.model_header(explicit, slots, guid).encode(),
         f"sources/{runtime_name}": runtime,
         "sources/model_runtime.h": shared,

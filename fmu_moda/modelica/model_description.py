@@ -49,7 +49,7 @@ def generation_tool() -> str:
 
 
 def write(model: ExplicitModel, slots: tuple[Slot, ...], model_identifier: str, guid: str,
-          fmi_version: str, source_files: list[str]) -> bytes:
+          fmi_version: str, source_files: list[str], model_exchange: bool = True) -> bytes:
     """Return the bytes of ``modelDescription.xml``.
 
     Parameters
@@ -61,11 +61,14 @@ def write(model: ExplicitModel, slots: tuple[Slot, ...], model_identifier: str, 
     fmi_version : {"2.0", "3.0"}
     source_files : list of str
         File names under ``sources/`` (FMI 2.0 lists them in the interfaces).
+    model_exchange : bool, optional
+        Declare the Model Exchange interface (default); False writes a
+        Co-Simulation-only FMU, as many tools export them.
     """
     if fmi_version == "2.0":
-        root = _fmi2(model, slots, model_identifier, guid, source_files)
+        root = _fmi2(model, slots, model_identifier, guid, source_files, model_exchange)
     elif fmi_version == "3.0":
-        root = _fmi3(model, slots, model_identifier, guid)
+        root = _fmi3(model, slots, model_identifier, guid, model_exchange)
     else:
         raise ValueError(f"unsupported FMI version {fmi_version}")
     ET.indent(root)
@@ -101,7 +104,7 @@ def _rows(model: ExplicitModel) -> list[str]:
     return [f"der({s.name})" for s in model.states] + [v.name for v in model.outputs]
 
 
-def _fmi2(model, slots, model_identifier, guid, source_files) -> ET.Element:
+def _fmi2(model, slots, model_identifier, guid, source_files, model_exchange=True) -> ET.Element:
     root = _header({"fmiVersion": "2.0", "modelName": model.name, "guid": guid,
                     "numberOfEventIndicators": "0"}, model)
     common = {"modelIdentifier": model_identifier, "providesDirectionalDerivative": "true",
@@ -109,6 +112,8 @@ def _fmi2(model, slots, model_identifier, guid, source_files) -> ET.Element:
               "canNotUseMemoryManagementFunctions": "true"}
     for interface, extra in (("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
                              ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"})):
+        if interface == "ModelExchange" and not model_exchange:
+            continue
         element = ET.SubElement(root, interface, {**common, **extra})
         files = ET.SubElement(element, "SourceFiles")
         for name in source_files:
@@ -206,11 +211,12 @@ def _initial_unknowns(model: ExplicitModel, number: dict) -> list[tuple[int, lis
     return sorted(unknowns)
 
 
-def _fmi3(model, slots, model_identifier, guid) -> ET.Element:
+def _fmi3(model, slots, model_identifier, guid, model_exchange=True) -> ET.Element:
     root = _header({"fmiVersion": "3.0", "modelName": model.name, "instantiationToken": guid}, model)
     common = {"modelIdentifier": model_identifier, "providesDirectionalDerivatives": "true",
               "canGetAndSetFMUState": "true", "canSerializeFMUState": "true"}
-    ET.SubElement(root, "ModelExchange", {**common, "completedIntegratorStepNotNeeded": "true"})
+    if model_exchange:
+        ET.SubElement(root, "ModelExchange", {**common, "completedIntegratorStepNotNeeded": "true"})
     ET.SubElement(root, "CoSimulation", {**common, "canHandleVariableCommunicationStepSize": "true",
                                          "hasEventMode": "false"})
     _units(root, slots)
