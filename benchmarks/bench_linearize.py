@@ -11,8 +11,9 @@ Then the two costs of trusting vendor code less:
 
 - the isolation: the warm time in the FMU host (a child process) against
   the same linearisation in this process, per FMU; the host's start-up; and
-  the share of the isolation in the paper's workflows from a cold cache
-  (``deduce_workflow`` with the host, against the same in this process);
+  the share of the isolation in the main job, ``fmu-moda deduce`` of each
+  paper workflow from a cold cache in a new process, with the host against
+  the same command making the FMU calls in its own process;
 - the self-check: the warm in-process time with it against without it.
 
 Run:  python benchmarks/bench_linearize.py [--repeat N] [--fmi-version 2.0|3.0]
@@ -109,26 +110,35 @@ def host_start_up() -> float:
     return time.perf_counter() - started
 
 
-def workflow_share(folder: Path) -> None:
-    from fmu_moda.deduction import deduce_workflow
+#: The command line in this process's Python, with the FMU calls made in
+#: this process instead of the host (the isolation's baseline).
+UNISOLATED = ("import importlib, sys; import fmu_moda.fmu.isolation as isolation; "
+              "linearize = importlib.import_module('fmu_moda.fmu.linearize'); "
+              "isolation.prestart = lambda: None; "
+              "isolation.call = lambda function, *arguments, source, timeout: linearize.linearize_folder(*arguments); "
+              "from fmu_moda.cli import main; sys.exit(main(sys.argv[1:]))")
 
-    print("\nThe isolation in the paper's workflows, each from a cold cache (deduce_workflow, no bundle):")
-    print(f"{'workflow':<40} {'in host s':>9} {'in process s':>12} {'share':>6}")
+
+def workflow_share(folder: Path) -> None:
+    """The main job, ``fmu-moda deduce``, of each paper workflow from a cold
+    linearisation cache, as a user runs it (a new process, figures and all),
+    with the FMU host and without."""
+    import subprocess
+    import sys
+
+    print("\nThe isolation in `fmu-moda deduce` of the paper's workflows, a new process each, cold cache:")
+    print(f"{'workflow':<40} {'with host s':>11} {'in process s':>12} {'share':>6}")
     for workflow in sorted(WORKFLOWS.glob("quarter_car_*.yaml")):
         seconds = []
-        for isolated in (True, False):
-            os.environ[cache.ENVIRONMENT_VARIABLE] = str(folder / f"cache-{workflow.stem}-{isolated}")
-            cache.clear_memory()
-            isolation.shutdown()
+        for isolated in (True, False, True, False):  # interleaved, against drift of the machine's load
+            environment = {**os.environ, cache.ENVIRONMENT_VARIABLE: str(folder / f"cache-{time.perf_counter_ns()}")}
+            command = ([sys.executable, "-m", "fmu_moda.cli"] if isolated else [sys.executable, "-c", UNISOLATED])
             started = time.perf_counter()
-            if isolated:
-                deduce_workflow(workflow, progress=lambda line: None)
-            else:
-                with in_this_process():
-                    deduce_workflow(workflow, progress=lambda line: None)
+            subprocess.run(command + ["deduce", str(workflow), "-o", str(folder / "bundle"), "--quiet"], check=True,
+                           env=environment)
             seconds.append(time.perf_counter() - started)
-        share = (seconds[0] - seconds[1]) / seconds[0]
-        print(f"{workflow.name:<40} {seconds[0]:>9.2f} {seconds[1]:>12.2f} {100 * share:>5.1f}%")
+        hosted, unhosted = min(seconds[0::2]), min(seconds[1::2])
+        print(f"{workflow.name:<40} {hosted:>11.2f} {unhosted:>12.2f} {100 * (hosted - unhosted) / hosted:>5.1f}%")
 
 
 def main() -> None:
@@ -158,7 +168,10 @@ def main() -> None:
                           f"{1e3 * r['cold']:>8.2f} {1e3 * r['warm']:>8.2f} {1e3 * r['hit']:>7.3f} "
                           f"{1e3 * here:>10.2f} {r['warm'] / here:>8.2f}x {1e3 * unchecked:>11.2f} "
                           f"{here / unchecked:>5.2f}x")
-        print(f"\nThe FMU host starts in {host_start_up():.2f} s (once per run, overlapping the validation).")
+        print(f"\nThe FMU host starts in {host_start_up():.2f} s (once per run, while the command's modules load).")
+        from fmu_moda.deduction import deduce_workflow
+
+        deduce_workflow(WORKFLOWS / "quarter_car_tire_deflection.yaml", progress=lambda line: None)  # builds
         workflow_share(Path(folder))
 
 

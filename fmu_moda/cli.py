@@ -63,8 +63,10 @@ def _linearize(arguments) -> int:
     import warnings
 
     from . import atomic
-    from .fmu import FmuWarning, identify, linearize
+    from .fmu import FmuWarning, identify, isolation, linearize
     from .linear_model import format_text
+
+    isolation.prestart()
 
     if arguments.format == "npz" and not arguments.output:
         raise UserError("--format npz writes a binary file: name it with -o FILE.npz")
@@ -121,6 +123,9 @@ def _info(arguments) -> int:
 def _deduce(arguments) -> int:
     import warnings
 
+    from .fmu import isolation
+
+    isolation.prestart()  # the FMU host starts while the modules below load
     from .bundle import check_outdir, write_bundle
     from .deduction import deduce_workflow
     from .fmu import FmuWarning

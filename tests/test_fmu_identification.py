@@ -86,3 +86,20 @@ def test_an_assembly_of_identified_variants_has_the_exact_eigenvalues(co_simulat
     with pytest.raises(UserError, match=r"unasked\.yaml:\d+: components\[0\] \(Subsystem1\)\.variants\[1\]: "
                                         r"\.\./fmus/fig1/OscillatorCS\.fmu is Co-Simulation only"):
         deduce_workflow(tmp_path / "workflows" / "unasked.yaml", progress=silent)
+
+
+def test_an_fmu_that_cannot_rewind_is_run_afresh_for_each_excitation(co_simulation_only, tmp_path):
+    import zipfile
+
+    path = tmp_path / "NoState.fmu"
+    with zipfile.ZipFile(co_simulation_only) as old, zipfile.ZipFile(path, "w") as new:
+        for info in old.infolist():
+            data = old.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'canGetAndSetFMUstate="true"', b'canGetAndSetFMUstate="false"')
+            new.writestr(info, data)
+    rewound, _ = identify(co_simulation_only, step=0.01, use_cache=False)
+    afresh, stats = identify(path, step=0.01, use_cache=False)
+    assert "fmi2GetFMUstate" not in stats.fmi_calls and stats.fmi_calls["fmi2Instantiate"] == stats.evaluations
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(afresh.A)),
+                               np.sort_complex(np.linalg.eigvals(rewound.A)), rtol=1e-9)

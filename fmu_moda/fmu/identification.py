@@ -37,7 +37,6 @@ from pathlib import Path
 from time import perf_counter
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import UserError
 from ..linear_model import LinearModel
@@ -235,6 +234,7 @@ def identify_folder(folder: Path, interface: FmuInterface, time: float, start_va
 def _realize(steps: np.ndarray, step: float, source: str):
     """A, B, C, D in continuous time from step responses ``steps[k, output, input]``."""
     import control
+    import scipy.linalg
 
     markov = np.diff(steps, axis=0, prepend=0.0)  # h(0) = s(0) = D, h(k) = s(k) - s(k-1)
     D = markov[0]
@@ -274,6 +274,7 @@ def _order(sigma: np.ndarray) -> int:
 def _fit_error(A, B, C, D, step, amplitudes, validation, samples) -> float:
     """The model's relative error on the validation run: the inputs at
     ``amplitudes``, reversed to ``-amplitudes / 2`` half way."""
+    import scipy.linalg
     n = A.shape[0]
     m = B.shape[1] if B.ndim == 2 else 0
     block = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * step) if n else None

@@ -195,8 +195,17 @@ class ModelExchangeInstance:
         """
         if self._version == 2:
             self._call("SetupExperiment", self._fmu.setupExperiment, startTime=time)
+        structural = [(v, value) for v, value in start_values if v.causality == "structuralParameter"]
+        if structural:
+            # FMI 3.0 sets structural parameters in Configuration Mode, before
+            # the arrays they size.
+            self._call("EnterConfigurationMode", self._fmu.enterConfigurationMode)
+            for variable, value in structural:
+                self.set_value(variable, value)
+            self._call("ExitConfigurationMode", self._fmu.exitConfigurationMode)
         for variable, value in start_values:
-            self.set_value(variable, value)
+            if variable.causality != "structuralParameter":
+                self.set_value(variable, value)
         if self._version == 2:
             self._call("EnterInitializationMode", self._fmu.enterInitializationMode)
         else:

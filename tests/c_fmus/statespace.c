@@ -20,6 +20,7 @@
 enum { VR_TIME, VR_M, VR_N, VR_R, VR_A, VR_B, VR_C, VR_D, VR_X, VR_DX, VR_U, VR_Y, VR_GAIN };
 
 typedef struct {
+    int configuring;  /* in Configuration Mode: the only time m, n and r may change */
     fmi3UInt64 m, n, r;
     double A[MAX * MAX], B[MAX * MAX], C[MAX * MAX], D[MAX * MAX];
     double x[MAX], u[MAX];
@@ -87,6 +88,9 @@ void fmi3FreeInstance(fmi3Instance instance) { free(instance); }
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean on, size_t n, const fmi3String categories[]) {
     (void)instance; (void)on; (void)n; (void)categories; return fmi3OK;
 }
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { ((Model *)instance)->configuring = 1; return fmi3OK; }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { ((Model *)instance)->configuring = 0; return fmi3OK; }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolerance_defined, fmi3Float64 tolerance,
                                        fmi3Float64 start, fmi3Boolean stop_defined, fmi3Float64 stop) {
@@ -158,7 +162,7 @@ fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference vr[], s
 fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          const fmi3UInt64 values[], size_t n_values) {
     Model *s = instance;
-    if (nvr != n_values) return fmi3Error;
+    if (nvr != n_values || !s->configuring) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
         if (values[i] > MAX) return fmi3Error;
         if (vr[i] == VR_M) s->m = values[i];
