@@ -80,6 +80,13 @@ class LinearModel:
         set_(self, "B", _matrix(self.B, n, m, "B"))
         set_(self, "C", _matrix(self.C, p, n, "C"))
         set_(self, "D", _matrix(self.D, p, m, "D"))
+        for label in "ABCD":
+            matrix = getattr(self, label)
+            if not np.all(np.isfinite(matrix)):
+                row, column = (int(i) for i in np.argwhere(~np.isfinite(matrix))[0])
+                raise UserError(f"{self.name or 'a linear model'}: {label}[{row + 1},{column + 1}] is "
+                                f"{matrix[row, column]}; a model's matrices must be finite: check the FMU's "
+                                "parameters and operating point")
         for units, names, label in ((self.state_units, self.states, "state_units"),
                                     (self.input_units, self.inputs, "input_units"),
                                     (self.output_units, self.outputs, "output_units")):

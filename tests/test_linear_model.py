@@ -67,3 +67,11 @@ def test_text_form_labels_rows_and_columns():
     assert "A (dx/dt by x)" in text and "D (y by u)" in text
     row = next(line for line in text.splitlines() if line.strip().startswith("v ") and "400" in line)
     assert row.split()[1:] == ["400", "-4"]
+
+
+def test_a_matrix_that_is_not_finite_is_refused_where_the_model_is_built():
+    with pytest.raises(UserError, match=r"Plant: A\[1,2\] is nan; a model's matrices must be finite"):
+        LinearModel([[0.0, float("nan")], [1.0, -1.0]], [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]], ["x1", "x2"], ["u"],
+                    ["y"], name="Plant")
+    with pytest.raises(UserError, match=r"a linear model: D\[1,1\] is inf"):
+        LinearModel([[-1.0]], [[1.0]], [[1.0]], [[float("inf")]], ["x"], ["u"], ["y"])
