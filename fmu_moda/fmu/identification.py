@@ -32,7 +32,6 @@ The step must resolve the fastest mode of interest: a mode faster than
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from time import perf_counter
 
@@ -40,10 +39,10 @@ import numpy as np
 
 from ..errors import UserError
 from ..linear_model import LinearModel
-from . import archive, cache, isolation
+from . import archive
 from .description import FmuInterface, parse_interface
 from .instance import CoSimulationInstance
-from .linearize import ALGORITHM_VERSION, LinearizationStats, _emit, _finite, _from_cache, scalars, values_to_set
+from .linearize import LinearizationStats, computed_in_host, finite, scalars, values_to_set
 
 #: Size of each input step, relative to the input's nominal value or magnitude.
 STEP_FRACTION = 1e-3
@@ -99,29 +98,18 @@ def identify(path: str | Path, parameters: dict | None = None, inputs: dict | No
     if interface.co_simulation is None:
         raise UserError(f"{source}: has no Co-Simulation interface to identify a model from; it is linearised "
                         "directly (leave out --identify)")
-    step = interface.default_step_size if step is None else _finite(step, "the step", source)
+    step = interface.default_step_size if step is None else finite(step, "the step", source)
     if step is None or not step > 0:
         raise UserError(f"{source}: says no communication step (DefaultExperiment stepSize); give one with --step "
                         "SECONDS (a tenth of the fastest time constant of interest, or less)")
     if not 4 <= int(samples) <= 10_000:
         raise UserError(f"{source}: {samples} samples per run; use 4 to 10000")
     start_values = values_to_set(interface, parameters or {}, inputs or {})
-    t0 = interface.default_start_time if time is None else _finite(time, "time", source)
-    key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
-                                  {v.name: value for v, value in start_values if v.causality == "input"},
-                                  t0, f"identification step {step!r} samples {int(samples)}", ALGORITHM_VERSION)
-    found = _from_cache(key, source) if use_cache else None
-    if found is not None:
-        _emit(found[1])
-        return found
-    folder = cache.runnable_folder(path, interface, digest, names)
-    model, stats = isolation.call("fmu_moda.fmu.identification:identify_folder", folder.resolve(), interface, t0,
-                                  start_values, step, int(samples), source=source, timeout=timeout)
-    stats = replace(stats, seconds=perf_counter() - started)
-    _emit(stats)
-    if use_cache:
-        cache.store(key, {"model": model.to_dict(), "stats": stats.to_dict()})
-    return model, stats
+    t0 = interface.default_start_time if time is None else finite(time, "time", source)
+    return computed_in_host(path, interface, digest, names, start_values, t0,
+                            f"identification step {step!r} samples {int(samples)}",
+                            "fmu_moda.fmu.identification:identify_folder", (step, int(samples)), started=started,
+                            use_cache=use_cache, timeout=timeout)
 
 
 class _Runs:

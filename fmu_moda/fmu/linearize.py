@@ -200,18 +200,30 @@ def linearize(path: str | Path, parameters: dict | None = None, inputs: dict | N
         raise UserError(f"{source}: does not provide directional derivatives ({flag} is not true); "
                         f"linearise with finite differences")
     start_values = values_to_set(interface, parameters or {}, inputs or {})
-    t0 = interface.default_start_time if time is None else _finite(time, "time", source)
+    t0 = interface.default_start_time if time is None else finite(time, "time", source)
+    return computed_in_host(path, interface, digest, names, start_values, t0, method,
+                            "fmu_moda.fmu.linearize:linearize_folder", (method,), started=started,
+                            use_cache=use_cache, timeout=timeout)
+
+
+def computed_in_host(path, interface: FmuInterface, digest: str, names: list, start_values: list, time: float,
+                     method: str, function: str, arguments: tuple, *, started: float, use_cache: bool,
+                     timeout: float | None) -> tuple[LinearModel, LinearizationStats]:
+    """The model of an FMU at an operating point: from the cache, else
+    ``function(folder, interface, time, start_values, *arguments)`` run in
+    the FMU host on the FMU made runnable, then stored. ``method`` keys the
+    cache apart from other ways of getting a model of the same point."""
     key = cache.linearization_key(digest, {v.name: value for v, value in start_values if v.causality != "input"},
                                   {v.name: value for v, value in start_values if v.causality == "input"},
-                                  t0, method, ALGORITHM_VERSION)
-    found = _from_cache(key, source) if use_cache else None
+                                  time, method, ALGORITHM_VERSION)
+    found = _from_cache(key, interface.source) if use_cache else None
     if found is not None:
         _emit(found[1])  # what was wrong with the FMU still is
         return found
     folder = cache.runnable_folder(path, interface, digest, names)
     # The host may have started in another working folder: an absolute path.
-    model, stats = isolation.call("fmu_moda.fmu.linearize:linearize_folder", folder.resolve(), interface, t0,
-                                  start_values, method, source=source, timeout=timeout)
+    model, stats = isolation.call(function, folder.resolve(), interface, time, start_values, *arguments,
+                                  source=interface.source, timeout=timeout)
     stats = replace(stats, seconds=perf_counter() - started)
     _emit(stats)
     if use_cache:
@@ -615,7 +627,7 @@ def _convert(variable: Variable, value, source: str):
     if kind in ("Real", "Float64", "Float32"):
         if isinstance(value, bool):
             raise UserError(f"{source}: '{name}' is a real variable; {value!r} is not a number")
-        return _finite(value, f"'{name}'", source)
+        return finite(value, f"'{name}'", source)
     if kind == "Boolean":
         if isinstance(value, (bool, int, float)) and value in (0, 1):
             return bool(value)
@@ -637,7 +649,8 @@ def _convert(variable: Variable, value, source: str):
         raise UserError(f"{source}: '{name}' is an integer variable ({kind}); {value!r} is not an integer") from None
 
 
-def _finite(value, what: str, source: str) -> float:
+def finite(value, what: str, source: str) -> float:
+    """``value`` as a finite float, or a UserError naming ``what``."""
     try:
         number = float(value)
     except (TypeError, ValueError):
