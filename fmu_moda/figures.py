@@ -263,8 +263,75 @@ def _response(system, omega: np.ndarray) -> np.ndarray:
 
 
 def error_frequencies(froi: float) -> np.ndarray:
-    """The grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
+    """The base grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
     return np.logspace(np.log10(froi) - ERROR_DECADES, np.log10(froi), FREQUENCY_POINTS)
+
+
+#: Offsets, in half-power widths ζω, at which each resonance and
+#: anti-resonance is sampled besides the log-spaced grid.
+_RESONANCE_OFFSETS = np.concatenate([-np.logspace(2, -2, 9), [0.0], np.logspace(-2, 2, 9)])
+
+
+def critical_frequencies(systems, low: float, high: float) -> np.ndarray:
+    """Frequencies within [low, high] near which |G| peaks or dips sharply:
+    around the imaginary part of every pole and transmission zero of the
+    SISO ``systems``, at offsets scaled by its damping."""
+    found = []
+    for system in systems:
+        if system.nstates == 0:
+            continue
+        roots = np.concatenate([np.linalg.eigvals(np.asarray(system.A)), np.atleast_1d(system.zeros())])
+        for root in roots[np.isfinite(roots)]:
+            frequency = abs(root.imag) or abs(root.real)
+            width = max(abs(root.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width
+            around = frequency + width * _RESONANCE_OFFSETS
+            found.append(around[(around >= low) & (around <= high)])
+    return np.unique(np.concatenate(found)) if found else np.zeros(0)
+
+
+def response_frequencies(systems, low: float, high: float) -> np.ndarray:
+    """A log-spaced grid from ``low`` to ``high`` refined around every
+    resonance and anti-resonance of ``systems`` (:func:`critical_frequencies`),
+    so that no peak between grid points is missed or clipped."""
+    grid = np.logspace(np.log10(low), np.log10(high), FREQUENCY_POINTS)
+    return np.unique(np.concatenate([grid, critical_frequencies(systems, low, high)]))
+
+
+def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[float, float]:
+    """The largest relative error and its frequency: each of the grid's
+    largest local maxima refined by a bounded scalar search between its
+    neighbours, the interval walking on while the best lies at its edge."""
+    from scipy.optimize import minimize_scalar
+
+    k = int(np.argmax(error))
+    best, where = float(error[k]), float(omega[k])
+    if not np.isfinite(best) or len(omega) < 3:
+        return best, where
+
+    def negative(logarithm):
+        w = np.array([np.exp(logarithm)])
+        return -float(_relative_error(_response(full, w), _response(deduced, w))[0])
+
+    inner = (error[1:-1] >= error[:-2]) & (error[1:-1] >= error[2:])
+    peaks = np.flatnonzero(np.concatenate([[error[0] >= error[1]], inner, [error[-1] >= error[-2]]]))
+    for i in peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]:
+        low, high = np.log(omega[max(i - 1, 0)]), np.log(omega[min(i + 1, len(omega) - 1)])
+        for _ in range(_SEARCH_WALKS):
+            found = minimize_scalar(negative, bounds=(low, high), method="bounded", options={"xatol": 1e-13})
+            if -found.fun > best:
+                best, where = float(-found.fun), float(np.exp(found.x))
+            span = high - low
+            edge = min(found.x - low, high - found.x)
+            if edge > 1e-3 * span or not (np.log(omega[0]) < found.x < np.log(omega[-1])):
+                break
+            # The best is at an edge: the maximum lies beyond it.
+            low, high = max(found.x - span, np.log(omega[0])), min(found.x + span, np.log(omega[-1]))
+    return best, where
+
+
+#: How many of the grid's local maxima the search refines, and how far each may walk.
+_PEAKS_REFINED = 5
+_SEARCH_WALKS = 40
 
 
 def _relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
@@ -284,11 +351,14 @@ def _check_pair(full: LinearModel, deduced: LinearModel) -> None:
 def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> list[dict]:
     """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
 
-    For each pair, max over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|, with
-    G_f and G_d the full and deduced transfer functions, on the grid of
-    :func:`error_frequencies`: :data:`FREQUENCY_POINTS` log-spaced
-    frequencies from FROI/10**3 up to and including the FROI, rad/s. Where
-    |G_f| is exactly zero the error is 0 if |G_d| is too, else infinite.
+    For each pair, the supremum over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|,
+    with G_f and G_d the full and deduced transfer functions, from FROI/10**3
+    up to and including the FROI, rad/s: on :data:`FREQUENCY_POINTS`
+    log-spaced frequencies refined around every resonance and
+    anti-resonance of both (poles and transmission zeros, at offsets scaled
+    by their damping; :func:`response_frequencies`), then by a bounded
+    search around the largest. Where |G_f| is exactly zero the error is 0
+    if |G_d| is too, else infinite.
 
     Parameters
     ----------
@@ -307,16 +377,22 @@ def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> li
     if not froi > 0:
         raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
     _check_pair(full, deduced)
-    omega = error_frequencies(froi)
     errors = []
     for output in full.outputs:
         for input in full.inputs:
-            error = _relative_error(_response(_siso(full, input, output, "full"), omega),
-                                    _response(_siso(deduced, input, output, "deduced"), omega))
-            k = int(np.argmax(error))
-            errors.append({"input": input, "output": output, "max_relative_error": float(error[k]),
-                           "frequency": float(omega[k])})
+            largest, frequency = _largest_error(_siso(full, input, output, "full"),
+                                                _siso(deduced, input, output, "deduced"), froi)
+            errors.append({"input": input, "output": output, "max_relative_error": largest,
+                           "frequency": frequency})
     return errors
+
+
+def _largest_error(full, deduced, froi: float) -> tuple[float, float]:
+    """sup over the FROI of the relative magnitude error of two SISO systems, and where."""
+    low = froi / 10 ** ERROR_DECADES
+    omega = response_frequencies((full, deduced), low, froi)
+    error = _relative_error(_response(full, omega), _response(deduced, omega))
+    return _supremum(full, deduced, omega, error)
 
 
 def _units(model: LinearModel, input: str, output: str) -> str:
@@ -336,8 +412,9 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     """Magnitude response of the full and the deduced model (the paper's Figs. 5 and 8).
 
     From two decades below the FROI to a decade beyond it, with
-    :data:`FREQUENCY_POINTS` log-spaced frequencies and python-control's
-    frequency response. The region beyond the FROI is shaded. A lower
+    :data:`FREQUENCY_POINTS` log-spaced frequencies refined around every
+    resonance and anti-resonance (:func:`response_frequencies`) and
+    python-control's frequency response. The region beyond the FROI is shaded. A lower
     panel shows the relative magnitude error of the deduced model and its
     largest value over the FROI (:func:`magnitude_errors`).
 
@@ -361,13 +438,14 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     if not froi > 0:
         raise UserError(f"Bode figure: froi = {froi!r} must be a positive frequency in rad/s")
     _check_pair(full, deduced)
-    omega = np.logspace(np.log10(froi) - 2, np.log10(froi) + 1, FREQUENCY_POINTS)
-    g_full = _response(_siso(full, input, output, "full"), omega)
-    g_deduced = _response(_siso(deduced, input, output, "deduced"), omega)
+    full_siso, deduced_siso = _siso(full, input, output, "full"), _siso(deduced, input, output, "deduced")
+    # The frequencies of the error, refined around every peak, so that no
+    # drawn peak is clipped.
+    omega = response_frequencies((full_siso, deduced_siso), froi / 100, froi * 10)
+    g_full = _response(full_siso, omega)
+    g_deduced = _response(deduced_siso, omega)
     error = _relative_error(g_full, g_deduced)
-    inside = error_frequencies(froi)
-    worst = float(_relative_error(_response(_siso(full, input, output, "full"), inside),
-                                  _response(_siso(deduced, input, output, "deduced"), inside)).max())
+    worst = _largest_error(full_siso, deduced_siso, froi)[0]
 
     figure = Figure(figsize=size, layout="constrained")
     magnitude, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})

@@ -140,12 +140,17 @@ def test_magnitude_error_of_the_quarter_car_against_a_direct_evaluation():
         return np.array([abs((model.C @ np.linalg.solve(1j * w * np.eye(n) - model.A, model.B) + model.D)[0, 0])
                          for w in omega])
 
-    omega = np.logspace(-1, 2, FREQUENCY_POINTS)  # the documented grid for a FROI of 100 rad/s
+    omega = np.logspace(-1, 2, FREQUENCY_POINTS)  # the documented base grid for a FROI of 100 rad/s
     np.testing.assert_allclose(error_frequencies(100.0), omega, rtol=1e-14)
-    expected = np.abs(magnitude(result.model, omega) / magnitude(full, omega) - 1)
-    # Two ways of evaluating the same transfer functions: rounding only.
-    assert error["max_relative_error"] == pytest.approx(expected.max(), rel=1e-9)
-    assert error["frequency"] == pytest.approx(omega[expected.argmax()], rel=1e-12)
+    relative = lambda w: np.abs(magnitude(result.model, w) / magnitude(full, w) - 1)  # noqa: E731
+    on_grid = relative(omega)
+    # The supremum is at least the grid's maximum, is the error at the
+    # frequency reported (two ways of evaluating the same transfer
+    # functions: rounding only), and no frequency near it does better.
+    assert error["max_relative_error"] >= on_grid.max()
+    assert error["max_relative_error"] == pytest.approx(relative([error["frequency"]])[0], rel=1e-9)
+    near = error["frequency"] * (1 + np.linspace(-0.05, 0.05, 2001))
+    assert relative(near).max() <= error["max_relative_error"] * (1 + 1e-9)
     assert 0.05 < error["max_relative_error"] < 0.15  # the two models agree well but not exactly (Fig. 5)
 
 
@@ -170,3 +175,63 @@ def test_bode_figure_of_identical_models_draws_without_warnings(tmp_path, recwar
     model = first_order(1.0, 1.0, "same")
     assert_png(bode_figure(model, model, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
     assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+
+
+# --------------------------------------------------------------------------- the error as a true supremum
+
+def _siso_model(numerator, denominator):
+    import control
+
+    system = control.ss(control.tf(numerator, denominator))
+    n = system.nstates
+    return LinearModel(system.A, system.B, system.C, system.D, [f"x{k}" for k in range(n)], ["u"], ["y"])
+
+
+def _dense_supremum(ratio, centre, width):
+    """max of ratio(ω) - 1 on a window of ±20 half-widths around ``centre``,
+    sampled at 1e-4 of the half-width: the reference the tests hold to 1 %."""
+    omega = centre + np.linspace(-20, 20, 400_001) * width
+    return float((ratio(omega) - 1).max())
+
+
+@pytest.mark.parametrize("zeta", [1e-2, 1e-5, 1e-8])
+def test_a_lightly_damped_resonance_of_the_deduced_model_is_found(zeta):
+    # Full 1/(s+1), deduced wn²/(s² + 2ζwn s + wn²): the error peaks at the
+    # deduced model's resonance, a half-width ζwn wide, between grid points.
+    wn = 5.0
+    full, deduced = _siso_model([1], [1, 1]), _siso_model([wn ** 2], [1, 2 * zeta * wn, wn ** 2])
+    (error,) = magnitude_errors(full, deduced, 100.0)
+
+    def ratio(w):
+        return np.sqrt(wn ** 4 / ((wn ** 2 - w ** 2) ** 2 + (2 * zeta * wn * w) ** 2)) * np.sqrt(1 + w ** 2)
+
+    reference = _dense_supremum(ratio, wn * np.sqrt(1 - 2 * zeta ** 2), zeta * wn)
+    assert error["max_relative_error"] == pytest.approx(reference, rel=1e-2)
+    assert error["frequency"] == pytest.approx(wn, rel=1e-3)
+
+
+def test_a_lightly_damped_anti_resonance_of_the_full_model_is_found():
+    # Full (s² + 2ζwz s + wz²)/(wz² (s+1)²), deduced 1/(s+1)²: the full
+    # model's magnitude dips to about 2ζ at wz, where the error peaks.
+    zeta, wz = 1e-7, 3.0
+    full = _siso_model([1 / wz ** 2, 2 * zeta / wz, 1], [1, 2, 1])
+    deduced = _siso_model([1], [1, 2, 1])
+    (error,) = magnitude_errors(full, deduced, 100.0)
+
+    def ratio(w):
+        return wz ** 2 / np.sqrt((wz ** 2 - w ** 2) ** 2 + (2 * zeta * wz * w) ** 2)
+
+    reference = _dense_supremum(ratio, wz, zeta * wz)
+    assert error["max_relative_error"] == pytest.approx(reference, rel=1e-2)
+
+
+def test_the_drawn_frequencies_hold_every_peak():
+    import control
+
+    from fmu_moda.figures import response_frequencies
+
+    zeta, wn = 1e-8, 5.0
+    resonant = control.ss(control.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2]))
+    omega = response_frequencies([resonant], 1.0, 1000.0)
+    drawn = np.abs(np.asarray(control.frequency_response(resonant, omega).complex)).ravel().max()
+    assert drawn == pytest.approx(1 / (2 * zeta), rel=1e-2)  # the peak |G| = 1/(2ζ), not clipped
