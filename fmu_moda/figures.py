@@ -305,8 +305,8 @@ def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[floa
 
     k = int(np.argmax(error))
     best, where = float(error[k]), float(omega[k])
-    if not np.isfinite(best) or len(omega) < 3:
-        return best, where
+    if not np.isfinite(best) or len(omega) < 3 or best == error.min():
+        return best, where  # infinite, or flat: nothing to refine
 
     def negative(logarithm):
         w = np.array([np.exp(logarithm)])
@@ -323,7 +323,7 @@ def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[floa
             span = high - low
             edge = min(found.x - low, high - found.x)
             if edge > 1e-3 * span or not (np.log(omega[0]) < found.x < np.log(omega[-1])):
-                break
+                break  # inside its interval, or at the end of the range
             # The best is at an edge: the maximum lies beyond it.
             low, high = max(found.x - span, np.log(omega[0])), min(found.x + span, np.log(omega[-1]))
     return best, where
