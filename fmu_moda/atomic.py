@@ -57,17 +57,6 @@ def _ordinary_mode(path: Path, directory: bool = False) -> None:
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
 
 
-@contextmanager
-def _registered_path(path: Path):
-    with commit_lock:
-        _registered.add(path)
-    try:
-        yield path
-    finally:
-        with commit_lock:
-            _registered.discard(path)
-
-
 def register(path: str | Path) -> Path:
     """Have :func:`remove_registered` remove ``path`` too (a temporary file
     made elsewhere) until :func:`unregister`."""
@@ -80,6 +69,15 @@ def register(path: str | Path) -> Path:
 def unregister(path: str | Path) -> None:
     with commit_lock:
         _registered.discard(Path(path))
+
+
+@contextmanager
+def _registered_path(path: Path):
+    register(path)
+    try:
+        yield path
+    finally:
+        unregister(path)
 
 
 def remove_registered() -> None:
@@ -323,19 +321,18 @@ def staged_directory(path: str | Path, check_previous=None, keep_existing: bool 
                 previous = _put_in_place(temporary, path)
                 ours = previous != temporary  # an exchange puts the previous folder there
                 if previous is not None:
-                    _registered.add(previous)
-                    _check_or_put_back(previous, path, temporary, check_previous)
+                    register(previous)
+                    _check_or_put_back(previous, path, check_previous)
             if previous is not None:
                 shutil.rmtree(previous, ignore_errors=True)
-                with commit_lock:
-                    _registered.discard(previous)
+                unregister(previous)
         except BaseException:
             if ours:
                 shutil.rmtree(temporary, ignore_errors=True)
             raise
 
 
-def _check_or_put_back(previous: Path, path: Path, temporary: Path, check_previous) -> None:
+def _check_or_put_back(previous: Path, path: Path, check_previous) -> None:
     """Run ``check_previous`` on the folder moved aside; if it refuses, put
     that folder back at ``path`` and remove the new one."""
     if check_previous is None:
@@ -343,7 +340,7 @@ def _check_or_put_back(previous: Path, path: Path, temporary: Path, check_previo
     try:
         check_previous(previous)
     except BaseException:
-        _registered.discard(previous)  # the signal handler must not remove it
+        unregister(previous)  # the signal handler must not remove it
         moved = _put_in_place(previous, path)  # now the new folder is at ``moved``
         if moved is not None:
             shutil.rmtree(moved, ignore_errors=True)

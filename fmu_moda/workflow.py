@@ -926,11 +926,10 @@ def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) ->
                          f"{key}.parameters.{name}")
         interface = interfaces[variant.fmu]
         if interface.model_exchange is None and not variant.identify:
-            kind = "Co-Simulation only" if interface.co_simulation is not None else "without Model Exchange"
-            raise check.error(variant.line, variant.key,
-                              f"{variant.fmu_as_written} is {kind}, so it cannot be linearised; add 'identify: "
-                              "true' to identify a linear model from co-simulation" if interface.co_simulation
-                              else f"{variant.fmu_as_written} is {kind}; fmu-moda cannot use it")
+            said = ("is Co-Simulation only, so it cannot be linearised; add 'identify: true' to identify a linear "
+                    "model from co-simulation" if interface.co_simulation is not None
+                    else "is without Model Exchange; fmu-moda cannot use it")
+            raise check.error(variant.line, variant.key, f"{variant.fmu_as_written} {said}")
         if variant.identify and interface.co_simulation is None:
             raise check.error(variant.line, f"{variant.key}.identify",
                               f"{variant.fmu_as_written} has no Co-Simulation interface to identify from; "

@@ -454,22 +454,33 @@ def _self_check(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, f0:
     rng = np.random.default_rng(SELF_CHECK_SEED)
     direction = scale * rng.uniform(0.5, 1.0, len(z0)) * rng.choice([-1.0, 1.0], len(z0))
     z1 = z0 + FD_STEP * direction
-    measured = evaluate(z1) - f0
-    predicted = jacobian @ (z1 - z0)
-    eps = float(np.finfo(float).eps)
     # A forward difference: its truncation error is O(FD_STEP) relative, its rounding O(eps |F|).
-    allowed = (PROBE_RTOL * (np.abs(jacobian) @ np.abs(z1 - z0) + np.abs(measured))
-               + PROBE_ROUNDING * eps * np.maximum(np.abs(f0), np.abs(measured + f0)))
-    error = np.abs(measured - predicted)
-    relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
-    bad = np.flatnonzero(error > allowed)
+    disagree, relative, changed = _compare(jacobian, z1 - z0, f0, evaluate(z1))
+    bad = np.flatnonzero(disagree)
     if bad.size:
         rows = ", ".join(_row_name(evaluate.layout, i) for i in bad[:5])
         raise UserError(f"{evaluate.interface.source}: the linearisation does not reproduce the FMU in the rows "
                         f"{rows} (relative error {float(relative[bad].max()):.2g} on a fresh evaluation in a random "
                         "direction of states and inputs); the FMU answers inconsistently, so fmu-moda refuses it "
                         "rather than return a wrong model")
-    return float(np.max(np.where(np.abs(measured) + np.abs(predicted) > 0, relative, 0.0)))
+    return float(np.max(np.where(changed, relative, 0.0)))
+
+
+def _compare(jacobian: np.ndarray, step: np.ndarray, before: np.ndarray, after: np.ndarray):
+    """The model's change ``J step`` against the FMU's, ``after - before``.
+
+    Returns, per row: whether they disagree beyond :data:`PROBE_RTOL` and a
+    rounding allowance of :data:`PROBE_ROUNDING` eps |F|; the relative
+    error; and whether either change is nonzero.
+    """
+    measured = after - before
+    predicted = jacobian @ step
+    eps = float(np.finfo(float).eps)
+    allowed = (PROBE_RTOL * (np.abs(jacobian) @ np.abs(step) + np.abs(measured))
+               + PROBE_ROUNDING * eps * np.maximum(np.abs(before), np.abs(after)))
+    error = np.abs(measured - predicted)
+    relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
+    return error > allowed, relative, np.abs(measured) + np.abs(predicted) > 0
 
 
 def _directional_jacobian(fmu: ModelExchangeInstance, interface: FmuInterface) -> np.ndarray:
@@ -514,7 +525,6 @@ def _probe(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, scale: n
     rng = np.random.default_rng(PROBE_SEED)
     bad_rows: set[int] = set()
     worst = 0.0
-    eps = float(np.finfo(float).eps)
     for block in (slice(0, n), slice(n, len(z0))):
         size = len(range(*block.indices(len(z0))))
         if size == 0:
@@ -523,14 +533,9 @@ def _probe(evaluate: _Evaluation, jacobian: np.ndarray, z0: np.ndarray, scale: n
         direction[block] = scale[block] * rng.uniform(0.5, 1.0, size) * rng.choice([-1.0, 1.0], size)
         up, down = z0 + FD_STEP * direction, z0 - FD_STEP * direction
         f_up, f_down = evaluate(up), evaluate(down)
-        measured = f_up - f_down
-        predicted = jacobian @ (up - down)
-        allowed = (PROBE_RTOL * (np.abs(jacobian) @ np.abs(up - down) + np.abs(measured))
-                   + PROBE_ROUNDING * eps * np.maximum(np.abs(f_up), np.abs(f_down)))
-        error = np.abs(measured - predicted)
-        bad_rows.update(np.flatnonzero(error > allowed).tolist())
-        relative = error / np.maximum(np.abs(measured), np.abs(predicted)).clip(min=np.finfo(float).tiny)
-        worst = max(worst, float(np.max(np.where(error > allowed, relative, 0.0))))
+        disagree, relative, _ = _compare(jacobian, up - down, f_down, f_up)
+        bad_rows.update(np.flatnonzero(disagree).tolist())
+        worst = max(worst, float(np.max(np.where(disagree, relative, 0.0))))
     if not bad_rows:
         return None
     return [_row_name(evaluate.layout, i) for i in sorted(bad_rows)[:5]], worst
