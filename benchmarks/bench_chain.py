@@ -8,16 +8,29 @@ The components are stacked bottom to top; a base velocity drives the bottom,
 the top acceleration is the output.
 
 For N in (10, 30, 100) the workflow (written as a dict) is validated, each
-of the 2N variants is linearised once from the FMU, and IO-MODA runs in the
-forward and the reverse order on the same linear models. Printed per run:
-the time of validation, linearisation and each engine stage; the numbers of
-candidates, c/o checks, balanced realizations and eigendecompositions; the
-time in the LAPACK-level solvers (Schur form, SLICOT SB03OD Lyapunov solves
-and the SVD of the balanced realization; eigenvalues), and the engine's own
-time against 1.5 x the solver time.
+of the 2N variants is linearised once from the FMU, and IO-MODA runs at each
+epsilon (0.01 and 0.12) in the forward and the reverse order on the same
+linear models. Printed per run: the time of validation, linearisation and
+each engine stage; the numbers of candidates, c/o checks, balanced
+realizations and eigendecompositions; the time in the LAPACK-level solvers
+(Schur form, SLICOT SB03OD Lyapunov solves and the SVD of the balanced
+realization; eigenvalues), and the engine's own time against 1.5 x the
+solver time. The stage times, the assembly time and the counts are of the
+deduction itself; the engine and solver times also include the further
+runs that find the epsilon window (and the assembly those alone need).
 
-Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilon 0.01]
-(about a minute for the three sizes; ``--sizes 10 30`` takes a few seconds).
+Also printed per run, for the old rule that declared a candidate exactly
+redundant when its smallest Hankel singular value was at most 1e-12 of the
+largest: how many distinct checked candidates it flags ("old"), and of
+those the new engine (the PBH test) does not find exactly redundant, how
+many Eq. 9 keeps ("wrong": the old rule would have eliminated them) and how
+many Eq. 9 eliminates anyway ("near", nearly redundant). Then the number of
+window runs and the epsilon window, the interval of epsilon with the same
+ranks.
+
+Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilons 0.01 0.12]
+(1.5-2.5 minutes on two shared cores for the three sizes, N = 100 most of it; ``--sizes 10 30``
+takes about fifteen seconds).
 """
 
 from __future__ import annotations
@@ -26,6 +39,7 @@ import argparse
 import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +78,36 @@ def chain_workflow(size: int, criteria: Criteria, seed: int = 0) -> dict:
             "hold": [f"{names[0]}.a_base", f"{names[-1]}.F_top"]}
 
 
-def bench(size: int, criteria: Criteria, seed: int) -> list[dict]:
+#: The old rule: exactly redundant if sigma_n <= OLD_RULE * sigma_1.
+OLD_RULE = 1e-12
+
+
+def old_rule_counts(result) -> tuple[int, int, int]:
+    """Distinct checked candidates the old rule flags, and of those the PBH
+    test does not find exactly redundant: kept by Eq. 9, eliminated by it."""
+    flagged, kept, near = 0, 0, 0
+    seen = set()
+    for iteration in result.trace:
+        for candidate in iteration.candidates:
+            key = tuple(candidate.ranks.values())
+            sigma = candidate.sigma
+            # Stage 2 may list the last stage-1 candidates again.
+            if key in seen or sigma is None or sigma.size < 2:
+                continue
+            seen.add(key)
+            if not sigma[-1] <= OLD_RULE * sigma[0]:
+                continue
+            flagged += 1
+            if candidate.reason.startswith("uncontrollable or unobservable"):
+                continue
+            if candidate.passed:
+                kept += 1
+            else:
+                near += 1
+    return flagged, kept, near
+
+
+def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> list[dict]:
     start = time.perf_counter()
     spec = load_workflow(chain_workflow(size, criteria, seed), source=f"chain of {size}")
     validating = time.perf_counter() - start
@@ -72,21 +115,26 @@ def bench(size: int, criteria: Criteria, seed: int) -> list[dict]:
     models, linearizations = linearize_components(spec, progress=lambda line: None)
     linearizing = time.perf_counter() - start
     rows = []
-    for order in ("forward", "reverse"):
-        assemble = candidate_assembler(spec, models)
-        with SolverClock() as clock:
-            start = time.perf_counter()
-            result = deduce(spec.component_variants(), assemble, spec.criteria, Options(order=order))
-            total = time.perf_counter() - start
-        c = result.counters
-        engine = total - c.seconds_assembling
-        rows.append(dict(size=size, order=order, rank=result.system_rank, validate=validating,
-                         linearize=linearizing, linearizations=len(linearizations), stage1=c.seconds_stage1,
-                         stage2=c.seconds_stage2, candidates=c.candidates_assembled, checks=c.co_checks,
-                         balanced=c.balanced_realizations, eigen=c.eigendecompositions,
-                         assembly=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
-                         eigenvalues=clock.seconds["eigenvalues"], solver=clock.total, engine=engine,
-                         ranks=result.ranks))
+    for epsilon in epsilons:
+        for order in ("forward", "reverse"):
+            assemble = candidate_assembler(spec, models)
+            with SolverClock() as clock:
+                start = time.perf_counter()
+                result = deduce(spec.component_variants(), assemble, replace(spec.criteria, epsilon=epsilon),
+                                Options(order=order))
+                total = time.perf_counter() - start
+            c = result.counters
+            engine = total - c.seconds_assembling
+            flagged, kept, near = old_rule_counts(result)
+            window = result.epsilon_window.describe() if result.epsilon_window is not None else "-"
+            rows.append(dict(size=size, epsilon=epsilon, order=order, rank=result.system_rank, validate=validating,
+                             linearize=linearizing, linearizations=len(linearizations), stage1=c.seconds_stage1,
+                             stage2=c.seconds_stage2, candidates=c.candidates_assembled, checks=c.co_checks,
+                             balanced=c.balanced_realizations, eigen=c.eigendecompositions,
+                             assembly=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
+                             eigenvalues=clock.seconds["eigenvalues"], solver=clock.total, engine=engine,
+                             ranks=result.ranks, flagged=flagged, kept=kept, near=near,
+                             window_runs=c.window_runs, window=window))
     return rows
 
 
@@ -97,35 +145,44 @@ def main(argv=None):
     # run for a dozen iterations or so before no candidate passes.
     parser.add_argument("--froi", type=float, default=30.0, help="rad/s")
     parser.add_argument("--alpha", type=float, default=0.1)
-    parser.add_argument("--epsilon", type=float, default=0.01)
+    parser.add_argument("--epsilons", type=float, nargs="+", default=[0.01, 0.12])
     parser.add_argument("--seed", type=int, default=0)
     arguments = parser.parse_args(argv)
-    criteria = Criteria(arguments.froi, arguments.alpha, arguments.epsilon)
+    criteria = Criteria(arguments.froi, arguments.alpha, arguments.epsilons[0])
     for fmu in OSCILLATOR:
         library.ensure_fmu(fmu)
     # A cache of its own, so that every linearisation is measured, not recalled.
     os.environ[cache.ENVIRONMENT_VARIABLE] = tempfile.mkdtemp(prefix="fmu-moda-bench-")
     cache.clear_memory()
 
-    print(f"FROI {criteria.froi:g} rad/s, alpha {criteria.alpha:g}, epsilon {criteria.epsilon:g}; times in "
-          "seconds.\nsolver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = engine total - assembly")
-    header = ("N", "order", "rank", "valid.", "linear.", "stage1", "stage2", "cand.", "c/o", "balanced", "eig",
-              "assembly", "lyapunov", "eigvals", "engine", "1.5xsolver", "engine/solver")
-    line = ("{:>4} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
-            "{:>10} {:>13}")
+    epsilons = ", ".join(f"{epsilon:g}" for epsilon in arguments.epsilons)
+    print(f"FROI {criteria.froi:g} rad/s, alpha {criteria.alpha:g}, epsilon {epsilons}; times in seconds.\n"
+          "solver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = engine total - assembly\n"
+          f"old = checked candidates with sigma_n <= {OLD_RULE:g} sigma_1, the old rule's exact redundancy; "
+          "of those not exactly redundant by the PBH test,\nwrong = kept by Eq. 9, near = eliminated by Eq. 9 "
+          "anyway; w.runs = window runs")
+    header = ("N", "epsilon", "order", "rank", "valid.", "linear.", "stage1", "stage2", "cand.", "c/o", "balanced",
+              "eig", "assembly", "lyapunov", "eigvals", "engine", "1.5xsolver", "engine/solver", "old", "wrong",
+              "near", "w.runs", "epsilon window")
+    line = ("{:>4} {:>7} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
+            "{:>10} {:>13} {:>5} {:>5} {:>5} {:>6}  {}")
     print(line.format(*header))
     for size in arguments.sizes:
-        rows = bench(size, criteria, arguments.seed)
+        rows = bench(size, criteria, arguments.epsilons, arguments.seed)
         for row in rows:
-            print(line.format(size, row["order"], row["rank"], f"{row['validate']:.2f}", f"{row['linearize']:.2f}",
-                              f"{row['stage1']:.3f}", f"{row['stage2']:.3f}", row["candidates"], row["checks"],
-                              row["balanced"], row["eigen"], f"{row['assembly']:.3f}", f"{row['lyapunov']:.3f}",
-                              f"{row['eigenvalues']:.3f}", f"{row['engine']:.3f}", f"{1.5 * row['solver']:.3f}",
-                              f"{row['engine'] / row['solver']:.2f}" if row["solver"] else "-"))
+            print(line.format(size, f"{row['epsilon']:g}", row["order"], row["rank"], f"{row['validate']:.2f}",
+                              f"{row['linearize']:.2f}", f"{row['stage1']:.3f}", f"{row['stage2']:.3f}",
+                              row["candidates"], row["checks"], row["balanced"], row["eigen"],
+                              f"{row['assembly']:.3f}", f"{row['lyapunov']:.3f}", f"{row['eigenvalues']:.3f}",
+                              f"{row['engine']:.3f}", f"{1.5 * row['solver']:.3f}",
+                              f"{row['engine'] / row['solver']:.2f}" if row["solver"] else "-",
+                              row["flagged"], row["kept"], row["near"], row["window_runs"], row["window"]))
         print(f"{size:>4} {2 * size} variants linearised as {rows[0]['linearizations']} distinct FMU "
               f"linearisations in {rows[0]['linearize']:.2f} s")
-        if rows[0]["ranks"] != rows[1]["ranks"]:
-            print(f"{size:>4} forward and reverse orders disagree: {rows[0]['ranks']} vs {rows[1]['ranks']}")
+        for forward, reverse in zip(rows[::2], rows[1::2]):
+            if forward["ranks"] != reverse["ranks"]:
+                print(f"{size:>4} epsilon {forward['epsilon']:g}: forward and reverse orders disagree: "
+                      f"{forward['ranks']} vs {reverse['ranks']}")
 
 
 if __name__ == "__main__":

@@ -28,10 +28,10 @@ from typing import Callable
 
 import numpy as np
 
-from . import atomic, figures
+from . import atomic, figures, frequency_response
 from .deduction import Deduction
 from .errors import UserError
-from .report import Gates, build_report, evaluate_gates, summary
+from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
 from .ssp import SspComponent, SspSystem, fmpy_master_support, write_ssp
 
 REPORT_FILE = "deduction.json"
@@ -71,7 +71,7 @@ def ssp_system(deduction: Deduction) -> SspSystem:
     annotation = {"algorithm": spec.algorithm, "ranks": dict(ranks),
                   "system_rank": deduction.result.system_rank,
                   "criteria": {"froi": spec.criteria.froi, "froi_unit": "rad/s",
-                               "alpha": spec.criteria.alpha, "epsilon": spec.criteria.epsilon}}
+                               "alpha": spec.criteria.alpha, "epsilon": deduction.result.criteria.epsilon}}
     return SspSystem.from_interconnection(spec.system, components, spec.interconnection(), annotation)
 
 
@@ -311,6 +311,12 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         figures.progression_figure(deduction.result.to_dict(), list(deduction.result.ranks),
                                    folder / figure_files["progression"],
                                    title=f"{deduction.spec.system}: progression of stage 1", froi=froi)
+        search = deduction.result.epsilon_search
+        if search is not None:
+            figure_files["epsilon"] = "figures/epsilon.png"
+            figures.epsilon_figure(search.to_dict(), deduction.result.criteria.epsilon,
+                                   folder / figure_files["epsilon"],
+                                   title=f"{deduction.spec.system}: the epsilon search")
         figure_files["pole_zero"], figure_files["bode"] = [], []
         for input, output in _pairs(full):
             stem = f"{slug(input)}__{slug(output)}"
@@ -319,10 +325,11 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
             figures.bode_figure(full, deduced, input, output, froi, folder / bode)
             figure_files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
             figure_files["bode"].append({"input": input, "output": output, "file": bode})
-        report_line(f"wrote {1 + 2 * len(_pairs(full))} figures to {outdir / 'figures'}")
+        report_line(f"wrote {1 + (search is not None) + 2 * len(_pairs(full))} figures to {outdir / 'figures'}")
 
-        errors = figures.magnitude_errors(full, deduced, froi)
-        outcomes = evaluate_gates(gates, deduction.result.system_rank, errors)
+        errors = frequency_response.magnitude_errors(full, deduced, froi)
+        outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
+                    + epsilon_search_gate(deduction.result.epsilon_search))
         report = build_report(deduction, errors, files, outcomes)
         atomic.write_text(folder / REPORT_FILE, json.dumps(_strict(report), indent=2, allow_nan=False,
                                                            default=_json))

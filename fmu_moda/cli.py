@@ -113,6 +113,23 @@ def _timeout(seconds: float) -> float:
     return seconds
 
 
+def _epsilon(text: str | None, max_frf_error: float | None) -> float | str | None:
+    """--epsilon as the workflow's criteria.epsilon would be."""
+    if text is None:
+        return None
+    if text == "auto":
+        if max_frf_error is None:
+            raise UserError("--epsilon auto: give the accuracy to meet with --max-frf-error, e.g. 0.05")
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 1:
+        raise UserError(f"--epsilon {text}: give a number in (0, 1], e.g. 0.12, or auto")
+    return value
+
+
 def _info(arguments) -> int:
     from .fmu import info
 
@@ -142,7 +159,9 @@ def _deduce(arguments) -> int:
     check_outdir(outdir, workflow)  # before any FMU runs
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout))
+        deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout),
+                                    epsilon=_epsilon(arguments.epsilon, arguments.max_frf_error),
+                                    max_frf_error=arguments.max_frf_error)
     # The workflow's warnings (inputs held at their operating point) are in
     # the spec; those of the FMUs are said once each.
     said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
@@ -204,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
     deduce.add_argument("-o", "--output", metavar="OUTDIR", help="the bundle folder (default: out/<workflow name>)")
     deduce.add_argument("--max-frf-error", type=float, metavar="X",
                         help="fail (exit 1) if any input-output pair's relative magnitude error over the FROI exceeds X")
+    deduce.add_argument("--epsilon", metavar="X|auto",
+                        help="override the workflow's epsilon; auto searches the epsilon of the lowest system "
+                             "rank meeting --max-frf-error")
     deduce.add_argument("--max-rank", type=int, metavar="N", help="fail (exit 1) if the system rank exceeds N")
     deduce.add_argument("--container", action="store_true", help="also write one FMU of the deduced system")
     deduce.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",

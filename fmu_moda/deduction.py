@@ -12,6 +12,7 @@ to (a candidate whose A is not Hurwitz) surface as
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -20,7 +21,8 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 from .assembly import connect
-from .engine import DeductionResult, deduce
+from .engine import DeductionResult, deduce, search_epsilon
+from .frequency_response import largest_error
 from .fmu import LinearizationStats, identify, isolation, linearize
 from .linear_model import LinearModel
 from .workflow import WorkflowSpec, load_workflow
@@ -180,7 +182,8 @@ def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple
 
 def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
                     progress: Callable[[str], None] | None = None, *,
-                    base: str | os.PathLike | None = None, fmu_timeout: float | None = None) -> Deduction:
+                    base: str | os.PathLike | None = None, fmu_timeout: float | None = None,
+                    epsilon: float | str | None = None, max_frf_error: float | None = None) -> Deduction:
     """Deduce the proper input-output model of a workflow's system.
 
     Parameters
@@ -196,6 +199,11 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     fmu_timeout : float, optional
         Seconds each FMU may take to be linearised (default 300); vendor
         code runs in a child process (:mod:`fmu_moda.fmu.isolation`).
+    epsilon : float or "auto", optional
+        Overrides the workflow's ``criteria.epsilon``.
+    max_frf_error : float, optional
+        Overrides the workflow's ``criteria.max_frf_error`` (the target of
+        ``epsilon: auto``).
 
     Returns
     -------
@@ -210,6 +218,11 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     report = progress or _stderr
     isolation.prestart()  # its start-up overlaps the validation
     spec = workflow if isinstance(workflow, WorkflowSpec) else load_workflow(workflow, base=base, progress=report)
+    if epsilon is not None or max_frf_error is not None:
+        criteria = dataclasses.replace(
+            spec.criteria, epsilon=spec.criteria.epsilon if epsilon is None else epsilon,
+            max_frf_error=spec.criteria.max_frf_error if max_frf_error is None else max_frf_error)
+        spec = dataclasses.replace(spec, criteria=criteria)
 
     start = time.perf_counter()
     component_models, linearizations = linearize_components(spec, report, fmu_timeout)
@@ -218,11 +231,19 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     assemble = candidate_assembler(spec, component_models)
     report(f"deducing with {ALGORITHM_NAMES[spec.algorithm]} ({spec.options.order} order): "
            f"{len(spec.components)} components, FROI {spec.criteria.froi:g} rad/s, "
-           f"alpha {spec.criteria.alpha:g}, epsilon {spec.criteria.epsilon:g}")
+           f"alpha {spec.criteria.alpha:g}, epsilon {spec.criteria.epsilon}")
     start = time.perf_counter()
-    result = deduce(spec.component_variants(), assemble, spec.criteria, spec.options)
-    seconds_deducing = time.perf_counter() - start
     full_model = assemble({c.name: c.max_rank for c in spec.components})
+    if spec.criteria.automatic:
+        report(f"searching epsilon for a frequency-response error of at most {spec.criteria.max_frf_error:g}")
+        result = search_epsilon(spec.component_variants(), assemble, spec.criteria,
+                                lambda model: largest_error(full_model, model, spec.criteria.froi), spec.options)
+        search = result.epsilon_search
+        report(f"searched {len(search.rows)} intervals of epsilon: " + (
+            f"epsilon {result.criteria.epsilon:.4g} meets it" if search.met else "none meets it"))
+    else:
+        result = deduce(spec.component_variants(), assemble, spec.criteria, spec.options)
+    seconds_deducing = time.perf_counter() - start
     counters = result.counters
     report(f"deduced ranks {' '.join(f'{name}={rank}' for name, rank in result.ranks.items())} "
            f"(system rank {result.system_rank}, {len(result.model.states)} states) from "

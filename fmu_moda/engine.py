@@ -25,14 +25,15 @@ reading; the defaults are the readings that reproduce the paper's example.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, COCheck, NotHurwitz,
-                              check_controllability_observability, require_hurwitz)
+from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, UNSTABLE_MARGIN, UNSTABLE_TREATMENTS, COCheck,
+                              check_controllability_observability, ratio_errors, require_hurwitz,
+                              separation_floor, spectrum)
 from .errors import UserError
 from .linear_model import LinearModel
 
@@ -59,23 +60,40 @@ class Criteria:
         Frequency range of interest, rad/s (Eq. 11).
     alpha : float
         Convergence tolerance of the critical system eigenvalues (Eq. 15).
-    epsilon : float
+    epsilon : float or "auto"
         Separation tolerance of the c/o check: a candidate is eliminated if
-        any σ_k/σ_(k+1) > 1/ε (Eq. 9).
+        any σ_k/σ_(k+1) > 1/ε (Eq. 9). ``"auto"``: the ε of the simplest
+        model that meets ``max_frf_error`` (:func:`search_epsilon`).
+    max_frf_error : float, optional
+        With ``epsilon="auto"``, the accuracy target: the largest relative
+        magnitude error of the frequency response over the FROI.
     """
 
     froi: float
     alpha: float
-    epsilon: float
+    epsilon: float | str
+    max_frf_error: float | None = None
 
     def __post_init__(self):
-        for name in ("froi", "alpha", "epsilon"):
+        for name in ("froi", "alpha") + (() if self.automatic else ("epsilon",)):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise UserError(f"criteria: {name} = {value!r} must be a positive number")
-        if self.epsilon > 1:
+        if not self.automatic and self.epsilon > 1:
             raise UserError(f"criteria: epsilon = {self.epsilon!r} must be at most 1 (Eq. 9 compares "
                             "sigma ratios, which are at least 1, with 1/epsilon)")
+        target = self.max_frf_error
+        if target is not None and (not isinstance(target, (int, float)) or not target >= 0 or target == np.inf):
+            raise UserError(f"criteria: max_frf_error = {target!r} must be a relative error of at least 0, "
+                            "e.g. 0.05")
+        if self.automatic and target is None:
+            raise UserError("criteria: epsilon = auto needs max_frf_error, the accuracy to meet, e.g. "
+                            "max_frf_error: 0.05")
+
+    @property
+    def automatic(self) -> bool:
+        """True if ε is to be searched (``epsilon="auto"``)."""
+        return isinstance(self.epsilon, str) and self.epsilon == "auto"
 
 
 @dataclass(frozen=True)
@@ -101,10 +119,18 @@ class Options:
         Reading 3: how exactly redundant (completely uncontrollable or
         unobservable) candidates are found; see
         :func:`~fmu_moda.controllability.check_controllability_observability`.
-    redundancy_rtol : float
-        Hankel singular values below this fraction of the largest are zero.
     zero_atol : float
-        Columns of B and rows of C of at most this norm are zero.
+        Columns of B and rows of C of at most this norm are zero (besides
+        those at round-off level, which always are).
+    unstable : {"refuse", "separate"}
+        Beyond the paper: ``"refuse"`` a candidate with a rigid-body,
+        undamped or unstable mode (Eq. 1 needs stable candidates), or
+        ``"separate"`` those modes from the stable part, keep them, and
+        apply Eq. 9 to the stable part.
+    unstable_margin : float
+        With ``"separate"``: modes whose real part is above
+        -unstable_margin × FROI (or not clearly below their own rounding
+        error) are separated.
     keep_crossing_candidate : bool
         Reading 4: the stage 1 candidate whose ρ crosses the FROI still
         becomes the baseline and brings the eigenvalue pair just outside the
@@ -127,8 +153,9 @@ class Options:
     sigma: str = "hankel"
     normalise: bool = True
     redundancy: str = "basis_free"
-    redundancy_rtol: float = 1e-12
     zero_atol: float = 0.0
+    unstable: str = "refuse"
+    unstable_margin: float = UNSTABLE_MARGIN
     keep_crossing_candidate: bool = True
     cse_change: str = "relative"
     cse_matching: str = "assignment"
@@ -137,9 +164,17 @@ class Options:
 
     def __post_init__(self):
         for name, allowed in (("order", ORDERS), ("sigma", SIGMA_READINGS), ("redundancy", REDUNDANCY_TESTS),
-                              ("cse_change", CSE_CHANGES), ("cse_matching", CSE_MATCHINGS)):
+                              ("cse_change", CSE_CHANGES), ("cse_matching", CSE_MATCHINGS),
+                              ("unstable", UNSTABLE_TREATMENTS)):
             if getattr(self, name) not in allowed:
                 raise UserError(f"options: {name} = {getattr(self, name)!r} must be one of {', '.join(allowed)}")
+        for name in ("zero_atol", "unstable_margin"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+                raise UserError(f"options: {name} = {value!r} must be a number of at least 0")
+        if self.unstable == "separate" and self.redundancy == "gramian_rank":
+            raise UserError("options: redundancy = 'gramian_rank' needs unstable = 'refuse'; the gramians of "
+                            "rigid-body or undamped modes do not exist")
 
 
 def _complex_list(values) -> list:
@@ -166,6 +201,9 @@ class CandidateTrace:
         Outcome of the c/o check; None if not checked.
     reason : str
         Why it passed, was eliminated, or was not checked.
+    breakpoint : float or None
+        The ε at which the c/o verdict changes (1 / largest ratio); None if
+        not checked or if ε cannot change it (exact redundancy).
     rho : float or None
         Spectral radius (Eq. 10); None if not computed.
     eigenvalues : ndarray or None
@@ -182,6 +220,7 @@ class CandidateTrace:
     ratios: np.ndarray | None = None
     passed: bool | None = None
     reason: str = "not checked"
+    breakpoint: float | None = None
     rho: float | None = None
     eigenvalues: np.ndarray | None = None
     delta_cse: float | None = None
@@ -191,7 +230,7 @@ class CandidateTrace:
         return {"component": self.component, "ranks": dict(self.ranks),
                 "sigma": None if self.sigma is None else _floats(self.sigma),
                 "ratios": None if self.ratios is None else _floats(self.ratios),
-                "passed": self.passed, "reason": self.reason, "rho": self.rho,
+                "passed": self.passed, "reason": self.reason, "breakpoint": self.breakpoint, "rho": self.rho,
                 "eigenvalues": None if self.eigenvalues is None else _complex_list(self.eigenvalues),
                 "delta_cse": self.delta_cse, "chosen": self.chosen}
 
@@ -248,6 +287,11 @@ class Counters:
         without it.
     eigendecompositions : int
         Eigenvalue computations for ρ and ΔCSE.
+    window_runs : int
+        Further runs of both stages, to find the ε window or search ε;
+        the counts above are of the deduction itself.
+    seconds_windows : float
+        Their time, candidates they alone needed included.
     """
 
     candidates_assembled: int = 0
@@ -259,9 +303,122 @@ class Counters:
     seconds_eigenvalues: float = 0.0
     seconds_stage1: float = 0.0
     seconds_stage2: float = 0.0
+    window_runs: int = 0
+    seconds_windows: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One end of a :class:`Window`: the value at which the ranks change, and why.
+
+    Attributes
+    ----------
+    value : float
+        The breakpoint.
+    candidate : str
+        The candidate whose verdict changes there, by its ranks.
+    deciding : float
+        What decides it: the candidate's largest σ ratio (ε = 1/ratio), or
+        its ΔCSE (α).
+    error : float or None
+        An estimate of the rounding error of ``deciding`` (ε only).
+    """
+
+    value: float
+    candidate: str
+    deciding: float
+    error: float | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Window:
+    """The interval (low, high] of one tolerance over which the deduced
+    ranks stay the same, the others fixed.
+
+    Attributes
+    ----------
+    name : {"epsilon", "alpha"}
+    value : float
+        The tolerance as run.
+    low, high : Bound or None
+        None where the interval is open to 0 (low) or to the largest value
+        the tolerance may take (high: 1 for ε, infinity for α).
+    warnings : tuple of str
+        Where the result is fragile: the value within 5 % of a bound, or a
+        bound's deciding ratio within its estimated rounding error of 1/ε.
+    """
+
+    name: str
+    value: float
+    low: Bound | None
+    high: Bound | None
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """(low, high) as numbers: 0 and the largest allowed value where open."""
+        return (self.low.value if self.low else 0.0,
+                self.high.value if self.high else (1.0 if self.name == "epsilon" else np.inf))
+
+    def describe(self) -> str:
+        """One line, e.g. ``epsilon 0.12 in (0.1001, 0.1238]``, four digits."""
+        low, high = self.interval
+        return f"{self.name} {self.value:g} in ({low:.4g}, {high:.4g}]"
+
+    def to_dict(self) -> dict:
+        low, high = self.interval
+        return {"name": self.name, "value": self.value, "interval": [low, high if np.isfinite(high) else "inf"],
+                "low": self.low.to_dict() if self.low else None,
+                "high": self.high.to_dict() if self.high else None, "warnings": list(self.warnings)}
+
+
+@dataclass(frozen=True)
+class EpsilonRow:
+    """One row of the ε search: an interval of ε and the model it gives."""
+
+    low: float
+    high: float
+    ranks: dict
+    system_rank: int
+    frf_error: float
+
+    def to_dict(self) -> dict:
+        return {"epsilon": [self.low, self.high], "ranks": dict(self.ranks), "system_rank": self.system_rank,
+                "frf_error": self.frf_error if np.isfinite(self.frf_error) else "inf"}
+
+
+@dataclass(frozen=True)
+class EpsilonSearch:
+    """What ``epsilon: auto`` searched (:func:`search_epsilon`).
+
+    Attributes
+    ----------
+    target : float
+        The accuracy asked for, ``max_frf_error``.
+    rows : tuple of EpsilonRow
+        Every interval of ε in (0, 1] with the same ranks, largest ε first.
+    chosen : int or None
+        Index of the row chosen: the lowest system rank meeting the target,
+        ties to the larger ε; None if no row meets it.
+    """
+
+    target: float
+    rows: tuple[EpsilonRow, ...]
+    chosen: int | None
+
+    @property
+    def met(self) -> bool:
+        return self.chosen is not None
+
+    def to_dict(self) -> dict:
+        return {"target": self.target, "met": self.met, "chosen": self.chosen,
+                "rows": [row.to_dict() for row in self.rows]}
 
 
 @dataclass
@@ -282,7 +439,13 @@ class DeductionResult:
         Every iteration of both stages.
     counters : Counters
     criteria : Criteria
+        As run: with ``epsilon="auto"``, the ε chosen.
     options : Options
+    epsilon_window, alpha_window : Window or None
+        The intervals of ε (α fixed) and of α (ε fixed) over which the same
+        ranks result.
+    epsilon_search : EpsilonSearch or None
+        With ``epsilon="auto"``: the table searched.
     """
 
     ranks: dict
@@ -293,6 +456,9 @@ class DeductionResult:
     counters: Counters
     criteria: Criteria
     options: Options
+    epsilon_window: Window | None = None
+    alpha_window: Window | None = None
+    epsilon_search: EpsilonSearch | None = None
 
     @property
     def system_rank(self) -> int:
@@ -306,6 +472,9 @@ class DeductionResult:
                 "critical_eigenvalues": _complex_list(self.critical_eigenvalues),
                 "model": self.model.to_dict(),
                 "criteria": asdict(self.criteria), "options": asdict(self.options),
+                "epsilon_window": self.epsilon_window.to_dict() if self.epsilon_window else None,
+                "alpha_window": self.alpha_window.to_dict() if self.alpha_window else None,
+                "epsilon_search": self.epsilon_search.to_dict() if self.epsilon_search else None,
                 "counters": self.counters.to_dict(),
                 "trace": [iteration.to_dict() for iteration in self.trace]}
 
@@ -332,7 +501,7 @@ def critical_eigenvalues(eigenvalues: np.ndarray, froi: float) -> np.ndarray:
 
 
 def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relative",
-               matching: str = "assignment") -> tuple[float, np.ndarray]:
+               matching: str = "assignment", floor: float = 0.0) -> tuple[float, np.ndarray]:
     """ΔCSE of a candidate (Eq. 13-14) and the eigenvalues matched to the CSEs.
 
     Parameters
@@ -346,6 +515,9 @@ def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relativ
     matching : {"assignment", "nearest"}
         One-to-one optimal assignment minimising the total change, or each
         CSE to its nearest eigenvalue.
+    floor : float, optional
+        The smallest |CSE| a relative change divides by, rad/s: rigid-body
+        modes sit at 0 give or take rounding, which must not count as a change.
 
     Returns
     -------
@@ -360,7 +532,8 @@ def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relativ
         return 0.0, cses
     cost = np.abs(eigenvalues[None, :] - cses[:, None])
     if change == "relative":
-        cost = cost / np.abs(cses)[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cost = np.nan_to_num(cost / np.maximum(np.abs(cses), floor)[:, None], nan=0.0)
     if matching == "assignment":
         rows, columns = linear_sum_assignment(cost)
         order = np.argsort(rows)
@@ -371,13 +544,19 @@ def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relativ
 
 
 class _Candidates:
-    """Memoised candidate models, eigenvalues and c/o checks, with counters."""
+    """Memoised candidate models, spectra and c/o checks, with counters.
 
-    def __init__(self, assemble, criteria: Criteria, options: Options, counters: Counters):
+    The c/o checks are kept without their ε, so that runs at other values
+    of ε or α (the windows, the ε search) reuse every model and balanced
+    realization already computed.
+    """
+
+    def __init__(self, assemble, froi: float, options: Options, counters: Counters):
         self.assemble = assemble
-        self.criteria, self.options, self.counters = criteria, options, counters
+        self.froi, self.options, self.counters = froi, options, counters
         self.models: dict[tuple, LinearModel] = {}
-        self.spectra: dict[tuple, np.ndarray] = {}
+        self.spectra: dict[tuple, object] = {}
+        self.checks: dict[tuple, COCheck] = {}
 
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
@@ -394,47 +573,54 @@ class _Candidates:
             self.models[key] = model
         return self.models[key]
 
-    def eigenvalues(self, ranks: Mapping[str, int]) -> np.ndarray:
+    def spectrum(self, ranks: Mapping[str, int]):
         key = tuple(ranks.values())
         if key not in self.spectra:
             A = self.model(ranks).A
             start = time.perf_counter()
-            values = np.linalg.eigvals(A) if A.size else np.zeros(0, dtype=complex)
+            values = spectrum(A)
             self.counters.seconds_eigenvalues += time.perf_counter() - start
             self.counters.eigendecompositions += 1
-            try:
-                require_hurwitz(values)  # Eq. 1: A must be Hurwitz
-            except NotHurwitz as error:
-                raise NotHurwitz(self.label(ranks), error.eigenvalues) from None
+            if self.options.unstable == "refuse":
+                require_hurwitz(values, self.label(ranks))  # Eq. 1: A must be Hurwitz
             self.spectra[key] = values
         return self.spectra[key]
 
-    def check(self, candidate: CandidateTrace) -> bool:
+    def check(self, candidate: CandidateTrace, epsilon: float) -> bool:
         """Run the c/o check (Eq. 3-9) on a candidate and record it."""
-        model = self.model(candidate.ranks)
-        options = self.options
-        start = time.perf_counter()
-        try:
-            outcome: COCheck = check_controllability_observability(
-                model, self.criteria.epsilon, sigma=options.sigma, normalise=options.normalise,
-                redundancy=options.redundancy, redundancy_rtol=options.redundancy_rtol,
-                zero_atol=options.zero_atol)
-        except NotHurwitz as error:  # name the candidate only when needed
-            raise NotHurwitz(self.label(candidate.ranks), error.eigenvalues) from None
-        self.counters.co_checks += 1
-        if outcome.balanced:
-            self.counters.seconds_balancing += time.perf_counter() - start
-            self.counters.balanced_realizations += 1
+        key = tuple(candidate.ranks.values())
+        if key not in self.checks:
+            model, options = self.model(candidate.ranks), self.options
+            values = self.spectrum(candidate.ranks)
+            start = time.perf_counter()
+            outcome = check_controllability_observability(
+                model, epsilon, sigma=options.sigma, normalise=options.normalise, redundancy=options.redundancy,
+                zero_atol=options.zero_atol, unstable=options.unstable, unstable_margin=options.unstable_margin,
+                froi=self.froi, label=self.label(candidate.ranks), values=values)
+            self.counters.co_checks += 1
+            if outcome.balanced:
+                self.counters.seconds_balancing += time.perf_counter() - start
+                self.counters.balanced_realizations += 1
+            self.checks[key] = outcome
+        outcome = self.checks[key].at(epsilon)
         candidate.sigma, candidate.ratios = outcome.sigma, outcome.ratios
         candidate.passed, candidate.reason = outcome.passed, outcome.reason
+        candidate.breakpoint = outcome.breakpoint
         return outcome.passed
 
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
-        values = self.eigenvalues(candidate.ranks)
+        values = self.spectrum(candidate.ranks).eigenvalues
         candidate.eigenvalues = values
         candidate.rho = float(np.abs(values).max()) if values.size else 0.0
         return candidate.rho
+
+    def ratio_error(self, ranks: Mapping[str, int]) -> float:
+        """Estimated rounding error of a checked candidate's largest σ ratio."""
+        options, check = self.options, self.checks[tuple(ranks.values())]
+        errors = ratio_errors(self.model(ranks), sigma=options.sigma, normalise=options.normalise,
+                              unstable=options.unstable, unstable_margin=options.unstable_margin, froi=self.froi)
+        return float(errors[int(np.argmax(check.ratios))])
 
 
 def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) -> list[CandidateTrace]:
@@ -448,7 +634,7 @@ def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) 
     return grown
 
 
-def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates) -> CandidateTrace | None:
+def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates, epsilon: float) -> CandidateTrace | None:
     """Steps 4-8 of stage 1: the c/o check and the smallest spectral radius."""
     options = engine.options
     if not options.co_check:  # Extended MODA
@@ -457,7 +643,7 @@ def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates) -> Can
             engine.spectral_radius(candidate)
         return min(candidates, key=lambda c: c.rho)
     if options.order == "forward":
-        passing = [candidate for candidate in candidates if engine.check(candidate)]
+        passing = [candidate for candidate in candidates if engine.check(candidate, epsilon)]
         for candidate in passing:
             engine.spectral_radius(candidate)
         return min(passing, key=lambda c: c.rho) if passing else None
@@ -465,7 +651,7 @@ def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates) -> Can
     for candidate in candidates:
         engine.spectral_radius(candidate)
     for candidate in sorted(candidates, key=lambda c: c.rho):
-        if engine.check(candidate):
+        if engine.check(candidate, epsilon):
             return candidate
     return None
 
@@ -483,38 +669,18 @@ def _validate(components: Sequence[ComponentVariants]) -> None:
                             "integer of at least 0")
 
 
-def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[str, int]], LinearModel],
-           criteria: Criteria, options: Options = Options()) -> DeductionResult:
-    """Deduce the proper input-output model (IO-MODA, or Extended MODA).
+@dataclass
+class _Run:
+    ranks: dict
+    stage1_ranks: dict
+    trace: list
+    cses: np.ndarray
 
-    Parameters
-    ----------
-    components : sequence of ComponentVariants
-        The components, in the order their ranks are reported and candidates
-        are tried (ties in ρ or ΔCSE go to the earlier component).
-    assemble : callable
-        ``assemble(ranks) -> LinearModel``: the candidate system whose
-        component ``name`` uses its variant of rank ``ranks[name]``. Called
-        once per distinct candidate; it may be expensive.
-    criteria : Criteria
-        FROI, α and ε.
-    options : Options, optional
-        Readings of the paper and the check order.
 
-    Returns
-    -------
-    DeductionResult
-
-    Raises
-    ------
-    NotHurwitz
-        If a candidate's A is not Hurwitz (Eq. 1): the method does not apply.
-    UserError
-        For invalid components or criteria.
-    """
-    _validate(components)
-    counters = Counters()
-    engine = _Candidates(assemble, criteria, options, counters)
+def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria) -> _Run:
+    """Both stages at one (ε, α)."""
+    options, counters = engine.options, engine.counters
+    epsilon = criteria.epsilon
     trace: list[IterationTrace] = []
     baseline = {component.name: 0 for component in components}
     baseline_eigenvalues = np.zeros(0, dtype=complex)
@@ -529,7 +695,7 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
         if not iteration.candidates:
             iteration.outcome = "every component is at its maximum rank: stage 1 ends"
             break
-        selected = _stage1_select(iteration.candidates, engine)
+        selected = _stage1_select(iteration.candidates, engine, epsilon)
         if selected is None:  # Eq. 12
             iteration.outcome = "no candidate passes the c/o check: stage 1 ends"
             break
@@ -546,10 +712,11 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
             break
         iteration.outcome = f"selected {selected.component}: rho {selected.rho:.6g} <= FROI {criteria.froi:g}"
     stage1_ranks = dict(baseline)
-    counters.seconds_stage1 = time.perf_counter() - start
+    counters.seconds_stage1 += time.perf_counter() - start
 
     # Stage 2: converge the critical system eigenvalues (Section 3.2.2).
     start = time.perf_counter()
+    floor = separation_floor(criteria.froi, options.unstable_margin) if options.unstable == "separate" else 0.0
     cses = critical_eigenvalues(baseline_eigenvalues, criteria.froi)
     i = 0
     while True:
@@ -558,7 +725,7 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
         trace.append(iteration)
         candidates = iteration.candidates
         if options.stage2_co_check and options.co_check:
-            candidates = [candidate for candidate in candidates if engine.check(candidate)]
+            candidates = [candidate for candidate in candidates if engine.check(candidate, epsilon)]
         if not candidates:
             iteration.outcome = ("every component is at its maximum rank" if not iteration.candidates
                                  else "no candidate passes the c/o check") + ": the algorithm ends"
@@ -567,7 +734,7 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
         for candidate in candidates:
             engine.spectral_radius(candidate)
             candidate.delta_cse, matched[candidate.component] = cse_change(
-                cses, candidate.eigenvalues, options.cse_change, options.cse_matching)  # Eq. 13-14
+                cses, candidate.eigenvalues, options.cse_change, options.cse_matching, floor)  # Eq. 13-14
         best = max(candidates, key=lambda c: c.delta_cse)  # first of equal changes
         if best.delta_cse < criteria.alpha:  # Eq. 15
             iteration.outcome = (f"converged: largest change of the CSEs {best.delta_cse:.4g} < alpha "
@@ -579,8 +746,212 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
             cses = matched[best.component]
         iteration.outcome = (f"selected {best.component}: it changes the CSEs by {best.delta_cse:.4g} >= alpha "
                              f"{criteria.alpha:g}")
-    counters.seconds_stage2 = time.perf_counter() - start
+    counters.seconds_stage2 += time.perf_counter() - start
+    return _Run(dict(baseline), stage1_ranks, trace, cses)
 
-    return DeductionResult(ranks=dict(baseline), model=engine.model(baseline), critical_eigenvalues=cses,
-                           stage1_ranks=stage1_ranks, trace=trace, counters=counters,
-                           criteria=criteria, options=options)
+
+def _epsilon_path(run: _Run, engine: _Candidates) -> tuple[Bound | None, Bound | None]:
+    """The interval of ε over which every c/o verdict of a run, and so its
+    path, stays the same: a candidate passes for ε ≤ its breakpoint
+    1/ratio (Eq. 9) and fails above it."""
+    low = high = None
+    for iteration in run.trace:
+        for candidate in iteration.candidates:
+            if candidate.breakpoint is None:
+                continue
+            bound = Bound(candidate.breakpoint, engine.label(candidate.ranks), 1.0 / candidate.breakpoint)
+            if candidate.passed and (high is None or bound.value < high.value):
+                high = bound
+            elif not candidate.passed and (low is None or bound.value > low.value):
+                low = bound
+    return low, high
+
+
+#: A run just past a breakpoint steps this far, relatively, beyond it.
+_STEP = 1e-9
+
+
+def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _Run) -> Window:
+    """The interval of ε with the ranks of ``run``: its path interval,
+    widened by running again just past each end while the ranks stay."""
+    low, high = _epsilon_path(run, engine)
+    edge = high
+    while edge is not None and edge.value < 1.0:  # upwards
+        beyond = _run(components, engine, replace(criteria, epsilon=min(edge.value * (1 + _STEP), 1.0)))
+        engine.counters.window_runs += 1
+        if beyond.ranks != run.ranks:
+            break
+        edge = _epsilon_path(beyond, engine)[1]
+    high = edge
+    edge = low
+    while edge is not None:  # downwards
+        beyond = _run(components, engine, replace(criteria, epsilon=edge.value * (1 - _STEP)))
+        engine.counters.window_runs += 1
+        if beyond.ranks != run.ranks:
+            break
+        edge = _epsilon_path(beyond, engine)[0]
+    low = edge
+    return _with_errors(Window("epsilon", criteria.epsilon, low, high), engine)
+
+
+def _with_errors(window: Window, engine: _Candidates) -> Window:
+    """The window's bounds with the estimated errors of their ratios, and its warnings."""
+    bounds, warnings = [], []
+    for bound in (window.low, window.high):
+        if bound is None:
+            bounds.append(None)
+            continue
+        ranks = dict(item.split("=") for item in bound.candidate.removeprefix("candidate with ranks ").split(", "))
+        error = engine.ratio_error({name: int(rank) for name, rank in ranks.items()})
+        bound = replace(bound, error=error)
+        bounds.append(bound)
+        if abs(window.value - bound.value) <= 0.05 * window.value:
+            warnings.append(f"epsilon {window.value:g} is within 5 % of the breakpoint {bound.value:.4g} of the "
+                            f"{bound.candidate}: a slightly different epsilon changes the ranks")
+        if abs(bound.deciding - 1.0 / window.value) <= error:
+            warnings.append(f"the largest sigma ratio {bound.deciding:.6g} of the {bound.candidate} is within its "
+                            f"estimated rounding error {error:.2g} of 1/epsilon: its verdict is uncertain")
+    return replace(window, low=bounds[0], high=bounds[1], warnings=tuple(warnings))
+
+
+def _alpha_window(run: _Run, engine: _Candidates, alpha: float) -> Window:
+    """The interval of α with the ranks of ``run``.
+
+    Stage 1 does not depend on α. In stage 2, α above the smallest ΔCSE
+    that was chosen stops earlier, and α at or below the ΔCSE that
+    converged goes on: either way a rank differs, as ranks only rise. So
+    the path interval is the window; no second run is needed.
+    """
+    low = high = None
+    for iteration in run.trace:
+        if iteration.stage != 2 or not iteration.candidates or iteration.candidates[0].delta_cse is None:
+            continue
+        best = max((c for c in iteration.candidates if c.delta_cse is not None), key=lambda c: c.delta_cse)
+        bound = Bound(best.delta_cse, engine.label(best.ranks), best.delta_cse)
+        if iteration.chosen is not None and (high is None or bound.value < high.value):
+            high = bound
+        elif iteration.chosen is None:
+            low = bound
+    warnings = tuple(f"alpha {alpha:g} is within 5 % of the breakpoint {bound.value:.4g} (the change of the "
+                     f"CSEs by the {bound.candidate}): a slightly different alpha changes the ranks"
+                     for bound in (low, high) if bound is not None and abs(alpha - bound.value) <= 0.05 * alpha)
+    return Window("alpha", alpha, low, high, warnings)
+
+
+def _result(run: _Run, engine: _Candidates, criteria: Criteria, components, **extra) -> DeductionResult:
+    """The result of ``run``, with its windows; the counters are the run's
+    own work (``engine.counters`` must hold only that when called)."""
+    options = engine.options
+    counters = replace(engine.counters)
+    start = time.perf_counter()
+    epsilon_window = (_epsilon_window(components, engine, criteria, run) if options.co_check else None)
+    counters.window_runs = engine.counters.window_runs
+    counters.seconds_windows = time.perf_counter() - start
+    return DeductionResult(ranks=dict(run.ranks), model=engine.model(run.ranks), critical_eigenvalues=run.cses,
+                           stage1_ranks=run.stage1_ranks, trace=run.trace, counters=counters,
+                           criteria=criteria, options=options, epsilon_window=epsilon_window,
+                           alpha_window=_alpha_window(run, engine, criteria.alpha), **extra)
+
+
+def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[str, int]], LinearModel],
+           criteria: Criteria, options: Options = Options()) -> DeductionResult:
+    """Deduce the proper input-output model (IO-MODA, or Extended MODA).
+
+    Parameters
+    ----------
+    components : sequence of ComponentVariants
+        The components, in the order their ranks are reported and candidates
+        are tried (ties in ρ or ΔCSE go to the earlier component).
+    assemble : callable
+        ``assemble(ranks) -> LinearModel``: the candidate system whose
+        component ``name`` uses its variant of rank ``ranks[name]``. Called
+        once per distinct candidate; it may be expensive.
+    criteria : Criteria
+        FROI, α and ε (a number; for ``"auto"`` see :func:`search_epsilon`).
+    options : Options, optional
+        Readings of the paper and the check order.
+
+    Returns
+    -------
+    DeductionResult
+        With the windows of ε and α over which the same ranks result.
+
+    Raises
+    ------
+    NotHurwitz
+        If a candidate's A is not Hurwitz (Eq. 1) and ``options.unstable``
+        is ``"refuse"``: the method does not apply.
+    UserError
+        For invalid components or criteria.
+    """
+    _validate(components)
+    if criteria.automatic:
+        raise UserError("criteria: epsilon = auto is searched by search_epsilon, which needs the frequency-"
+                        "response error of each model; deduce takes a number")
+    engine = _Candidates(assemble, criteria.froi, options, Counters())
+    return _result(_run(components, engine, criteria), engine, criteria, components)
+
+
+def search_epsilon(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[str, int]], LinearModel],
+                   criteria: Criteria, frf_error: Callable[[LinearModel], float],
+                   options: Options = Options()) -> DeductionResult:
+    """Deduce with ε chosen for an accuracy target (``epsilon: auto``).
+
+    Every interval of ε in (0, 1] over which the deduced ranks stay the
+    same is found exactly, from the breakpoints of the c/o verdicts, by
+    running the engine once per interval, from ε = 1 down. The lowest
+    system rank whose frequency-response error meets
+    ``criteria.max_frf_error`` is chosen, ties going to the larger ε, and
+    the deduction is run at the geometric middle of its interval.
+
+    Parameters
+    ----------
+    components, assemble, options
+        As for :func:`deduce`.
+    criteria : Criteria
+        FROI, α, and the target ``max_frf_error``; ε is ignored.
+    frf_error : callable
+        ``frf_error(model) -> float``: the largest relative magnitude error
+        of a deduced model over the FROI.
+
+    Returns
+    -------
+    DeductionResult
+        With ``epsilon_search``. If no interval meets the target, the one
+        of smallest error is returned and ``epsilon_search.met`` is False.
+    """
+    _validate(components)
+    if criteria.max_frf_error is None:
+        raise UserError("criteria: the epsilon search needs max_frf_error, the accuracy to meet")
+    if not options.co_check:
+        raise UserError("criteria: epsilon = auto needs the c/o check; Extended MODA does not use epsilon")
+    engine = _Candidates(assemble, criteria.froi, options, Counters())
+    segments, top, epsilon = [], 1.0, 1.0
+    while True:
+        run = _run(components, engine, replace(criteria, epsilon=epsilon))
+        engine.counters.window_runs += 1
+        low, _ = _epsilon_path(run, engine)
+        bottom = low.value if low else 0.0
+        if segments and segments[-1][2] == run.ranks:
+            segments[-1][0] = bottom
+        else:
+            segments.append([bottom, top, run.ranks])
+        if low is None:
+            break
+        top, epsilon = bottom, bottom * (1 - _STEP)
+    errors: dict[tuple, float] = {}
+    rows = []
+    for bottom, top, ranks in segments:
+        key = tuple(ranks.values())
+        if key not in errors:
+            errors[key] = float(frf_error(engine.model(ranks)))
+        rows.append(EpsilonRow(bottom, top, dict(ranks), sum(ranks.values()), errors[key]))
+    meeting = [k for k, row in enumerate(rows) if row.frf_error <= criteria.max_frf_error]
+    chosen = min(meeting, key=lambda k: (rows[k].system_rank, k)) if meeting else None
+    shown = chosen if chosen is not None else min(range(len(rows)), key=lambda k: (rows[k].frf_error, k))
+    row = rows[shown]
+    epsilon = float(np.sqrt(row.low * row.high)) if row.low > 0 else row.high / 2
+    run_criteria = replace(criteria, epsilon=epsilon)
+    run = _run(components, engine, run_criteria)
+    return _result(run, engine, run_criteria, components,
+                   epsilon_search=EpsilonSearch(criteria.max_frf_error, tuple(rows), chosen))

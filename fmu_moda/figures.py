@@ -2,12 +2,15 @@
 
 - :func:`progression_figure`: stage 1 of IO-MODA iteration by iteration
   (the paper's Figs. 3, 6 and 9);
+- :func:`epsilon_figure`: the system rank and the frequency-response error
+  over every interval of ε searched by ``epsilon: auto``;
 - :func:`pole_zero_figure`: poles and zeros of the full and the deduced
   model for one input-output pair (Figs. 4 and 7);
 - :func:`bode_figure`: their magnitude responses over the frequency range of
   interest (FROI) and a decade beyond (Figs. 5 and 8);
-- :func:`magnitude_errors`: for every input-output pair, the largest relative
-  magnitude error of the deduced model over the FROI.
+
+The magnitude errors the Bode figures show are those of
+:mod:`fmu_moda.frequency_response`.
 
 Figures are drawn with matplotlib's Agg canvas (no display, no pyplot state)
 and written atomically; their pixel size is ``size`` times ``dpi``.
@@ -26,14 +29,11 @@ from matplotlib.patches import Circle
 
 from . import atomic
 from .errors import UserError
+from .frequency_response import check_pair, pair_error, relative_error, response, response_frequencies, siso
 from .linear_model import LinearModel
 
 #: Resolution of every figure, dots per inch.
 DPI = 150
-#: Number of frequencies of the grid of :func:`magnitude_errors` and :func:`bode_figure`.
-FREQUENCY_POINTS = 500
-#: The magnitude errors are taken from FROI / 10**ERROR_DECADES up to the FROI.
-ERROR_DECADES = 3
 
 _FULL, _DEDUCED = "#222222", "#e66100"          # black and orange: apart in colour and in grey
 _ELIMINATED, _SELECTED, _KEPT = "#c0392b", "#1a9850", "#555555"
@@ -234,165 +234,85 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     subtitle = f"Stage 1 of {method}" + (f", FROI {froi:g} rad/s" if froi is not None else "")
     stage2 = _stage2_summary(trace, components)
     subtitle += f"; {stage2}" if stage2 else ""
+    windows = [_window_text(trace.get(key)) for key in ("epsilon_window", "alpha_window")
+               if isinstance(trace, Mapping) and trace.get(key)]
+    subtitle += "\nthe same ranks for " + " and ".join(windows) if windows else ""
+    figure.suptitle(f"{title}\n{subtitle}" if title else subtitle, fontsize=10.5)
+    return _save(figure, path, dpi)
+
+
+def _window_text(window: Mapping) -> str:
+    low, high = window["interval"]
+    symbol = {"epsilon": "ε", "alpha": "α"}[window["name"]]
+    return f"{symbol} in ({low:.4g}, " + ("∞)" if high == "inf" else f"{high:.4g}]")
+
+
+def epsilon_figure(search: Mapping, epsilon: float, path: str | Path, title: str = "",
+                   size: tuple[float, float] = (8.0, 4.8), dpi: int = DPI) -> Path:
+    """Draw what ``epsilon: auto`` searched: over every interval of ε, the
+    system rank deduced (top) and its frequency-response error (bottom),
+    the target marked and the chosen interval shaded.
+
+    Parameters
+    ----------
+    search : dict
+        ``EpsilonSearch.to_dict()``: ``target``, ``chosen`` and ``rows``
+        (``epsilon`` interval, ``system_rank``, ``frf_error``).
+    epsilon : float
+        The ε run, marked on both panels.
+    path : str or path-like
+        The PNG file to write.
+    title : str, optional
+    size : (float, float), optional
+    dpi : int, optional
+
+    Returns
+    -------
+    Path
+    """
+    rows = search["rows"]
+    lows = [row["epsilon"][0] for row in rows if row["epsilon"][0] > 0]
+    left = min(lows + [epsilon]) / 3 if lows else epsilon / 10
+    figure = Figure(figsize=size, layout="constrained")
+    ranks, errors = figure.subplots(2, 1, sharex=True)
+    finite = [row["frf_error"] for row in rows if row["frf_error"] != "inf"]
+    ceiling = max(finite + [search["target"]]) * 3
+    floor = max(search["target"], 1e-9) / 100  # errors below are drawn at the floor
+    for number, row in enumerate(rows):
+        low, high = max(row["epsilon"][0], left), row["epsilon"][1]
+        error = ceiling if row["frf_error"] == "inf" else max(row["frf_error"], floor)
+        meets = row["frf_error"] != "inf" and row["frf_error"] <= search["target"]
+        colour = _SELECTED if meets else _ELIMINATED
+        for axes, value in ((ranks, row["system_rank"]), (errors, error)):
+            axes.plot([low, high], [value, value], color=colour, lw=2.4, solid_capstyle="butt")
+            if number == search["chosen"]:
+                axes.axvspan(low, high, color=_SELECTED, alpha=0.12, lw=0)
+        if number + 1 < len(rows):
+            ranks.plot([low, low], [row["system_rank"], rows[number + 1]["system_rank"]], color="#bbbbbb", lw=0.8)
+    for axes in (ranks, errors):
+        axes.axvline(epsilon, color=_FULL, lw=1.0, ls="--")
+        axes.set_xscale("log")
+        axes.grid(True, which="major", color="#e3e3e3", lw=0.6)
+    errors.set_yscale("log")
+    errors.set_ylim(floor / 2, ceiling * 2)
+    errors.axhline(search["target"], color=_FULL, lw=1.0, ls=":")
+    errors.annotate(f"target {search['target']:g}", (left, search["target"]), xytext=(4, 3),
+                    textcoords="offset points", fontsize=7.5)
+    ranks.set_xlim(left, 1.0)
+    ranks.set_ylabel("system rank", fontsize=9)
+    errors.set_ylabel("largest relative\nmagnitude error", fontsize=9)
+    errors.set_xlabel("ε (a candidate is eliminated when a σ ratio exceeds 1/ε, Eq. 9)", fontsize=8.5)
+    legend = [Line2D([], [], color=_SELECTED, lw=2.4, label="meets the target"),
+              Line2D([], [], color=_ELIMINATED, lw=2.4, label="misses it"),
+              Line2D([], [], color=_FULL, lw=1.0, ls="--", label=f"ε run: {epsilon:.4g}")]
+    figure.legend(handles=legend, loc="outside lower center", ncols=3, fontsize=7.5, frameon=False)
+    subtitle = ("lowest system rank meeting the target, ties to the larger ε, shaded" if search["chosen"] is not None
+                else "no interval of ε meets the target")
     figure.suptitle(f"{title}\n{subtitle}" if title else subtitle, fontsize=10.5)
     return _save(figure, path, dpi)
 
 
 # --------------------------------------------------------------------------- frequency domain
-
-
-def _siso(model: LinearModel, input: str, output: str, role: str):
-    import control
-
-    if input not in model.inputs:
-        raise UserError(f"{role} model {model.name}: no input '{input}' (its inputs: {', '.join(model.inputs)})")
-    if output not in model.outputs:
-        raise UserError(f"{role} model {model.name}: no output '{output}' (its outputs: {', '.join(model.outputs)})")
-    j, i = model.inputs.index(input), model.outputs.index(output)
-    n = len(model.states)
-    return control.ss(model.A, model.B[:, [j]].reshape(n, 1), model.C[[i], :].reshape(1, n), model.D[i, j])
-
-
-def _response(system, omega: np.ndarray) -> np.ndarray:
-    """The complex frequency response G(jω) of a SISO state-space system."""
-    import control
-
-    if system.nstates == 0:  # python-control ignores omega for a static gain
-        return np.full(omega.shape, complex(system.D[0, 0]))
-    return np.asarray(control.frequency_response(system, omega).complex).reshape(omega.shape)
-
-
-def error_frequencies(froi: float) -> np.ndarray:
-    """The base grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
-    return np.logspace(np.log10(froi) - ERROR_DECADES, np.log10(froi), FREQUENCY_POINTS)
-
-
-#: Offsets, in half-power widths ζω, at which each resonance and
-#: anti-resonance is sampled besides the log-spaced grid.
-_RESONANCE_OFFSETS = np.concatenate([-np.logspace(2, -2, 9), [0.0], np.logspace(-2, 2, 9)])
-
-
-def critical_frequencies(systems, low: float, high: float) -> np.ndarray:
-    """Frequencies within [low, high] near which |G| peaks or dips sharply:
-    around the imaginary part of every pole and transmission zero of the
-    SISO ``systems``, at offsets scaled by its damping."""
-    found = []
-    for system in systems:
-        if system.nstates == 0:
-            continue
-        roots = np.concatenate([np.linalg.eigvals(np.asarray(system.A)), np.atleast_1d(system.zeros())])
-        for root in roots[np.isfinite(roots)]:
-            frequency = abs(root.imag) or abs(root.real)
-            width = max(abs(root.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width
-            around = frequency + width * _RESONANCE_OFFSETS
-            found.append(around[(around >= low) & (around <= high)])
-    return np.unique(np.concatenate(found)) if found else np.zeros(0)
-
-
-def response_frequencies(systems, low: float, high: float) -> np.ndarray:
-    """A log-spaced grid from ``low`` to ``high`` refined around every
-    resonance and anti-resonance of ``systems`` (:func:`critical_frequencies`),
-    so that no peak between grid points is missed or clipped."""
-    grid = np.logspace(np.log10(low), np.log10(high), FREQUENCY_POINTS)
-    return np.unique(np.concatenate([grid, critical_frequencies(systems, low, high)]))
-
-
-def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[float, float]:
-    """The largest relative error and its frequency: each of the grid's
-    largest local maxima refined by a bounded scalar search between its
-    neighbours, the interval walking on while the best lies at its edge."""
-    from scipy.optimize import minimize_scalar
-
-    k = int(np.argmax(error))
-    best, where = float(error[k]), float(omega[k])
-    if not np.isfinite(best) or len(omega) < 3 or best == error.min():
-        return best, where  # infinite, or flat: nothing to refine
-
-    def negative(logarithm):
-        w = np.array([np.exp(logarithm)])
-        return -float(_relative_error(_response(full, w), _response(deduced, w))[0])
-
-    inner = (error[1:-1] >= error[:-2]) & (error[1:-1] >= error[2:])
-    peaks = np.flatnonzero(np.concatenate([[error[0] >= error[1]], inner, [error[-1] >= error[-2]]]))
-    for i in peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]:
-        low, high = np.log(omega[max(i - 1, 0)]), np.log(omega[min(i + 1, len(omega) - 1)])
-        for _ in range(_SEARCH_WALKS):
-            found = minimize_scalar(negative, bounds=(low, high), method="bounded", options={"xatol": 1e-13})
-            if -found.fun > best:
-                best, where = float(-found.fun), float(np.exp(found.x))
-            span = high - low
-            edge = min(found.x - low, high - found.x)
-            if edge > 1e-3 * span or not (np.log(omega[0]) < found.x < np.log(omega[-1])):
-                break  # inside its interval, or at the end of the range
-            # The best is at an edge: the maximum lies beyond it.
-            low, high = max(found.x - span, np.log(omega[0])), min(found.x + span, np.log(omega[-1]))
-    return best, where
-
-
-#: How many of the grid's local maxima the search refines, and how far each may walk.
-_PEAKS_REFINED = 5
-_SEARCH_WALKS = 40
-
-
-def _relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
-    reference, value = np.abs(full), np.abs(deduced)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        error = np.abs(value - reference) / reference
-    return np.where(reference == 0, np.where(value == 0, 0.0, np.inf), error)
-
-
-def _check_pair(full: LinearModel, deduced: LinearModel) -> None:
-    if set(full.inputs) != set(deduced.inputs) or set(full.outputs) != set(deduced.outputs):
-        raise UserError(f"the full model ({', '.join(full.inputs)} -> {', '.join(full.outputs)}) and the deduced "
-                        f"model ({', '.join(deduced.inputs)} -> {', '.join(deduced.outputs)}) have different "
-                        "inputs or outputs; compare models of the same system")
-
-
-def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> list[dict]:
-    """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
-
-    For each pair, the supremum over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|,
-    with G_f and G_d the full and deduced transfer functions, from FROI/10**3
-    up to and including the FROI, rad/s: on :data:`FREQUENCY_POINTS`
-    log-spaced frequencies refined around every resonance and
-    anti-resonance of both (poles and transmission zeros, at offsets scaled
-    by their damping; :func:`response_frequencies`), then by a bounded
-    search around the largest. Where |G_f| is exactly zero the error is 0
-    if |G_d| is too, else infinite.
-
-    Parameters
-    ----------
-    full, deduced : LinearModel
-        Models of the same system (the same input and output names).
-    froi : float
-        Frequency range of interest, rad/s.
-
-    Returns
-    -------
-    list of dict
-        JSON-ready, one per pair in the full model's order: ``input``,
-        ``output``, ``max_relative_error`` and ``frequency`` (rad/s, where
-        the maximum is).
-    """
-    if not froi > 0:
-        raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
-    _check_pair(full, deduced)
-    errors = []
-    for output in full.outputs:
-        for input in full.inputs:
-            largest, frequency = _largest_error(_siso(full, input, output, "full"),
-                                                _siso(deduced, input, output, "deduced"), froi)
-            errors.append({"input": input, "output": output, "max_relative_error": largest,
-                           "frequency": frequency})
-    return errors
-
-
-def _largest_error(full, deduced, froi: float) -> tuple[float, float]:
-    """sup over the FROI of the relative magnitude error of two SISO systems, and where."""
-    low = froi / 10 ** ERROR_DECADES
-    omega = response_frequencies((full, deduced), low, froi)
-    error = _relative_error(_response(full, omega), _response(deduced, omega))
-    return _supremum(full, deduced, omega, error)
 
 
 def _units(model: LinearModel, input: str, output: str) -> str:
@@ -437,15 +357,15 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     """
     if not froi > 0:
         raise UserError(f"Bode figure: froi = {froi!r} must be a positive frequency in rad/s")
-    _check_pair(full, deduced)
-    full_siso, deduced_siso = _siso(full, input, output, "full"), _siso(deduced, input, output, "deduced")
+    check_pair(full, deduced)
+    full_siso, deduced_siso = siso(full, input, output, "full"), siso(deduced, input, output, "deduced")
     # The frequencies of the error, refined around every peak, so that no
     # drawn peak is clipped.
     omega = response_frequencies((full_siso, deduced_siso), froi / 100, froi * 10)
-    g_full = _response(full_siso, omega)
-    g_deduced = _response(deduced_siso, omega)
-    error = _relative_error(g_full, g_deduced)
-    worst = _largest_error(full_siso, deduced_siso, froi)[0]
+    g_full = response(full_siso, omega)
+    g_deduced = response(deduced_siso, omega)
+    error = relative_error(g_full, g_deduced)
+    worst = pair_error(full_siso, deduced_siso, froi)[0]
 
     figure = Figure(figsize=size, layout="constrained")
     magnitude, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
@@ -515,10 +435,10 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
     """
     import control
 
-    _check_pair(full, deduced)
+    check_pair(full, deduced)
     if froi is not None and not froi > 0:
         raise UserError(f"pole-zero figure: froi = {froi!r} must be a positive frequency in rad/s")
-    systems = {"full": _siso(full, input, output, "full"), "deduced": _siso(deduced, input, output, "deduced")}
+    systems = {"full": siso(full, input, output, "full"), "deduced": siso(deduced, input, output, "deduced")}
     points = {}
     for role, system in systems.items():
         poles, zeros = (np.asarray(values, dtype=complex) for values in (control.poles(system), control.zeros(system)))

@@ -22,7 +22,20 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     and the ranks at the end of stage 1.
 ``criteria``
     ``froi`` (rad/s), ``froi_as_written`` (value and unit), ``alpha``,
-    ``epsilon``.
+    ``epsilon`` (as run), ``epsilon_as_written`` (a number or ``"auto"``)
+    and ``max_frf_error`` (the target of ``epsilon: auto``, or null).
+``epsilon_window``, ``alpha_window``
+    The interval (``interval``: [low, high]) of ε, α fixed, and of α, ε
+    fixed, over which the same ranks result; each end (``low``, ``high``;
+    null where the interval is open) has its breakpoint ``value``, the
+    ``candidate`` whose verdict changes there, what decides it
+    (``deciding``: the candidate's largest σ ratio, or its ΔCSE) and, for
+    ε, the estimated rounding ``error`` of that ratio; ``warnings`` where
+    the result is fragile. ``epsilon_window`` is null for Extended MODA.
+``epsilon_search``
+    With ``epsilon: auto``: the ``target``, whether it was ``met``, the
+    ``chosen`` row and every ``rows`` entry (``epsilon`` interval,
+    ``ranks``, ``system_rank``, ``frf_error``); else null.
 ``options``
     The readings of the paper and the order used (engine ``Options``).
 ``critical_eigenvalues``
@@ -39,7 +52,7 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
 ``frequency_response_error``
     Per input-output pair: ``input``, ``output``, ``max_relative_error``
     (max over the FROI of | |G_d| - |G_f| | / |G_f|) and ``frequency``
-    (where it is largest); see :func:`fmu_moda.figures.magnitude_errors`.
+    (where it is largest); see :func:`fmu_moda.frequency_response.magnitude_errors`.
 ``trace``
     Every iteration of both stages: ``stage``, ``iteration``, ``baseline``,
     ``candidates`` (each with ``component``, ``ranks``, ``sigma``,
@@ -114,6 +127,15 @@ def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[d
     return outcomes
 
 
+def epsilon_search_gate(search) -> list[dict]:
+    """The gate ``epsilon: auto`` sets itself: some ε meets its accuracy target."""
+    if search is None:
+        return []
+    best = min(row.frf_error for row in search.rows)
+    value = search.rows[search.chosen].frf_error if search.met else best
+    return [{"gate": "epsilon-auto", "limit": search.target, "value": value, "passed": search.met}]
+
+
 def _chosen(deduction, name: str, rank: int) -> dict:
     variant = deduction.variant(name)
     fit_error = next((item.stats.fit_error for item in deduction.linearizations
@@ -137,8 +159,12 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
         "stage1_ranks": dict(result.stage1_ranks),
         "criteria": {"froi": spec.criteria.froi, "froi_unit": "rad/s",
                      "froi_as_written": {"value": spec.froi_as_written[0], "unit": spec.froi_as_written[1]},
-                     "alpha": spec.criteria.alpha, "epsilon": spec.criteria.epsilon},
+                     "alpha": spec.criteria.alpha, "epsilon": result.criteria.epsilon,
+                     "epsilon_as_written": spec.criteria.epsilon, "max_frf_error": spec.criteria.max_frf_error},
         "options": asdict(spec.options),
+        "epsilon_window": engine["epsilon_window"],
+        "alpha_window": engine["alpha_window"],
+        "epsilon_search": engine["epsilon_search"],
         "critical_eigenvalues": engine["critical_eigenvalues"],
         "chosen_variants": {name: _chosen(deduction, name, rank) for name, rank in result.ranks.items()},
         "deduced_model": _model_facts(deduction.model),
@@ -163,12 +189,29 @@ def summary(report: dict, outdir) -> str:
     lines = [f"{report['system']}: {ALGORITHM_NAMES[report['algorithm']]} deduced system rank "
              f"{report['system_rank']} of {sum(full.values())} "
              f"(FROI {report['criteria']['froi']:g} rad/s, alpha {report['criteria']['alpha']:g}, "
-             f"epsilon {report['criteria']['epsilon']:g})"]
+             f"epsilon {report['criteria']['epsilon']:.4g}"
+             + (" chosen for the target" if report["criteria"]["epsilon_as_written"] == "auto" else "") + ")"]
     for name, rank in ranks.items():
         variant = report["chosen_variants"][name]
         identified = (f" (identified from co-simulation, fit error {variant['fit_error']:.2g})"
                       if variant.get("identified") else "")
         lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}{identified}")
+    for window in (report["epsilon_window"], report["alpha_window"]):
+        if window:
+            low, high = window["interval"]
+            closing = ")" if high == "inf" else "]"
+            lines.append(f"  same ranks for {window['name']} in ({low:.4g}, {high if high == 'inf' else f'{high:.4g}'}"
+                         f"{closing}" + "".join(f"\n  warning: {warning}" for warning in window["warnings"]))
+    search = report["epsilon_search"]
+    if search:
+        lines.append(f"  epsilon searched for a frequency-response error of at most {search['target']:g}: "
+                     + ("met" if search["met"] else "NO epsilon meets it"))
+        for number, row in enumerate(search["rows"]):
+            mark = "*" if number == search["chosen"] else " "
+            error = row["frf_error"] if row["frf_error"] == "inf" else f"{100 * row['frf_error']:.2f} %"
+            lines.append(f"   {mark} epsilon ({row['epsilon'][0]:.4g}, {row['epsilon'][1]:.4g}]  ranks "
+                         f"{' '.join(str(r) for r in row['ranks'].values())}  system rank "
+                         f"{row['system_rank']}  error {error}")
     for error in report["frequency_response_error"]:
         lines.append(f"  {error['input']} -> {error['output']}: largest magnitude error over the FROI "
                      f"{100 * error['max_relative_error']:.2f} % at {error['frequency']:.3g} rad/s")

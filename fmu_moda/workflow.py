@@ -8,9 +8,9 @@ A workflow is a YAML file. FMU paths are relative to the workflow file::
     criteria:
       froi: 100                        # rad/s; or {value: 15.9, unit: Hz}
       alpha: 0.1
-      epsilon: 0.12
+      epsilon: 0.12                    # or auto, with max_frf_error: 0.05
     options:                           # optional; the engine's Options
-      order: reverse
+      order: reverse                   # unstable: separate keeps rigid-body modes
     components:                        # in order; variants by rank 0, 1, ...
       - name: Tire
         parameters: {m_us: 47}         # for every variant that has it
@@ -69,12 +69,13 @@ TOP_LEVEL_KEYS = ("system", "description", "algorithm", "criteria", "options", "
 REQUIRED_KEYS = ("system", "criteria", "components", "inputs", "outputs")
 COMPONENT_KEYS = ("name", "parameters", "variants")
 VARIANT_KEYS = ("fmu", "parameters", "identify", "step")
-CRITERIA_KEYS = ("froi", "alpha", "epsilon")
+CRITERIA_KEYS = ("froi", "alpha", "epsilon", "max_frf_error")
+REQUIRED_CRITERIA = ("froi", "alpha", "epsilon")
 
 #: The allowed values of the engine's text options.
 OPTION_CHOICES = {"order": engine.ORDERS, "sigma": controllability.SIGMA_READINGS,
                   "redundancy": controllability.REDUNDANCY_TESTS, "cse_change": engine.CSE_CHANGES,
-                  "cse_matching": engine.CSE_MATCHINGS}
+                  "cse_matching": engine.CSE_MATCHINGS, "unstable": controllability.UNSTABLE_TREATMENTS}
 
 #: Bounds on what a workflow file may be, checked before and while it is parsed.
 MAX_WORKFLOW_BYTES = 2**20
@@ -234,7 +235,8 @@ class WorkflowSpec:
             "algorithm": self.algorithm,
             "criteria": {"froi": self.criteria.froi, "froi_unit": "rad/s",
                          "froi_as_written": {"value": self.froi_as_written[0], "unit": self.froi_as_written[1]},
-                         "alpha": self.criteria.alpha, "epsilon": self.criteria.epsilon},
+                         "alpha": self.criteria.alpha, "epsilon": self.criteria.epsilon,
+                         "max_frf_error": self.criteria.max_frf_error},
             "options": dataclasses.asdict(self.options),
             "components": [{"name": c.name, "inputs": list(c.inputs), "outputs": list(c.outputs),
                             "variants": [{"rank": v.rank, "fmu": v.fmu_as_written, "path": str(v.fmu),
@@ -728,7 +730,7 @@ def _hold(check: _Validator, value, line, components) -> list:
 
 def _criteria(check: _Validator, value, line) -> tuple[Criteria, tuple]:
     mapping = check.mapping(value, line, "criteria", "a mapping with froi, alpha and epsilon")
-    check.keys(mapping, CRITERIA_KEYS, "criteria", required=CRITERIA_KEYS, line=line)
+    check.keys(mapping, CRITERIA_KEYS, "criteria", required=REQUIRED_CRITERIA, line=line)
     froi_line = _key_line(mapping, "froi")
     froi = mapping["froi"]
     unit = "rad/s"
@@ -751,12 +753,26 @@ def _criteria(check: _Validator, value, line) -> tuple[Criteria, tuple]:
         raise check.error(_key_line(mapping, "alpha"), "criteria.alpha",
                           f"{alpha:g} must be greater than 0 (the largest relative change of the critical "
                           "eigenvalues still taken as converged, e.g. 0.1)")
-    epsilon = check.number(mapping["epsilon"], _key_line(mapping, "epsilon"), "criteria.epsilon")
+    target = None
+    if "max_frf_error" in mapping:
+        target_line = _key_line(mapping, "max_frf_error")
+        target = check.number(mapping["max_frf_error"], target_line, "criteria.max_frf_error")
+        if target < 0:
+            raise check.error(target_line, "criteria.max_frf_error",
+                              f"{target:g} must be at least 0 (a relative error of the frequency response, "
+                              "e.g. 0.05)")
+    epsilon_line = _key_line(mapping, "epsilon")
+    if mapping["epsilon"] == "auto":
+        if target is None:
+            raise check.error(epsilon_line, "criteria.epsilon",
+                              "auto needs the accuracy to meet: add max_frf_error, e.g. max_frf_error: 0.05")
+        return Criteria(froi * FROI_UNITS[unit.lower()], alpha, "auto", target), (froi, unit)
+    epsilon = check.number(mapping["epsilon"], epsilon_line, "criteria.epsilon")
     if not 0 < epsilon <= 1:
-        raise check.error(_key_line(mapping, "epsilon"), "criteria.epsilon",
+        raise check.error(epsilon_line, "criteria.epsilon",
                           f"{epsilon:g} must be in (0, 1]: a candidate is eliminated when a ratio of its "
-                          "sigma values exceeds 1/epsilon (e.g. 0.12)")
-    return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon), (froi, unit)
+                          "sigma values exceeds 1/epsilon (e.g. 0.12), or auto")
+    return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon, target), (froi, unit)
 
 
 def _options(check: _Validator, value, line, algorithm: str) -> Options:

@@ -242,3 +242,73 @@ def fig1_connected(ranks: Mapping[str, int], interconnection: Interconnection | 
     """Fig. 1 assembled from its component variants."""
     components = {name: fig1_component(name, ranks[name]) for name, _ in FIG1_COMPONENTS}
     return connect(components, interconnection or fig1_interconnection())
+
+
+# --------------------------------------------------------------------------- Fig. 1 without K_s
+
+#: Components of Fig. 1 with the free coupling (its only variant, rank 0, has
+#: one state: the velocity of m2), with maximum ranks.
+FIG1_FREE_COMPONENTS = (("Subsystem1", 1), ("Coupling", 0), ("Subsystem2", 1))
+
+
+def fig1_free_coupling(m2: float | None = None, name: str = "Coupling") -> LinearModel:
+    """The free coupling (``CouplingFree``): no K_s, m2 der(v) = -F_top_1 - F_top_2, F_base = 0."""
+    m2 = FIG1["m2"] if m2 is None else m2
+    B = [[0.0, 0.0, -1.0 / m2, -1.0 / m2]]
+    D = [[0.0, 0.0, 0.0, 0.0],
+         [0.0, 0.0, -1.0 / m2, -1.0 / m2],   # a = der(v)
+         [0.0, 0.0, 0.0, 0.0]]               # nothing holds m2 to the ground
+    return LinearModel([[0.0]], B, [[1.0], [0.0], [0.0]], D, ["v"], ["v_base", "a_base", "F_top_1", "F_top_2"],
+                       OUTPUTS, ["m/s"], ("m/s", "m/s2", "N", "N"), UNITS_OUT, name)
+
+
+def fig1_free_interconnection() -> Interconnection:
+    """Fig. 1's wiring with the velocity of m1 as the one output."""
+    full = fig1_interconnection()
+    return Interconnection(full.connections, full.inputs, {"v1": "Subsystem1.v"})
+
+
+def fig1_free_connected(ranks: Mapping[str, int]) -> LinearModel:
+    """Fig. 1 without K_s, assembled from its component variants."""
+    components = {"Subsystem1": fig1_component("Subsystem1", ranks["Subsystem1"]),
+                  "Coupling": fig1_free_coupling(),
+                  "Subsystem2": fig1_component("Subsystem2", ranks["Subsystem2"])}
+    return connect(components, fig1_free_interconnection())
+
+
+def fig1_free_system(ranks: Mapping[str, int]) -> LinearModel:
+    """Fig. 1 without K_s written out by hand, input F on m1, output v1.
+
+    m2 floats; a rigid k1 (k2) lumps m1 (m3) on m2. States in the order of
+    the assembly: Subsystem1 (delta, v), Coupling v, Subsystem2 (delta, v).
+    With F1 = k1 delta1 + c1 (v2 - v1) and F3 = k2 delta3 + c2 (v2 - v3):
+
+        m1 der(v1) = F1 - F      M2 der(v2) = -F1 - F3 (- F if k1 is rigid)      m3 der(v3) = F3
+
+    where M2 is m2 plus the lumped masses.
+    """
+    p = FIG1
+    r1, r2 = ranks["Subsystem1"], ranks["Subsystem2"]
+    k1, c1, m1, m2, k2, c2, m3 = (p[key] for key in ("k1", "c1", "m1", "m2", "k2", "c2", "m3"))
+    M2 = m2 + m1 * (1 - r1) + m3 * (1 - r2)
+    states = ["Subsystem1.delta", "Subsystem1.v"] * r1 + ["Coupling.v"] + ["Subsystem2.delta", "Subsystem2.v"] * r2
+    n = len(states)
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    i2 = states.index("Coupling.v")
+    if r1:
+        d1, i1 = states.index("Subsystem1.delta"), states.index("Subsystem1.v")
+        A[d1, i2], A[d1, i1] = 1.0, -1.0                                  # der(delta1) = v2 - v1
+        A[i1, [d1, i1, i2]] = [k1 / m1, -c1 / m1, c1 / m1]                # m1 der(v1) = F1 - F
+        B[i1, 0] = -1.0 / m1
+        A[i2, [d1, i1, i2]] -= np.array([k1, -c1, c1]) / M2              # -F1 on m2
+        C[0, i1] = 1.0
+    else:
+        B[i2, 0] = -1.0 / M2                                              # F straight onto m2
+        C[0, i2] = 1.0
+    if r2:
+        d3, i3 = states.index("Subsystem2.delta"), states.index("Subsystem2.v")
+        A[d3, i2], A[d3, i3] = 1.0, -1.0
+        A[i3, [d3, i3, i2]] = [k2 / m3, -c2 / m3, c2 / m3]                # m3 der(v3) = F3
+        A[i2, [d3, i3, i2]] -= np.array([k2, -c2, c2]) / M2              # -F3 on m2
+    return LinearModel(A, B, C, [[0.0]], states, ["F"], ["v1"],
+                       name=f"Fig. 1 free {r1} 0 {r2}")

@@ -119,6 +119,34 @@ def test_gate_that_must_fail_fails_with_exit_code_1(project, tmp_path, capsys):
     assert code == 0
 
 
+def test_the_windows_are_in_the_report_and_the_summary(bundles):
+    code, out, _, folder = bundles["quarter_car_tire_deflection.yaml"]
+    report = json.loads((folder / "deduction.json").read_text())
+    window = report["epsilon_window"]
+    assert f"{window['interval'][0]:.4g}" == "0.1001" and "Seat=1" in window["low"]["candidate"]
+    assert report["alpha_window"]["name"] == "alpha" and report["epsilon_search"] is None
+    assert "same ranks for epsilon in (0.1001, " in out
+
+
+def test_epsilon_auto_from_the_command_line(project, tmp_path, capsys):
+    # The tire deflection: ranks 1 1 0 0 0 miss 5 % (their error is several
+    # per cent); the search goes down to the full model, whose error is 0.
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "a", "--epsilon", "auto",
+                         "--max-frf-error", "0.05")
+    assert code == 0, err
+    report = json.loads((tmp_path / "a" / "deduction.json").read_text())
+    search = report["epsilon_search"]
+    assert search["met"] and report["criteria"]["epsilon_as_written"] == "auto"
+    chosen = search["rows"][search["chosen"]]
+    assert chosen["frf_error"] <= 0.05 and report["system_rank"] == chosen["system_rank"]
+    assert all(row["frf_error"] > 0.05 for row in search["rows"] if row["system_rank"] < chosen["system_rank"])
+    assert (tmp_path / "a" / "figures" / "epsilon.png").stat().st_size > 0
+    assert "epsilon searched for a frequency-response error of at most 0.05: met" in out
+    code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "b", "--epsilon", "auto")
+    assert code == 2 and "--max-frf-error" in err
+
+
 def test_quiet_and_json_streams(project, tmp_path, capsys):
     workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
     code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "q", "--quiet")

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from fmu_moda.controllability import (NotHurwitz, check_controllability_observability, hankel_singular_values,
-                                      prepare)
+                                      prepare, ratio_errors, require_hurwitz, spectrum)
+from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import quarter_car, quarter_car_interconnection
 
@@ -142,7 +143,7 @@ def test_exact_redundancy_is_found_in_any_basis():
     C = np.array([[1.0, 1.0, 0.0]]) @ np.linalg.inv(T)
     outcome = check_controllability_observability(model(A, B, C), epsilon=1e-30)
     assert not outcome.passed and outcome.balanced
-    assert "Hankel singular value" in outcome.reason
+    assert "no output sees the mode at -3" in outcome.reason and "PBH" in outcome.reason
 
 
 def test_badly_scaled_basis_fools_the_naive_rank_test_but_not_the_basis_free_one():
@@ -193,3 +194,175 @@ def test_to_dict_is_json_ready():
     unobserved = check_controllability_observability(model(np.diag([-1.0, -2.0]), np.eye(2), [[1.0, 0.0]]), 0.1)
     text = json.dumps(unobserved.to_dict(), allow_nan=False)
     assert '"passed": false' in text and "inf" in text
+
+
+# --------------------------------------------------------------------------- exact redundancy at scale
+
+
+def chain(masses: int, k: float = 1.0, c: float = 0.05):
+    """A uniform chain of unit masses on springs k and dampers c (stiffness-
+    proportional), the first tied to the ground; a force on the first mass,
+    the velocity of the last one measured."""
+    K = np.zeros((masses, masses))
+    K[0, 0] = k
+    for i in range(masses - 1):
+        K[i:i + 2, i:i + 2] += k * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    A = np.block([[np.zeros((masses, masses)), np.eye(masses)], [-K, -(c / k) * K]])
+    B = np.zeros((2 * masses, 1))
+    B[masses, 0] = 1.0
+    C = np.zeros((1, 2 * masses))
+    C[0, masses - 1] = 1.0
+    return model(A, B, C)
+
+
+def balanced_with_ratio(states: int, ratio: float, seed: int = 1):
+    """A symmetric system already balanced, with sigma_k = ratio**-k: with
+    A_ij = -b_i b_j / (s_i + s_j), B = b and C = bᵀ both gramians are
+    diag(s) exactly."""
+    s = ratio ** -np.arange(states, dtype=float)
+    b = np.random.default_rng(seed).uniform(0.5, 2.0, states)
+    return model(-np.outer(b, b) / (s[:, None] + s[None, :]), b[:, None], b[None, :]), s
+
+
+def test_a_long_chain_whose_ratios_are_all_acceptable_is_kept():
+    # 25 masses, 50 states: the largest adjacent ratio is about 50, below
+    # 1/epsilon = 100, while sigma_n / sigma_1 is far below 1e-12, where the
+    # old rule declared the candidate redundant.
+    outcome = check_controllability_observability(chain(25), epsilon=0.01)
+    assert outcome.sigma[-1] / outcome.sigma[0] < 1e-12
+    assert outcome.passed and outcome.largest_ratio < 100 and not outcome.redundant
+
+
+def test_a_balanced_system_with_every_ratio_five_is_kept():
+    system, s = balanced_with_ratio(20, 5.0)
+    outcome = check_controllability_observability(system, epsilon=0.12)
+    assert outcome.sigma[-1] / outcome.sigma[0] < 1e-12  # 5**-19
+    assert outcome.passed, outcome.reason
+    # Eq. 4 scales B and C by one norm each (one input, one output), so the
+    # ratios stay 5; the gramians span 13 decades, and 1e-3 is what the
+    # Lyapunov solves keep of the smallest (measured 1.5e-4).
+    np.testing.assert_allclose(outcome.ratios, 5.0, rtol=1e-3)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_mode_hidden_in_a_stiff_badly_conditioned_basis_is_found(seed):
+    # Eight real modes from -0.1 to -1000, a basis of condition up to 1e3
+    # with columns scaled over three decades; one mode is made exactly
+    # unobservable (or uncontrollable) before the change of basis.
+    rng = np.random.default_rng(seed)
+    n = 8
+    T = rng.standard_normal((n, n)) * np.logspace(0, 3, n)
+    modes = -np.logspace(-1, 3, n)
+    B, C = np.ones((n, 1)), np.ones((1, n))
+    hidden = seed % n
+    (C if seed % 2 else B.T)[0, hidden] = 0.0
+    A = T @ np.diag(modes) @ np.linalg.inv(T)
+    outcome = check_controllability_observability(model(A, T @ B, C @ np.linalg.inv(T)), epsilon=1e-30)
+    assert not outcome.passed and outcome.redundant
+    what = "no output sees" if seed % 2 else "no input reaches"
+    assert f"{what} the mode at {modes[hidden]:.6g}" in outcome.reason
+
+
+def test_two_identical_subsystems_side_by_side_leave_a_combination_unreached():
+    # One input drives two identical oscillators equally: the eigenvalues
+    # are double, and the difference of the two is never excited.
+    oscillator = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    A = scipy_block_diag(oscillator, oscillator)
+    B = np.array([[0.0], [1.0], [0.0], [1.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])  # both seen
+    outcome = check_controllability_observability(model(A, B, C), epsilon=1e-30)
+    assert not outcome.passed and "no input reaches a combination of" in outcome.reason
+    # Different oscillators are reached.
+    other = scipy_block_diag(oscillator, np.array([[0.0, 1.0], [-9.0, -0.6]]))
+    assert not check_controllability_observability(model(other, B, C), epsilon=1e-30).redundant
+
+
+def scipy_block_diag(*blocks):
+    import scipy.linalg
+    return scipy.linalg.block_diag(*blocks)
+
+
+def beam(modes, at_input: float, at_outputs):
+    """A simply supported beam of unit length, mass and stiffness in modal
+    coordinates: mode k has frequency (k π)², damping ratio 0.02 and shape
+    sin(k π x), computed in floating point, so sin(2π · 0.5) is 1.2e-16."""
+    n = len(modes)
+    omega = np.array([(k * np.pi) ** 2 for k in modes])
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(omega ** 2), -np.diag(0.04 * omega)]])
+    B = np.concatenate([np.zeros(n), [np.sin(k * np.pi * at_input) for k in modes]])[:, None]
+    C = np.array([[np.sin(k * np.pi * x) for k in modes] + [0.0] * n for x in at_outputs])
+    return model(A, B, C)
+
+
+def test_an_even_mode_of_a_beam_is_not_seen_at_mid_span():
+    # The paper's example (Section 2): the deflection at the centre does not
+    # see the even modes. Mode 2's coupling there is sin(π) = 1.2e-16.
+    outcome = check_controllability_observability(beam([1, 2, 3], 0.3, [0.5]), epsilon=0.01)
+    assert not outcome.passed and "no output sees the mode" in outcome.reason
+    assert abs(float(outcome.reason.split("mode at ")[1].split("+")[0].split("-")[1]) - 0.04 * (2 * np.pi) ** 2 / 2
+               ) < 1e-3  # the real part of mode 2, -ζω
+
+
+def test_an_output_row_at_round_off_is_zero_not_normalised_to_one():
+    # Only even modes, seen at the centre: that row is pure rounding
+    # (1e-16), next to an output at x = 0.3. Eq. 4 would scale it to a unit
+    # row and call the modes observable there.
+    system = beam([2, 4], 0.3, [0.3, 0.5])
+    assert 0 < np.abs(system.C[1]).max() < 1e-15
+    outcome = check_controllability_observability(system, epsilon=0.01)
+    assert not outcome.passed and "output y1 sees no state" in outcome.reason
+    _, _, C = prepare(system)
+    np.testing.assert_array_equal(C[1], 0.0)
+
+
+# --------------------------------------------------------------------------- Hurwitz margins
+
+
+def test_a_slow_stable_eigenvalue_beside_a_fast_one_is_stable():
+    # Exact in a diagonal A: the margin is relative to each eigenvalue, not
+    # to the largest (which would have refused -1e-13 beside -1e3).
+    slow_and_fast = model(np.diag([-1e-13, -1e3]), [[1.0], [1.0]], [[1.0, 1.0]])
+    outcome = check_controllability_observability(slow_and_fast, epsilon=1e-20)
+    assert outcome.balanced and outcome.sigma.size == 2
+    require_hurwitz(spectrum(slow_and_fast.A))
+
+
+def test_a_free_mass_in_a_coupled_system_is_not_hurwitz_and_the_message_says_what_to_do():
+    # Two masses joined by a spring and damper, neither held: eigenvalue 0
+    # (the free motion) whatever rounding makes of it.
+    A = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0], [-3.0, 3.0, -0.2, 0.2], [1.5, -1.5, 0.1, -0.1]])
+    with pytest.raises(NotHurwitz, match=r"unstable: separate") as raised:
+        check_controllability_observability(model(A, [[0.0], [0.0], [1.0], [0.0]], [[1.0, 0.0, 0.0, 0.0]]), 0.1)
+    assert isinstance(raised.value, UserError)
+
+
+def test_the_rounding_estimate_of_a_ratio_covers_its_actual_error():
+    # The decisive candidate of the example: its ratio sigma_4/sigma_5 to
+    # 40 digits against the estimate from two rotated bases. The estimate
+    # must not under-report (the actual error within 10 times the estimate)
+    # and must stay tiny (well below 1e-9 relative).
+    ranks = dict(Tire=1, Suspension=1, Seat=1, LowerBody=0, UpperBody=0)
+    candidate = quarter_car(ranks, quarter_car_interconnection(("tire_deflection",)))
+    exact = hankel_singular_values_high_precision(*prepare(candidate))
+    exact_ratios = np.array([float(exact[k] / exact[k + 1]) for k in range(len(exact) - 1)])
+    computed = check_controllability_observability(candidate, 0.12).ratios
+    estimate = ratio_errors(candidate)
+    assert np.all(np.abs(computed - exact_ratios) <= 10 * estimate)
+    assert np.all(estimate <= 1e-9 * computed)
+
+
+def test_the_rounding_estimate_grows_with_the_conditioning():
+    # A nearly undamped pair beside a well damped one: the Lyapunov solves
+    # lose digits as the damping ratio falls, and the estimate says so.
+    def system(zeta):
+        A = scipy_block_diag(np.array([[0.0, 1.0], [-1.0, -2 * zeta]]), np.array([[-5.0]]))
+        return model(A, [[0.0], [1.0], [1.0]], [[1.0, 0.0, 1.0]])
+
+    assert ratio_errors(system(1e-9)).max() > 100 * ratio_errors(system(0.3)).max()
+
+
+@pytest.mark.parametrize("call", [lambda A: spectrum(A), lambda A: hankel_singular_values(A, np.ones((2, 1)),
+                                                                                         np.ones((1, 2)))])
+def test_nan_in_a_matrix_is_a_user_error_not_a_value_error(call):
+    with pytest.raises(UserError, match="NaN or Inf"):
+        call(np.array([[-1.0, np.nan], [0.0, -2.0]]))

@@ -118,8 +118,10 @@ def test_reverse_order_needs_no_more_balanced_realizations(case):
     assert reverse.ranks == forward.ranks
     assert reverse.counters.co_checks < forward.counters.co_checks
     assert reverse.counters.balanced_realizations <= forward.counters.balanced_realizations
-    # It computes rho of every candidate instead.
-    assert reverse.counters.eigendecompositions > forward.counters.eigendecompositions
+    # One eigendecomposition per candidate serves its rho and its c/o check
+    # (Hurwitz margins, PBH test); the reverse order computes rho of every
+    # candidate, so it needs at least as many.
+    assert reverse.counters.eigendecompositions >= forward.counters.eigendecompositions
 
 
 def test_reverse_order_saves_balanced_realizations_where_a_passing_candidate_comes_early():
@@ -265,9 +267,11 @@ def test_each_candidate_is_assembled_once():
         return quarter_car(ranks, wiring)
 
     result = deduce(COMPONENTS, assemble, PAPER, Options(order="reverse"))
-    assert len(calls) == len(set(calls)) == result.counters.candidates_assembled
     traced = {tuple(c.ranks.values()) for iteration in result.trace for c in iteration.candidates}
-    assert set(calls) == traced
+    # The deduction assembles each candidate it traces once; the runs that
+    # find the epsilon window reuse them and assemble only new ones, once.
+    assert len(calls) == len(set(calls)) and set(calls) >= traced
+    assert result.counters.candidates_assembled == len(traced)
 
 
 def test_no_candidate_passing_at_first_leaves_the_rank_0_model():
@@ -296,3 +300,119 @@ def test_bad_components_and_options_are_user_errors():
         deduce([ComponentVariants("A", -1)], lambda r: None, PAPER)
     with pytest.raises(UserError, match="order"):
         Options(order="sideways")
+
+
+# --------------------------------------------------------------------------- windows of epsilon and alpha
+
+
+def test_epsilon_windows_of_the_paper_cases_are_its_breakpoints():
+    # The tire-deflection result holds above the Seat candidate's breakpoint
+    # 1/9.986 = 0.1001 (iteration 3); the head-acceleration result below
+    # 1/8.075 = 0.1238. Four digits, as the report gives them.
+    tire, head = run(TIRE).epsilon_window, run(HEAD).epsilon_window
+    assert f"{tire.low.value:.4g}" == "0.1001" and "Seat=1, LowerBody=0" in tire.low.candidate
+    assert tire.low.value == pytest.approx(1 / tire.low.deciding, rel=1e-15)
+    assert f"{head.high.value:.4g}" == "0.1238"
+    # 0.12 lies within 5 % of 0.1238: the report warns.
+    assert any("within 5 %" in warning for warning in head.warnings)
+    assert not tire.warnings
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_the_ranks_change_just_outside_each_end_of_the_epsilon_window_and_not_inside(case):
+    outputs, criteria, expected = CASES[case]
+    window = run(outputs, criteria).epsilon_window
+    low, high = window.interval
+    for inside in (low * (1 + 1e-6) if low else high / 1e3, high):
+        assert ranks_of(run(outputs, Criteria(criteria.froi, criteria.alpha, inside))) == expected
+    if window.low:
+        assert ranks_of(run(outputs, Criteria(criteria.froi, criteria.alpha, low * (1 - 1e-6)))) != expected
+    if window.high and high * (1 + 1e-6) <= 1:
+        assert ranks_of(run(outputs, Criteria(criteria.froi, criteria.alpha, high * (1 + 1e-6)))) != expected
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_the_ranks_change_just_outside_the_alpha_window_and_not_inside(case):
+    outputs, criteria, expected = CASES[case]
+    window = run(outputs, criteria).alpha_window
+    low, high = window.interval
+    for inside in (low * (1 + 1e-9) if low else 1e-6, min(high, 10.0)):
+        assert ranks_of(run(outputs, Criteria(criteria.froi, inside, criteria.epsilon))) == expected
+    if window.low:
+        assert ranks_of(run(outputs, Criteria(criteria.froi, low, criteria.epsilon))) != expected
+    if window.high:
+        assert ranks_of(run(outputs, Criteria(criteria.froi, high * (1 + 1e-9), criteria.epsilon))) != expected
+
+
+def test_the_ratio_errors_at_the_window_ends_are_estimated():
+    window = run(TIRE).epsilon_window
+    # The Seat candidate's ratio 9.986 is computed to about 1e-12 relative
+    # (see test_controllability); its estimate is positive and that small.
+    assert 0 < window.low.error < 1e-9 * window.low.deciding
+
+
+# --------------------------------------------------------------------------- epsilon from an accuracy target
+
+
+def search(outputs, target, frf_error=None):
+    from fmu_moda.engine import search_epsilon
+    from fmu_moda.frequency_response import largest_error
+
+    wiring = quarter_car_interconnection(outputs)
+    full = quarter_car(dict(QUARTER_CAR_VARIANTS_MAX), wiring)
+    error = frf_error or (lambda model: largest_error(full, model, 100.0))
+    return search_epsilon(COMPONENTS, lambda ranks: quarter_car(ranks, wiring),
+                          Criteria(100.0, 0.1, "auto", target), error)
+
+
+QUARTER_CAR_VARIANTS_MAX = {name: max_rank for name, max_rank in QUARTER_CAR_COMPONENTS}
+
+
+def test_epsilon_search_covers_every_interval_and_picks_the_simplest_model_meeting_the_target():
+    result = search(TIRE, 0.10)
+    rows = result.epsilon_search.rows
+    # The intervals tile (0, 1] from the top down.
+    assert rows[0].high == 1.0 and rows[-1].low == 0.0
+    assert all(a.low == b.high for a, b in zip(rows, rows[1:]))
+    # Each row's ranks are what a plain deduction at an epsilon inside gives
+    # (rows narrower than rounding, such as a ratio of 1 + 2e-16 at
+    # epsilon 1, have no inside to try).
+    for row in rows:
+        if row.high - row.low <= 1e-12 * row.high:
+            continue
+        inside = np.sqrt(row.low * row.high) if row.low else row.high / 2
+        assert run(TIRE, Criteria(100.0, 0.1, inside)).ranks == row.ranks
+    meeting = [row for row in rows if row.frf_error <= 0.10]
+    chosen = rows[result.epsilon_search.chosen]
+    assert chosen.system_rank == min(row.system_rank for row in meeting)
+    assert result.system_rank == chosen.system_rank and chosen.low < result.criteria.epsilon <= chosen.high
+
+
+def test_epsilon_search_ties_go_to_the_larger_epsilon():
+    # Every model "meets" a target of 1 with the same error: the lowest
+    # system rank wins, and of equal ranks the row of larger epsilon.
+    result = search(TIRE, 1.0, frf_error=lambda model: 0.5)
+    rows, chosen = result.epsilon_search.rows, result.epsilon_search.chosen
+    lowest = min(row.system_rank for row in rows)
+    assert rows[chosen].system_rank == lowest
+    assert chosen == min(k for k, row in enumerate(rows) if row.system_rank == lowest)
+
+
+def test_epsilon_search_says_when_no_epsilon_meets_the_target():
+    result = search(TIRE, 0.01, frf_error=lambda model: 0.5)
+    assert not result.epsilon_search.met and result.epsilon_search.chosen is None
+
+
+def test_epsilon_auto_needs_a_target_and_the_search():
+    with pytest.raises(UserError, match="max_frf_error"):
+        Criteria(100.0, 0.1, "auto")
+    with pytest.raises(UserError, match="search_epsilon"):
+        run(TIRE, Criteria(100.0, 0.1, "auto", 0.05))
+
+
+def test_a_change_of_a_rigid_body_cse_by_rounding_is_no_change():
+    # A CSE at 0 (a free body) and the candidate's 1e-13: relative to the
+    # floor, not to 0.
+    delta, _ = cse_change(np.array([0.0, -1 + 2j, -1 - 2j]), np.array([1e-13, -1 + 2j, -1 - 2j, -50.0]),
+                          floor=1e-4)
+    assert delta < 1e-8

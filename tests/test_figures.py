@@ -1,9 +1,7 @@
-"""Tests of the figures and of the magnitude-error helper.
+"""Tests of the figures.
 
 The figures are checked as files (PNG, pixel size, not blank); how they read
-was judged by eye. The error helper is checked against hand-computed
-transfer functions and against G(jω) = C (jωI - A)^-1 B + D evaluated
-directly with numpy.
+was judged by eye.
 """
 
 import matplotlib.image
@@ -12,8 +10,8 @@ import pytest
 
 from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
 from fmu_moda.errors import UserError
-from fmu_moda.figures import (DPI, FREQUENCY_POINTS, bode_figure, error_frequencies, magnitude_errors,
-                              pole_zero_figure, progression_figure)
+from fmu_moda.figures import DPI, bode_figure, pole_zero_figure, progression_figure
+from fmu_moda.frequency_response import magnitude_errors
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
 
@@ -102,58 +100,6 @@ def test_figures_of_a_static_deduced_model(tmp_path):
     assert_png(bode_figure(full, static, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
 
 
-def test_identical_models_have_no_magnitude_error():
-    result, wiring = deduction(("tire_deflection", "head_acceleration"))
-    errors = magnitude_errors(result.model, result.model, 100.0)
-    assert [(e["input"], e["output"]) for e in errors] == [("road_velocity", "tire_deflection"),
-                                                           ("road_velocity", "head_acceleration")]
-    assert all(e["max_relative_error"] == 0.0 for e in errors)
-
-
-def test_magnitude_error_of_two_first_order_lags():
-    # |G_f| = 1/sqrt(w^2 + 1), |G_d| = 2/sqrt(w^2 + 4): the relative error
-    # 2 sqrt(w^2 + 1)/sqrt(w^2 + 4) - 1 grows with w, so on [FROI/1000, FROI]
-    # with FROI = 2 it is largest at w = 2: sqrt(10)/2 - 1.
-    (error,) = magnitude_errors(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), 2.0)
-    assert error["max_relative_error"] == pytest.approx(np.sqrt(10) / 2 - 1, rel=1e-12)
-    assert error["frequency"] == pytest.approx(2.0, rel=1e-12)
-
-
-def test_magnitude_errors_of_every_pair_of_a_two_by_two_model():
-    # Diagonal: G11 = 1/(s + 1) in both; G22 a static gain 2 against 3
-    # (error 0.5 at every frequency); the off-diagonal pairs are zero in both
-    # models, which counts as no error.
-    def model(g22):
-        return LinearModel([[-1.0]], [[1.0, 0.0]], [[1.0], [0.0]], [[0.0, 0.0], [0.0, g22]], ["x"], ["u1", "u2"],
-                           ["y1", "y2"])
-    errors = {(e["input"], e["output"]): e["max_relative_error"] for e in magnitude_errors(model(2.0), model(3.0), 5.0)}
-    assert errors == {("u1", "y1"): 0.0, ("u2", "y1"): 0.0, ("u1", "y2"): 0.0, ("u2", "y2"): pytest.approx(0.5, rel=1e-15)}
-
-
-def test_magnitude_error_of_the_quarter_car_against_a_direct_evaluation():
-    result, wiring = deduction(("tire_deflection",))
-    full = quarter_car(FULL_RANKS, wiring)
-    (error,) = magnitude_errors(full, result.model, 100.0)
-
-    def magnitude(model, omega):  # |C (jwI - A)^-1 B + D|, SISO, with numpy only
-        n = len(model.states)
-        return np.array([abs((model.C @ np.linalg.solve(1j * w * np.eye(n) - model.A, model.B) + model.D)[0, 0])
-                         for w in omega])
-
-    omega = np.logspace(-1, 2, FREQUENCY_POINTS)  # the documented base grid for a FROI of 100 rad/s
-    np.testing.assert_allclose(error_frequencies(100.0), omega, rtol=1e-14)
-    relative = lambda w: np.abs(magnitude(result.model, w) / magnitude(full, w) - 1)  # noqa: E731
-    on_grid = relative(omega)
-    # The supremum is at least the grid's maximum, is the error at the
-    # frequency reported (two ways of evaluating the same transfer
-    # functions: rounding only), and no frequency near it does better.
-    assert error["max_relative_error"] >= on_grid.max()
-    assert error["max_relative_error"] == pytest.approx(relative([error["frequency"]])[0], rel=1e-9)
-    near = error["frequency"] * (1 + np.linspace(-0.05, 0.05, 2001))
-    assert relative(near).max() <= error["max_relative_error"] * (1 + 1e-9)
-    assert 0.05 < error["max_relative_error"] < 0.15  # the two models agree well but not exactly (Fig. 5)
-
-
 @pytest.mark.parametrize("call, message", [
     (lambda f, d, p: magnitude_errors(f, d, 0.0), "froi"),
     (lambda f, d, p: bode_figure(f, d, "u", "y", -1.0, p), "froi"),
@@ -179,56 +125,10 @@ def test_bode_figure_of_identical_models_draws_without_warnings(tmp_path, recwar
 
 # --------------------------------------------------------------------------- the error as a true supremum
 
-def _siso_model(numerator, denominator):
-    import control
-
-    system = control.ss(control.tf(numerator, denominator))
-    n = system.nstates
-    return LinearModel(system.A, system.B, system.C, system.D, [f"x{k}" for k in range(n)], ["u"], ["y"])
-
-
-def _dense_supremum(ratio, centre, width):
-    """max of ratio(ω) - 1 on a window of ±20 half-widths around ``centre``,
-    sampled at 1e-4 of the half-width: the reference the tests hold to 1 %."""
-    omega = centre + np.linspace(-20, 20, 400_001) * width
-    return float((ratio(omega) - 1).max())
-
-
-@pytest.mark.parametrize("zeta", [1e-2, 1e-5, 1e-8])
-def test_a_lightly_damped_resonance_of_the_deduced_model_is_found(zeta):
-    # Full 1/(s+1), deduced wn²/(s² + 2ζwn s + wn²): the error peaks at the
-    # deduced model's resonance, a half-width ζwn wide, between grid points.
-    wn = 5.0
-    full, deduced = _siso_model([1], [1, 1]), _siso_model([wn ** 2], [1, 2 * zeta * wn, wn ** 2])
-    (error,) = magnitude_errors(full, deduced, 100.0)
-
-    def ratio(w):
-        return np.sqrt(wn ** 4 / ((wn ** 2 - w ** 2) ** 2 + (2 * zeta * wn * w) ** 2)) * np.sqrt(1 + w ** 2)
-
-    reference = _dense_supremum(ratio, wn * np.sqrt(1 - 2 * zeta ** 2), zeta * wn)
-    assert error["max_relative_error"] == pytest.approx(reference, rel=1e-2)
-    assert error["frequency"] == pytest.approx(wn, rel=1e-3)
-
-
-def test_a_lightly_damped_anti_resonance_of_the_full_model_is_found():
-    # Full (s² + 2ζwz s + wz²)/(wz² (s+1)²), deduced 1/(s+1)²: the full
-    # model's magnitude dips to about 2ζ at wz, where the error peaks.
-    zeta, wz = 1e-7, 3.0
-    full = _siso_model([1 / wz ** 2, 2 * zeta / wz, 1], [1, 2, 1])
-    deduced = _siso_model([1], [1, 2, 1])
-    (error,) = magnitude_errors(full, deduced, 100.0)
-
-    def ratio(w):
-        return wz ** 2 / np.sqrt((wz ** 2 - w ** 2) ** 2 + (2 * zeta * wz * w) ** 2)
-
-    reference = _dense_supremum(ratio, wz, zeta * wz)
-    assert error["max_relative_error"] == pytest.approx(reference, rel=1e-2)
-
-
 def test_the_drawn_frequencies_hold_every_peak():
     import control
 
-    from fmu_moda.figures import response_frequencies
+    from fmu_moda.frequency_response import response_frequencies
 
     zeta, wn = 1e-8, 5.0
     resonant = control.ss(control.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2]))

@@ -28,6 +28,7 @@ ANALYTIC = {
     "OscillatorR1": lambda: oracle.compliant(400.0, 4.0, 1.0),
     "CouplingR0": lambda: oracle.fig1_component("Coupling", 0),
     "CouplingR1": lambda: oracle.fig1_component("Coupling", 1),
+    "CouplingFree": lambda: oracle.fig1_free_coupling(),
 }
 
 

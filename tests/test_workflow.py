@@ -180,6 +180,14 @@ def test_options_reach_the_engine(load):
     assert spec.options == Options(co_check=False, order="reverse", cse_change="absolute")
 
 
+def test_epsilon_auto_with_a_target_and_rigid_body_modes_separated(load):
+    text = BASE.replace("  epsilon: 0.12\n", "  epsilon: auto\n  max_frf_error: 0.05\n")
+    spec = load(text + "options:\n  unstable: separate\n  unstable_margin: 1e-5\n")
+    assert spec.criteria.automatic and spec.criteria.max_frf_error == 0.05
+    assert spec.options == Options(unstable="separate", unstable_margin=1e-5)
+    assert spec.to_dict()["criteria"]["epsilon"] == "auto"
+
+
 def test_an_undriven_input_is_held_with_a_warning(load):
     text, line = edited("hold: [Tire.a_base, Suspension.F_top]\n", "hold: [Tire.a_base]\n")
     with pytest.warns(WorkflowWarning) as caught:
@@ -275,6 +283,12 @@ ERRORS = {
                           ["the key 'alpha' is missing"]),
     "unknown algorithm": (("criteria:\n", "algorithm: moda\ncriteria:\n"), "algorithm",
                           ["the text 'moda' is not an algorithm", "use io-moda or extended-moda"]),
+    "epsilon auto without a target": (("  epsilon: 0.12\n", "  epsilon: auto\n"), "criteria.epsilon",
+                                      ["auto needs the accuracy to meet", "max_frf_error: 0.05"]),
+    "negative target": (("  epsilon: 0.12\n", "  max_frf_error: -1\n  epsilon: auto\n"),
+                        "criteria.max_frf_error", ["must be at least 0"]),
+    "unknown treatment of unstable modes": (("criteria:\n", "options: {unstable: ignore}\ncriteria:\n"),
+                                            "options.unstable", ["'ignore' is not one of refuse, separate"]),
     "unknown order": (("criteria:\n", "options: {order: backward}\ncriteria:\n"),
                       "options.order", ["'backward' is not one of forward, reverse"]),
     "unknown option": (("criteria:\n", "options: {ordr: reverse}\ncriteria:\n"),

@@ -1,0 +1,180 @@
+"""The frequency-response error of a deduced model against the full model.
+
+:func:`magnitude_errors` gives, for every input-output pair, the supremum
+over the frequency range of interest (FROI) of the relative magnitude error
+of the deduced model. It is a supremum, not a sample: the frequency grid is
+refined around every resonance and anti-resonance of both models, then the
+largest maxima are searched. The Bode figures and the ``epsilon: auto``
+search use the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UserError
+from .linear_model import LinearModel
+
+#: Number of frequencies of the grid of :func:`magnitude_errors` and of the Bode figures.
+FREQUENCY_POINTS = 500
+#: The magnitude errors are taken from FROI / 10**ERROR_DECADES up to the FROI.
+ERROR_DECADES = 3
+
+
+def siso(model: LinearModel, input: str, output: str, role: str):
+    import control
+
+    if input not in model.inputs:
+        raise UserError(f"{role} model {model.name}: no input '{input}' (its inputs: {', '.join(model.inputs)})")
+    if output not in model.outputs:
+        raise UserError(f"{role} model {model.name}: no output '{output}' (its outputs: {', '.join(model.outputs)})")
+    j, i = model.inputs.index(input), model.outputs.index(output)
+    n = len(model.states)
+    return control.ss(model.A, model.B[:, [j]].reshape(n, 1), model.C[[i], :].reshape(1, n), model.D[i, j])
+
+
+def response(system, omega: np.ndarray) -> np.ndarray:
+    """The complex frequency response G(jω) of a SISO state-space system."""
+    import control
+
+    if system.nstates == 0:  # python-control ignores omega for a static gain
+        return np.full(omega.shape, complex(system.D[0, 0]))
+    return np.asarray(control.frequency_response(system, omega).complex).reshape(omega.shape)
+
+
+def error_frequencies(froi: float) -> np.ndarray:
+    """The base grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
+    return np.logspace(np.log10(froi) - ERROR_DECADES, np.log10(froi), FREQUENCY_POINTS)
+
+
+#: Offsets, in half-power widths ζω, at which each resonance and
+#: anti-resonance is sampled besides the log-spaced grid.
+_RESONANCE_OFFSETS = np.concatenate([-np.logspace(2, -2, 9), [0.0], np.logspace(-2, 2, 9)])
+
+
+def critical_frequencies(systems, low: float, high: float) -> np.ndarray:
+    """Frequencies within [low, high] near which |G| peaks or dips sharply:
+    around the imaginary part of every pole and transmission zero of the
+    SISO ``systems``, at offsets scaled by its damping."""
+    found = []
+    for system in systems:
+        if system.nstates == 0:
+            continue
+        roots = np.concatenate([np.linalg.eigvals(np.asarray(system.A)), np.atleast_1d(system.zeros())])
+        for root in roots[np.isfinite(roots)]:
+            frequency = abs(root.imag) or abs(root.real)
+            width = max(abs(root.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width
+            around = frequency + width * _RESONANCE_OFFSETS
+            found.append(around[(around >= low) & (around <= high)])
+    return np.unique(np.concatenate(found)) if found else np.zeros(0)
+
+
+def response_frequencies(systems, low: float, high: float) -> np.ndarray:
+    """A log-spaced grid from ``low`` to ``high`` refined around every
+    resonance and anti-resonance of ``systems`` (:func:`critical_frequencies`),
+    so that no peak between grid points is missed or clipped."""
+    grid = np.logspace(np.log10(low), np.log10(high), FREQUENCY_POINTS)
+    return np.unique(np.concatenate([grid, critical_frequencies(systems, low, high)]))
+
+
+def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[float, float]:
+    """The largest relative error and its frequency: each of the grid's
+    largest local maxima refined by a bounded scalar search between its
+    neighbours, the interval walking on while the best lies at its edge."""
+    from scipy.optimize import minimize_scalar
+
+    k = int(np.argmax(error))
+    best, where = float(error[k]), float(omega[k])
+    if not np.isfinite(best) or len(omega) < 3 or best == error.min():
+        return best, where  # infinite, or flat: nothing to refine
+
+    def negative(logarithm):
+        w = np.array([np.exp(logarithm)])
+        return -float(relative_error(response(full, w), response(deduced, w))[0])
+
+    inner = (error[1:-1] >= error[:-2]) & (error[1:-1] >= error[2:])
+    peaks = np.flatnonzero(np.concatenate([[error[0] >= error[1]], inner, [error[-1] >= error[-2]]]))
+    for i in peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]:
+        low, high = np.log(omega[max(i - 1, 0)]), np.log(omega[min(i + 1, len(omega) - 1)])
+        for _ in range(_SEARCH_WALKS):
+            found = minimize_scalar(negative, bounds=(low, high), method="bounded", options={"xatol": 1e-13})
+            if -found.fun > best:
+                best, where = float(-found.fun), float(np.exp(found.x))
+            span = high - low
+            edge = min(found.x - low, high - found.x)
+            if edge > 1e-3 * span or not (np.log(omega[0]) < found.x < np.log(omega[-1])):
+                break  # inside its interval, or at the end of the range
+            # The best is at an edge: the maximum lies beyond it.
+            low, high = max(found.x - span, np.log(omega[0])), min(found.x + span, np.log(omega[-1]))
+    return best, where
+
+
+#: How many of the grid's local maxima the search refines, and how far each may walk.
+_PEAKS_REFINED = 5
+_SEARCH_WALKS = 40
+
+
+def relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
+    reference, value = np.abs(full), np.abs(deduced)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.abs(value - reference) / reference
+    return np.where(reference == 0, np.where(value == 0, 0.0, np.inf), error)
+
+
+def check_pair(full: LinearModel, deduced: LinearModel) -> None:
+    if set(full.inputs) != set(deduced.inputs) or set(full.outputs) != set(deduced.outputs):
+        raise UserError(f"the full model ({', '.join(full.inputs)} -> {', '.join(full.outputs)}) and the deduced "
+                        f"model ({', '.join(deduced.inputs)} -> {', '.join(deduced.outputs)}) have different "
+                        "inputs or outputs; compare models of the same system")
+
+
+def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> list[dict]:
+    """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
+
+    For each pair, the supremum over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|,
+    with G_f and G_d the full and deduced transfer functions, from FROI/10**3
+    up to and including the FROI, rad/s: on :data:`FREQUENCY_POINTS`
+    log-spaced frequencies refined around every resonance and
+    anti-resonance of both (poles and transmission zeros, at offsets scaled
+    by their damping; :func:`response_frequencies`), then by a bounded
+    search around the largest. Where |G_f| is exactly zero the error is 0
+    if |G_d| is too, else infinite.
+
+    Parameters
+    ----------
+    full, deduced : LinearModel
+        Models of the same system (the same input and output names).
+    froi : float
+        Frequency range of interest, rad/s.
+
+    Returns
+    -------
+    list of dict
+        JSON-ready, one per pair in the full model's order: ``input``,
+        ``output``, ``max_relative_error`` and ``frequency`` (rad/s, where
+        the maximum is).
+    """
+    if not froi > 0:
+        raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
+    check_pair(full, deduced)
+    errors = []
+    for output in full.outputs:
+        for input in full.inputs:
+            largest, frequency = pair_error(siso(full, input, output, "full"),
+                                                siso(deduced, input, output, "deduced"), froi)
+            errors.append({"input": input, "output": output, "max_relative_error": largest,
+                           "frequency": frequency})
+    return errors
+
+
+def pair_error(full, deduced, froi: float) -> tuple[float, float]:
+    """sup over the FROI of the relative magnitude error of two SISO systems, and where."""
+    low = froi / 10 ** ERROR_DECADES
+    omega = response_frequencies((full, deduced), low, froi)
+    error = relative_error(response(full, omega), response(deduced, omega))
+    return _supremum(full, deduced, omega, error)
+
+
+def largest_error(full: LinearModel, deduced: LinearModel, froi: float) -> float:
+    """The largest of :func:`magnitude_errors` over every input-output pair."""
+    return max(item["max_relative_error"] for item in magnitude_errors(full, deduced, froi))
