@@ -325,12 +325,15 @@ class Bound:
         its ΔCSE (α).
     error : float or None
         An estimate of the rounding error of ``deciding`` (ε only).
+    ranks : dict of str to int
+        The candidate's ranks.
     """
 
     value: float
     candidate: str
     deciding: float
     error: float | None = None
+    ranks: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -759,7 +762,8 @@ def _epsilon_path(run: _Run, engine: _Candidates) -> tuple[Bound | None, Bound |
         for candidate in iteration.candidates:
             if candidate.breakpoint is None:
                 continue
-            bound = Bound(candidate.breakpoint, engine.label(candidate.ranks), 1.0 / candidate.breakpoint)
+            bound = Bound(candidate.breakpoint, engine.label(candidate.ranks), 1.0 / candidate.breakpoint,
+                          ranks=dict(candidate.ranks))
             if candidate.passed and (high is None or bound.value < high.value):
                 high = bound
             elif not candidate.passed and (low is None or bound.value > low.value):
@@ -801,8 +805,7 @@ def _with_errors(window: Window, engine: _Candidates) -> Window:
         if bound is None:
             bounds.append(None)
             continue
-        ranks = dict(item.split("=") for item in bound.candidate.removeprefix("candidate with ranks ").split(", "))
-        error = engine.ratio_error({name: int(rank) for name, rank in ranks.items()})
+        error = engine.ratio_error(bound.ranks)
         bound = replace(bound, error=error)
         bounds.append(bound)
         if abs(window.value - bound.value) <= 0.05 * window.value:
@@ -827,7 +830,7 @@ def _alpha_window(run: _Run, engine: _Candidates, alpha: float) -> Window:
         if iteration.stage != 2 or not iteration.candidates or iteration.candidates[0].delta_cse is None:
             continue
         best = max((c for c in iteration.candidates if c.delta_cse is not None), key=lambda c: c.delta_cse)
-        bound = Bound(best.delta_cse, engine.label(best.ranks), best.delta_cse)
+        bound = Bound(best.delta_cse, engine.label(best.ranks), best.delta_cse, ranks=dict(best.ranks))
         if iteration.chosen is not None and (high is None or bound.value < high.value):
             high = bound
         elif iteration.chosen is None:

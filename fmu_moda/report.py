@@ -28,7 +28,7 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     The interval (``interval``: [low, high]) of ε, α fixed, and of α, ε
     fixed, over which the same ranks result; each end (``low``, ``high``;
     null where the interval is open) has its breakpoint ``value``, the
-    ``candidate`` whose verdict changes there, what decides it
+    ``candidate`` (and its ``ranks``) whose verdict changes there, what decides it
     (``deciding``: the candidate's largest σ ratio, or its ΔCSE) and, for
     ε, the estimated rounding ``error`` of that ratio; ``warnings`` where
     the result is fragile. ``epsilon_window`` is null for Extended MODA.
