@@ -24,9 +24,12 @@ redundant when its smallest Hankel singular value was at most 1e-12 of the
 largest: how many distinct checked candidates it flags ("old"), and of
 those the new engine (the PBH test) does not find exactly redundant, how
 many Eq. 9 keeps ("wrong": the old rule would have eliminated them) and how
-many Eq. 9 eliminates anyway ("near", nearly redundant). Then the number of
-window runs and the epsilon window, the interval of epsilon with the same
-ranks.
+many Eq. 9 eliminates anyway ("near", nearly redundant). Conversely
+("pbh"), how many candidates the PBH test eliminates although Eq. 9 alone
+would keep them: a chain driven at one end and seen at the other has no
+exactly redundant mode, so these would be the new rule's own wrong
+eliminations. Then the number of window runs and the epsilon window, the
+interval of epsilon with the same ranks.
 
 Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilons 0.01 0.12]
 (1.5-2.5 minutes on two shared cores for the three sizes, N = 100 most of it; ``--sizes 10 30``
@@ -82,10 +85,14 @@ def chain_workflow(size: int, criteria: Criteria, seed: int = 0) -> dict:
 OLD_RULE = 1e-12
 
 
-def old_rule_counts(result) -> tuple[int, int, int]:
+def old_rule_counts(result) -> tuple[int, int, int, int]:
     """Distinct checked candidates the old rule flags, and of those the PBH
-    test does not find exactly redundant: kept by Eq. 9, eliminated by it."""
-    flagged, kept, near = 0, 0, 0
+    test does not find exactly redundant: kept by Eq. 9, eliminated by it;
+    and the candidates the PBH test eliminates although Eq. 9 alone would
+    keep them (a chain has no exactly redundant mode, so these would be
+    the new rule's wrong eliminations)."""
+    flagged, kept, near, overruled = 0, 0, 0, 0
+    epsilon = result.criteria.epsilon
     seen = set()
     for iteration in result.trace:
         for candidate in iteration.candidates:
@@ -95,16 +102,19 @@ def old_rule_counts(result) -> tuple[int, int, int]:
             if key in seen or sigma is None or sigma.size < 2:
                 continue
             seen.add(key)
+            redundant = candidate.reason.startswith("uncontrollable or unobservable")
+            if redundant and candidate.ratios.max() <= 1 / epsilon:
+                overruled += 1
             if not sigma[-1] <= OLD_RULE * sigma[0]:
                 continue
             flagged += 1
-            if candidate.reason.startswith("uncontrollable or unobservable"):
+            if redundant:
                 continue
             if candidate.passed:
                 kept += 1
             else:
                 near += 1
-    return flagged, kept, near
+    return flagged, kept, near, overruled
 
 
 def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> list[dict]:
@@ -125,7 +135,7 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                 total = time.perf_counter() - start
             c = result.counters
             engine = total - c.seconds_assembling
-            flagged, kept, near = old_rule_counts(result)
+            flagged, kept, near, overruled = old_rule_counts(result)
             window = result.epsilon_window.describe() if result.epsilon_window is not None else "-"
             rows.append(dict(size=size, epsilon=epsilon, order=order, rank=result.system_rank, validate=validating,
                              linearize=linearizing, linearizations=len(linearizations), stage1=c.seconds_stage1,
@@ -133,7 +143,7 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                              balanced=c.balanced_realizations, eigen=c.eigendecompositions,
                              assembly=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
                              eigenvalues=clock.seconds["eigenvalues"], solver=clock.total, engine=engine,
-                             ranks=result.ranks, flagged=flagged, kept=kept, near=near,
+                             ranks=result.ranks, flagged=flagged, kept=kept, near=near, overruled=overruled,
                              window_runs=c.window_runs, window=window))
     return rows
 
@@ -160,12 +170,12 @@ def main(argv=None):
           "solver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = engine total - assembly\n"
           f"old = checked candidates with sigma_n <= {OLD_RULE:g} sigma_1, the old rule's exact redundancy; "
           "of those not exactly redundant by the PBH test,\nwrong = kept by Eq. 9, near = eliminated by Eq. 9 "
-          "anyway; w.runs = window runs")
+          "anyway; pbh = eliminated by the PBH test where Eq. 9 alone keeps them; w.runs = window runs")
     header = ("N", "epsilon", "order", "rank", "valid.", "linear.", "stage1", "stage2", "cand.", "c/o", "balanced",
               "eig", "assembly", "lyapunov", "eigvals", "engine", "1.5xsolver", "engine/solver", "old", "wrong",
-              "near", "w.runs", "epsilon window")
+              "near", "pbh", "w.runs", "epsilon window")
     line = ("{:>4} {:>7} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
-            "{:>10} {:>13} {:>5} {:>5} {:>5} {:>6}  {}")
+            "{:>10} {:>13} {:>5} {:>5} {:>5} {:>5} {:>6}  {}")
     print(line.format(*header))
     for size in arguments.sizes:
         rows = bench(size, criteria, arguments.epsilons, arguments.seed)
@@ -176,7 +186,8 @@ def main(argv=None):
                               f"{row['assembly']:.3f}", f"{row['lyapunov']:.3f}", f"{row['eigenvalues']:.3f}",
                               f"{row['engine']:.3f}", f"{1.5 * row['solver']:.3f}",
                               f"{row['engine'] / row['solver']:.2f}" if row["solver"] else "-",
-                              row["flagged"], row["kept"], row["near"], row["window_runs"], row["window"]))
+                              row["flagged"], row["kept"], row["near"], row["overruled"], row["window_runs"],
+                              row["window"]))
         print(f"{size:>4} {2 * size} variants linearised as {rows[0]['linearizations']} distinct FMU "
               f"linearisations in {rows[0]['linearize']:.2f} s")
         for forward, reverse in zip(rows[::2], rows[1::2]):
