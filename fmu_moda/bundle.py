@@ -2,7 +2,7 @@
 
     OUTDIR/<system>.ssp           SSP 1.0: the chosen variants, their parameters and connections
     OUTDIR/<system>.fmu           with ``container=True``: one FMU of the deduced system
-    OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode magnitudes
+    OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode magnitudes (not with --no-figures)
     OUTDIR/deduction.json         the machine-readable result (:mod:`fmu_moda.report`)
     OUTDIR/.fmu-moda-bundle.json  the manifest: every file above, with its size and SHA-256
 
@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import atomic, figures, frequency_response
+from . import atomic, frequency_response
 from .deduction import Deduction
 from .errors import UserError
 from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
@@ -244,7 +244,7 @@ def _container_step(deduction: Deduction) -> float:
 
 
 def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(), container: bool = False,
-                 progress: Callable[[str], None] | None = None) -> Bundle:
+                 progress: Callable[[str], None] | None = None, draw_figures: bool = True) -> Bundle:
     """Write the bundle of ``deduction`` to ``outdir``, replacing it whole.
 
     Parameters
@@ -261,6 +261,9 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         Also write one FMU of the deduced system (see :mod:`fmu_moda.container`).
     progress : callable, optional
         Receives one line per file written.
+    draw_figures : bool, optional
+        Draw the PNG figures (default); without them the bundle has no
+        ``figures/`` folder and the report's ``figures`` entry is empty.
 
     Returns
     -------
@@ -305,27 +308,30 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                                   "delayed_loop_gain": built.loop_gain, "log": list(built.log)}
             report_line(f"wrote {outdir / (name + '.fmu')}")
 
-        (folder / "figures").mkdir()
-        figure_files = files["figures"]
-        figure_files["progression"] = "figures/progression.png"
-        figures.progression_figure(deduction.result.to_dict(), list(deduction.result.ranks),
-                                   folder / figure_files["progression"],
-                                   title=f"{deduction.spec.system}: progression of stage 1", froi=froi)
-        search = deduction.result.epsilon_search
-        if search is not None:
-            figure_files["epsilon"] = "figures/epsilon.png"
-            figures.epsilon_figure(search.to_dict(), deduction.result.criteria.epsilon,
-                                   folder / figure_files["epsilon"],
-                                   title=f"{deduction.spec.system}: the epsilon search")
-        figure_files["pole_zero"], figure_files["bode"] = [], []
-        for input, output in _pairs(full):
-            stem = f"{slug(input)}__{slug(output)}"
-            pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
-            figures.pole_zero_figure(full, deduced, input, output, folder / pole_zero, froi=froi)
-            figures.bode_figure(full, deduced, input, output, froi, folder / bode)
-            figure_files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
-            figure_files["bode"].append({"input": input, "output": output, "file": bode})
-        report_line(f"wrote {1 + (search is not None) + 2 * len(_pairs(full))} figures to {outdir / 'figures'}")
+        if draw_figures:
+            from . import figures  # matplotlib loads only when figures are drawn
+
+            (folder / "figures").mkdir()
+            figure_files = files["figures"]
+            figure_files["progression"] = "figures/progression.png"
+            figures.progression_figure(deduction.result.to_dict(), list(deduction.result.ranks),
+                                       folder / figure_files["progression"],
+                                       title=f"{deduction.spec.system}: progression of stage 1", froi=froi)
+            search = deduction.result.epsilon_search
+            if search is not None:
+                figure_files["epsilon"] = "figures/epsilon.png"
+                figures.epsilon_figure(search.to_dict(), deduction.result.criteria.epsilon,
+                                       folder / figure_files["epsilon"],
+                                       title=f"{deduction.spec.system}: the epsilon search")
+            figure_files["pole_zero"], figure_files["bode"] = [], []
+            for input, output in _pairs(full):
+                stem = f"{slug(input)}__{slug(output)}"
+                pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
+                figures.pole_zero_figure(full, deduced, input, output, folder / pole_zero, froi=froi)
+                figures.bode_figure(full, deduced, input, output, froi, folder / bode)
+                figure_files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
+                figure_files["bode"].append({"input": input, "output": output, "file": bode})
+            report_line(f"wrote {1 + (search is not None) + 2 * len(_pairs(full))} figures to {outdir / 'figures'}")
 
         errors = frequency_response.magnitude_errors(full, deduced, froi)
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)

@@ -169,7 +169,8 @@ def _deduce(arguments) -> int:
         if not arguments.quiet:
             print(f"fmu-moda: warning: {warning}", file=sys.stderr)
     bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
-                          container=arguments.container, progress=progress)
+                          container=arguments.container, progress=progress,
+                          draw_figures=not arguments.no_figures)
     if arguments.json:
         print((outdir / "deduction.json").read_text(), end="")
     elif not quiet:
@@ -228,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "rank meeting --max-frf-error")
     deduce.add_argument("--max-rank", type=int, metavar="N", help="fail (exit 1) if the system rank exceeds N")
     deduce.add_argument("--container", action="store_true", help="also write one FMU of the deduced system")
+    deduce.add_argument("--no-figures", action="store_true", help="write no PNG figures (faster)")
     deduce.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
                         help="stop an FMU that takes longer to be linearised (default 300)")
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")

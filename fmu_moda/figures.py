@@ -433,15 +433,13 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
     -------
     Path
     """
-    import control
-
     check_pair(full, deduced)
     if froi is not None and not froi > 0:
         raise UserError(f"pole-zero figure: froi = {froi!r} must be a positive frequency in rad/s")
     systems = {"full": siso(full, input, output, "full"), "deduced": siso(deduced, input, output, "deduced")}
     points = {}
     for role, system in systems.items():
-        poles, zeros = (np.asarray(values, dtype=complex) for values in (control.poles(system), control.zeros(system)))
+        poles, zeros = system.poles(), system.zeros()
         points[role] = (poles[np.isfinite(poles)], zeros[np.isfinite(zeros)])
     everything = np.concatenate([v for pair in points.values() for v in pair] + [np.zeros(1, dtype=complex)])
     if froi is not None:

@@ -10,7 +10,11 @@ search use the same numbers.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import cached_property
+
 import numpy as np
+import scipy.linalg
 
 from .errors import UserError
 from .linear_model import LinearModel
@@ -21,25 +25,87 @@ FREQUENCY_POINTS = 500
 ERROR_DECADES = 3
 
 
-def siso(model: LinearModel, input: str, output: str, role: str):
-    import control
+@dataclass(frozen=True, eq=False)
+class Siso:
+    """One input-output pair of a model as plain matrices.
 
+    Written here rather than taken from python-control, whose import (with
+    scipy.signal) costs some 3 s, more than a whole warm deduction; the
+    numerics are scipy's: an upper Hessenberg form for G(jω) and the QZ
+    algorithm for the zeros.
+
+    Attributes
+    ----------
+    A : ndarray, (n, n)
+    B : ndarray, (n, 1)
+    C : ndarray, (1, n)
+    D : float
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: float
+
+    @property
+    def nstates(self) -> int:
+        return self.A.shape[0]
+
+    @cached_property
+    def hessenberg(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """H = Qᵀ A Q upper Hessenberg, Qᵀ B, C Q, and the indices of H's band."""
+        H, Q = scipy.linalg.hessenberg(self.A, calc_q=True)
+        band = np.nonzero(np.triu(np.ones((self.nstates, self.nstates)), -1))
+        return H, (Q.T @ self.B[:, 0]).astype(complex), self.C[0] @ Q, band
+
+    def poles(self) -> np.ndarray:
+        """The eigenvalues of A."""
+        return np.linalg.eigvals(self.A) if self.nstates else np.zeros(0, dtype=complex)
+
+    def zeros(self) -> np.ndarray:
+        """The finite transmission zeros: the finite generalized eigenvalues
+        of the Rosenbrock pencil ([[A, B], [C, D]], [[I, 0], [0, 0]])."""
+        n = self.nstates
+        if n == 0:
+            return np.zeros(0, dtype=complex)
+        pencil = np.block([[self.A, self.B], [self.C, np.array([[self.D]])]])
+        identity = np.zeros((n + 1, n + 1))
+        identity[:n, :n] = np.eye(n)
+        alpha, beta = scipy.linalg.eig(pencil, identity, right=False, homogeneous_eigvals=True)
+        # An infinite eigenvalue has beta at rounding level relative to alpha.
+        finite = np.abs(beta) > (n + 1) * 1e3 * np.finfo(float).eps * np.abs(alpha)
+        return alpha[finite] / beta[finite]
+
+
+def siso(model: LinearModel, input: str, output: str, role: str) -> Siso:
+    """The pair ``input`` → ``output`` of ``model`` (``role`` names it in errors)."""
     if input not in model.inputs:
         raise UserError(f"{role} model {model.name}: no input '{input}' (its inputs: {', '.join(model.inputs)})")
     if output not in model.outputs:
         raise UserError(f"{role} model {model.name}: no output '{output}' (its outputs: {', '.join(model.outputs)})")
     j, i = model.inputs.index(input), model.outputs.index(output)
-    n = len(model.states)
-    return control.ss(model.A, model.B[:, [j]].reshape(n, 1), model.C[[i], :].reshape(1, n), model.D[i, j])
+    return Siso(model.A, model.B[:, [j]], model.C[[i], :], float(model.D[i, j]))
 
 
-def response(system, omega: np.ndarray) -> np.ndarray:
-    """The complex frequency response G(jω) of a SISO state-space system."""
-    import control
+def response(system: Siso, omega: np.ndarray) -> np.ndarray:
+    """The complex frequency response G(jω) = C (jωI - A)⁻¹ B + D.
 
-    if system.nstates == 0:  # python-control ignores omega for a static gain
-        return np.full(omega.shape, complex(system.D[0, 0]))
-    return np.asarray(control.frequency_response(system, omega).complex).reshape(omega.shape)
+    A is reduced once per system to upper Hessenberg form H = Qᵀ A Q; each
+    frequency then costs one banded solve of (jωI - H) y = Qᵀ B, O(n²).
+    """
+    omega = np.asarray(omega, dtype=float)
+    n = system.nstates
+    if n == 0:
+        return np.full(omega.shape, complex(system.D))
+    H, b, c, (rows, columns) = system.hessenberg
+    banded = np.zeros((n + 1, n), dtype=complex)  # scipy's (1, n-1) band storage
+    values = np.empty(omega.size, dtype=complex)
+    for k, w in enumerate(omega.ravel()):
+        shifted = -H.astype(complex)
+        shifted[np.diag_indices(n)] += 1j * w
+        banded[n - 1 + rows - columns, columns] = shifted[rows, columns]
+        values[k] = c @ scipy.linalg.solve_banded((1, n - 1), banded, b) + system.D
+    return values.reshape(omega.shape)
 
 
 def error_frequencies(froi: float) -> np.ndarray:
@@ -60,7 +126,7 @@ def critical_frequencies(systems, low: float, high: float) -> np.ndarray:
     for system in systems:
         if system.nstates == 0:
             continue
-        roots = np.concatenate([np.linalg.eigvals(np.asarray(system.A)), np.atleast_1d(system.zeros())])
+        roots = np.concatenate([system.poles(), system.zeros()])
         for root in roots[np.isfinite(roots)]:
             frequency = abs(root.imag) or abs(root.real)
             width = max(abs(root.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width

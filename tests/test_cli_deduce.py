@@ -15,7 +15,6 @@ import matplotlib.image
 import pytest
 from fmpy.ssp.ssd import read_ssd
 
-import fmu_moda.bundle as bundle_module
 from fmu_moda.cli import main
 
 #: The paper's results, ranks in the order Tire, Suspension, Seat, LowerBody, UpperBody.
@@ -177,12 +176,23 @@ def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, ca
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(bundle_module.figures, "bode_figure", broken)
+    from fmu_moda import figures
+
+    monkeypatch.setattr(figures, "bode_figure", broken)
     code, _, err = run(capsys, "deduce", workflow, "-o", outdir, "--quiet")
     assert code == 3 and "internal error (RuntimeError: disk full)" in err
     after = {p.relative_to(outdir): p.read_bytes() for p in outdir.rglob("*") if p.is_file()}
     assert after == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no partial folder left
+
+
+def test_no_figures_writes_the_rest_of_the_bundle(project, tmp_path, capsys):
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    code, _, _ = run(capsys, "deduce", workflow, "-o", tmp_path / "a", "--quiet", "--no-figures")
+    assert code == 0 and not (tmp_path / "a" / "figures").exists()
+    report = json.loads((tmp_path / "a" / "deduction.json").read_text())
+    assert report["bundle"]["figures"] == {} and list(report["ranks"].values()) == [1, 1, 0, 0, 0]
+    assert report["frequency_response_error"][0]["max_relative_error"] > 0.05
 
 
 def test_refuses_to_replace_a_folder_that_is_not_a_bundle(project, tmp_path, capsys):

@@ -17,13 +17,12 @@ import re
 import sys
 import time
 from dataclasses import dataclass
-from importlib import resources
+from importlib import metadata, resources
 from pathlib import Path
 from typing import Callable
 
 from .. import atomic
 from ..errors import UserError
-from .export import export_fmu
 
 STAMP_FILE = ".fmu-moda-build.json"
 
@@ -64,11 +63,12 @@ def entries(folder: str | Path) -> list[LibraryEntry]:
 
 
 def exporter_fingerprint() -> str:
-    """A hash of the exporter's own code and of the versions it depends on."""
-    import rumoca
-    import sympy
+    """A hash of the exporter's own code and of the versions it depends on.
 
-    digest = hashlib.sha256(f"rumoca {rumoca.version()} sympy {sympy.__version__}".encode())
+    The versions come from the installed packages' metadata: importing sympy
+    and rumoca only to ask would cost most of a warm run.
+    """
+    digest = hashlib.sha256(f"rumoca {metadata.version('rumoca')} sympy {metadata.version('sympy')}".encode())
     package = resources.files("fmu_moda.modelica")
     for name in sorted(p.name for p in package.iterdir() if p.name.endswith(".py")):
         digest.update(package.joinpath(name).read_bytes())
@@ -157,6 +157,8 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
             continue
         report(f"{counter} {entry.model}: exporting {entry.source} ...")
         started = time.perf_counter()
+        from .export import export_fmu  # sympy and rumoca load only when a model is built
+
         export_fmu(entry.source, entry.model, entry.fmu, fmi_version)
         seconds = time.perf_counter() - started
         stamps = _read_stamps(entry.source.parent)
