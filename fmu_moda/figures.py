@@ -43,7 +43,7 @@ def _save(figure: Figure, path: str | Path, dpi: int) -> Path:
     path = Path(path)
     FigureCanvasAgg(figure)
     with atomic.staged_file(path) as staged:
-        figure.savefig(staged, format="png", dpi=dpi)
+        figure.savefig(staged, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     return path
 
 
@@ -367,7 +367,9 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     error = relative_error(g_full, g_deduced)
     worst = pair_error(full_siso, deduced_siso, froi)[0]
 
-    figure = Figure(figsize=size, layout="constrained")
+    figure = Figure(figsize=size)
+    # A fixed layout: constrained layout would cost half the drawing time.
+    figure.subplots_adjust(left=0.1, right=0.975, top=0.935, bottom=0.09, hspace=0.06)
     magnitude, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     magnitude.loglog(omega, np.abs(g_full), color=_FULL, lw=2.4, label=_label(full, "full"))
     magnitude.loglog(omega, np.abs(g_deduced), color=_DEDUCED, lw=1.8, ls=(0, (5, 2.5)),

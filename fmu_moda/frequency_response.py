@@ -87,20 +87,36 @@ def siso(model: LinearModel, input: str, output: str, role: str) -> Siso:
     return Siso(model.A, model.B[:, [j]], model.C[[i], :], float(model.D[i, j]))
 
 
+#: Up to this many states G(jω) is solved for all frequencies in one
+#: batched LU (numpy); above, each frequency is a banded Hessenberg solve.
+BATCHED_STATES = 64
+
+
 def response(system: Siso, omega: np.ndarray) -> np.ndarray:
     """The complex frequency response G(jω) = C (jωI - A)⁻¹ B + D.
 
-    A is reduced once per system to upper Hessenberg form H = Qᵀ A Q; each
-    frequency then costs one banded solve of (jωI - H) y = Qᵀ B, O(n²).
+    Small systems solve (jωI - A) x = B for every frequency at once, in
+    chunks. Larger ones reduce A once per system to upper Hessenberg form
+    H = Qᵀ A Q; each frequency then costs one banded solve of
+    (jωI - H) y = Qᵀ B, O(n²).
     """
     omega = np.asarray(omega, dtype=float)
     n = system.nstates
     if n == 0:
         return np.full(omega.shape, complex(system.D))
+    flat = omega.ravel()
+    values = np.empty(flat.size, dtype=complex)
+    if n <= BATCHED_STATES:
+        identity, b = np.eye(n), system.B.astype(complex)
+        for start in range(0, flat.size, 256):
+            chunk = flat[start:start + 256]
+            shifted = 1j * chunk[:, None, None] * identity - system.A
+            solved = np.linalg.solve(shifted, np.broadcast_to(b, (chunk.size, n, 1)))
+            values[start:start + chunk.size] = (system.C @ solved)[:, 0, 0] + system.D
+        return values.reshape(omega.shape)
     H, b, c, (rows, columns) = system.hessenberg
     banded = np.zeros((n + 1, n), dtype=complex)  # scipy's (1, n-1) band storage
-    values = np.empty(omega.size, dtype=complex)
-    for k, w in enumerate(omega.ravel()):
+    for k, w in enumerate(flat):
         shifted = -H.astype(complex)
         shifted[np.diag_indices(n)] += 1j * w
         banded[n - 1 + rows - columns, columns] = shifted[rows, columns]

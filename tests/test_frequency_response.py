@@ -133,15 +133,18 @@ def test_largest_error_is_the_worst_pair():
     assert largest_error(full, result.model, 100.0) == max(e["max_relative_error"] for e in errors) > 0
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_response_and_zeros_match_python_control(seed):
+@pytest.mark.parametrize("seed, batched", [(seed, True) for seed in range(6)] + [(3, False), (4, False)])
+def test_response_and_zeros_match_python_control(seed, batched, monkeypatch):
     # The Hessenberg solve and the QZ zeros against python-control (SLICOT
     # TB05AD-like evaluation and AB08ND): measured to 5e-13 and 3e-14 on 50
     # random stable systems; 1e-10 leaves room for their conditioning.
     import control
 
+    from fmu_moda import frequency_response
     from fmu_moda.frequency_response import Siso, response
 
+    if not batched:  # the banded Hessenberg solve of large systems
+        monkeypatch.setattr(frequency_response, "BATCHED_STATES", 0)
     rng = np.random.default_rng(seed)
     n = 2 * seed + 1
     A = rng.standard_normal((n, n))
