@@ -1,0 +1,102 @@
+"""Benchmark of the warm main job: ``fmu-moda deduce`` on the paper's workflows.
+
+"Warm" means the example FMUs are built and their linearisations cached, as
+on a second run or in a CI step after the first. Printed, for the tree this
+script belongs to and, with ``--against REV``, for a git revision checked out
+in a temporary worktree and run in the same Python environment:
+
+- the wall time of ``fmu-moda deduce`` on the tire-deflection workflow, with
+  figures and with ``--no-figures`` (median of ``--repeat`` runs);
+- the four paper workflows one after the other, with figures;
+- the cumulative import time of ``fmu_moda.bundle`` (``python -X importtime``);
+- and, with ``--against``, the ratio new / old of each.
+
+A revision older than ``--no-figures`` shows "-" there. The first run of each
+tree builds its example FMUs (cold, not timed); the linearisation cache is
+shared, as it is keyed by content.
+
+Run:  python benchmarks/bench_main_job.py [--repeat 3] [--against REV]
+(about a minute per tree; building a revision's FMUs adds about 40 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+TIRE = "workflows/quarter_car_tire_deflection.yaml"
+PAPER = ["workflows/quarter_car_tire_deflection.yaml", "workflows/quarter_car_head_acceleration.yaml",
+         "workflows/quarter_car_both_outputs.yaml", "workflows/quarter_car_extended_moda.yaml"]
+
+
+def deduce(tree: Path, workflows: list[str], *options: str) -> float | None:
+    """Seconds of wall time for ``deduce`` of ``workflows`` in ``tree``, or
+    None if that tree does not know an option."""
+    environment = dict(os.environ, PYTHONPATH=str(tree))
+    start = time.perf_counter()
+    for workflow in workflows:
+        with tempfile.TemporaryDirectory() as scratch:
+            done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", *options,
+                                   workflow, "-o", str(Path(scratch) / "out")], cwd=tree, env=environment,
+                                  capture_output=True, text=True)
+        if done.returncode != 0:
+            if "unrecognized arguments" in done.stderr:
+                return None
+            raise SystemExit(f"{tree}: deduce {workflow} failed: {done.stderr.strip()}")
+    return time.perf_counter() - start
+
+
+def import_seconds(tree: Path) -> float:
+    """Cumulative import time of fmu_moda.bundle, from ``python -X importtime``."""
+    done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import fmu_moda.bundle"], cwd=tree,
+                          env=dict(os.environ, PYTHONPATH=str(tree)), capture_output=True, text=True, check=True)
+    line = next(line for line in done.stderr.splitlines() if line.rstrip().endswith("| fmu_moda.bundle"))
+    return int(line.split("|")[1]) / 1e6
+
+
+def measure(tree: Path, repeat: int) -> dict:
+    deduce(tree, [TIRE])  # builds the example FMUs, warms the caches
+    median = lambda values: None if None in values else statistics.median(values)
+    return {"with figures": median([deduce(tree, [TIRE]) for _ in range(repeat)]),
+            "--no-figures": median([deduce(tree, [TIRE], "--no-figures") for _ in range(repeat)]),
+            "4 paper workflows": median([deduce(tree, PAPER) for _ in range(max(1, repeat // 2))]),
+            "import fmu_moda.bundle": median([import_seconds(tree) for _ in range(repeat)])}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--against", metavar="REV", help="a git revision to compare with, e.g. HEAD~5")
+    arguments = parser.parse_args(argv)
+    rows = {"this tree": measure(REPOSITORY, arguments.repeat)}
+    if arguments.against:
+        with tempfile.TemporaryDirectory() as scratch:
+            old = Path(scratch) / "old"
+            subprocess.run(["git", "worktree", "add", "--detach", str(old), arguments.against], cwd=REPOSITORY,
+                           check=True, capture_output=True)
+            try:
+                rows[arguments.against] = measure(old, arguments.repeat)
+            finally:
+                subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=REPOSITORY,
+                               capture_output=True)
+    keys = list(rows["this tree"])
+    print(f"warm main job, seconds of wall time (median of {arguments.repeat})")
+    print(f"{'':>12} " + " ".join(f"{key:>22}" for key in keys))
+    show = lambda value: "-" if value is None else f"{value:.2f}"
+    for name, row in rows.items():
+        print(f"{name:>12} " + " ".join(f"{show(row[key]):>22}" for key in keys))
+    if arguments.against:
+        new, old = rows["this tree"], rows[arguments.against]
+        ratios = [f"{new[key] / old[key]:.2f}" if new[key] and old[key] else "-" for key in keys]
+        print(f"{'new / old':>12} " + " ".join(f"{ratio:>22}" for ratio in ratios))
+
+
+if __name__ == "__main__":
+    main()
