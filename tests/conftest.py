@@ -1,8 +1,13 @@
 """Shared fixtures: the example FMUs, built from the Modelica sources once per
-test session in a temporary copy of ``fmus/`` (nothing is built in the tree)."""
+test session in a temporary copy of ``fmus/`` (nothing is built in the tree).
+
+Under pytest-xdist the workers of one session share that build: the first
+builds it under a lock in the session's common temporary folder, the others
+wait and reuse it (they only read it)."""
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 from pathlib import Path
 
@@ -13,14 +18,36 @@ from fmu_moda.modelica import export_fmu, library
 REPOSITORY = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="session")
-def example_library(tmp_path_factory) -> Path:
-    """A built copy of ``fmus/``: ``<folder>/quarter_car/TireR1.fmu`` and so on."""
-    folder = tmp_path_factory.mktemp("fmus")
-    shutil.copytree(REPOSITORY / "fmus", folder, dirs_exist_ok=True,
-                    ignore=shutil.ignore_patterns("*.fmu", library.STAMP_FILE))
-    library.build_folder(folder, progress=lambda line: None)
+def _built_once(request, tmp_path_factory, name: str, build) -> Path:
+    """``build(folder)`` once per session, shared by the xdist workers."""
+    if not hasattr(request.config, "workerinput"):  # no xdist: a folder of its own
+        folder = tmp_path_factory.mktemp(name)
+        build(folder)
+        return folder
+    import fcntl
+
+    shared = tmp_path_factory.getbasetemp().parent  # common to this session's workers
+    folder, done = shared / name, shared / f"{name}.done"
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            with contextlib.suppress(FileNotFoundError):
+                shutil.rmtree(folder)  # a build that failed half-way
+            folder.mkdir()
+            build(folder)
+            done.touch()
     return folder
+
+
+@pytest.fixture(scope="session")
+def example_library(request, tmp_path_factory) -> Path:
+    """A built copy of ``fmus/``: ``<folder>/quarter_car/TireR1.fmu`` and so on."""
+    def build(folder: Path) -> None:
+        shutil.copytree(REPOSITORY / "fmus", folder, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("*.fmu", library.STAMP_FILE))
+        library.build_folder(folder, progress=lambda line: None)
+
+    return _built_once(request, tmp_path_factory, "fmus", build)
 
 
 @pytest.fixture(scope="session")
@@ -46,10 +73,13 @@ def example_fmus(example_library) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
-def example_fmus_fmi3(tmp_path_factory) -> dict[str, Path]:
+def example_fmus_fmi3(request, tmp_path_factory) -> dict[str, Path]:
     """The example models exported as FMI 3.0."""
-    folder = tmp_path_factory.mktemp("fmus3")
-    built = {}
-    for entry in library.entries(REPOSITORY / "fmus"):
-        built[entry.model] = export_fmu(entry.source, entry.model, folder / f"{entry.model}.fmu", "3.0").path
-    return built
+    models = [entry.model for entry in library.entries(REPOSITORY / "fmus")]
+
+    def build(folder: Path) -> None:
+        for entry in library.entries(REPOSITORY / "fmus"):
+            export_fmu(entry.source, entry.model, folder / f"{entry.model}.fmu", "3.0")
+
+    folder = _built_once(request, tmp_path_factory, "fmus3", build)
+    return {model: folder / f"{model}.fmu" for model in models}

@@ -17,6 +17,8 @@ from fmpy.ssp.ssd import read_ssd
 
 from fmu_moda.cli import main
 
+pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
+
 #: The paper's results, ranks in the order Tire, Suspension, Seat, LowerBody, UpperBody.
 PAPER = {
     "quarter_car_tire_deflection.yaml": [1, 1, 0, 0, 0],

@@ -22,6 +22,8 @@ from fmu_moda.bundle import MANIFEST_FILE
 from fmu_moda.cli import main
 from misbehaving_fmus import MARKER_VARIABLE, misbehaving
 
+pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
+
 REPOSITORY = Path(__file__).resolve().parents[1]
 WORKFLOW = "quarter_car_tire_deflection.yaml"
 

@@ -18,6 +18,8 @@ from fmpy.validation import validate_fmu
 import quarter_car_models as oracle
 from fmu_moda.modelica import export_fmu, library
 
+pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
+
 REPOSITORY = Path(__file__).resolve().parents[1]
 
 #: The hand-written linear model of each example variant.

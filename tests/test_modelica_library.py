@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from fmu_moda.modelica import library
+
+pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 

@@ -321,6 +321,7 @@ def test_free_coupling_fmu_matches_its_hand_model(example_fmus):
         np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12)  # exact directional derivatives
 
 
+@pytest.mark.slow
 def test_free_body_workflow_through_the_cli(project, tmp_path, capsys):
     code = main(["deduce", str(project / "workflows" / "fig1_free_body.yaml"), "-o", str(tmp_path / "b"), "--quiet"])
     assert code == 0, capsys.readouterr().err
