@@ -891,8 +891,22 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
     if criteria.automatic:
         raise UserError("criteria: epsilon = auto is searched by search_epsilon, which needs the frequency-"
                         "response error of each model; deduce takes a number")
-    engine = _Candidates(assemble, criteria.froi, options, Counters())
-    return _result(_run(components, engine, criteria), engine, criteria, components)
+    with _one_blas_thread():
+        engine = _Candidates(assemble, criteria.froi, options, Counters())
+        return _result(_run(components, engine, criteria), engine, criteria, components)
+
+
+def _one_blas_thread():
+    """The engine's matrices are small and many: one BLAS thread is faster
+    than OpenBLAS's default of one per core, and leaves the other cores to
+    other work. Measured on 2 cores: the Hankel values and spectrum of
+    n = 200 in 232 ms against 403 ms (n = 400: 1.25 s against 1.49 s); the
+    100-component chain with both cores busy elsewhere, 19.4 s against
+    21.6 s (forward order) and 10.0 s against 11.7 s (reverse); idle, the
+    same."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def search_epsilon(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[str, int]], LinearModel],
@@ -928,6 +942,11 @@ def search_epsilon(components: Sequence[ComponentVariants], assemble: Callable[[
         raise UserError("criteria: the epsilon search needs max_frf_error, the accuracy to meet")
     if not options.co_check:
         raise UserError("criteria: epsilon = auto needs the c/o check; Extended MODA does not use epsilon")
+    with _one_blas_thread():
+        return _search_epsilon(components, assemble, criteria, frf_error, options)
+
+
+def _search_epsilon(components, assemble, criteria: Criteria, frf_error, options: Options) -> DeductionResult:
     engine = _Candidates(assemble, criteria.froi, options, Counters())
     segments, top, epsilon = [], 1.0, 1.0
     while True:
