@@ -24,6 +24,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.collections import LineCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
@@ -142,14 +143,14 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     system_top = max(sum(it["baseline"][n] for n in components) + 1 for it in iterations)
     heights = [max(top[name], 1) + 1.0 for name in components] + [0.6 * system_top + 1.0]
 
-    figure = Figure(figsize=size, layout="constrained")
+    figure = Figure(figsize=size)
     lanes = figure.subplots(len(components) + 1, 1, sharex=True, gridspec_kw={"height_ratios": heights})
     end = len(iterations)
 
+    paths: dict[tuple, list] = {}  # (axes, dotted) -> polylines, drawn as one collection each
+
     def draw(axes, points, dotted):
-        xs, ys = zip(*points)
-        axes.plot(xs, ys, color=_FULL, lw=1.3 if dotted else 2.0, ls=(0, (1.2, 1.8)) if dotted else "-",
-                  solid_capstyle="butt", zorder=2)
+        paths.setdefault((axes, dotted), []).append(points)
 
     for lane, name in zip(lanes, components):
         for k, iteration in enumerate(iterations):
@@ -201,6 +202,11 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     system.set_yticks(range(0, system_top + 1, max(1, (system_top + 5) // 6)))
     system.set_ylabel("system\nrank", rotation=0, ha="right", va="center", fontsize=9, fontweight="bold")
 
+    for (axes, dotted), polylines in paths.items():
+        axes.add_collection(LineCollection(polylines, colors=_FULL, linewidths=1.3 if dotted else 2.0,
+                                           linestyles=[(0, (1.2, 1.8))] if dotted else "solid",
+                                           capstyle="butt", zorder=2), autolim=False)
+
     ticks = [0.0] + [k + f for k in range(end) for f in (0.5, 1.0)]
     labels = ["start"] + ["c/o", "ρ"] * end
     for lane in lanes:
@@ -229,7 +235,8 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
                Line2D([], [], ls="", marker="o", color=_SELECTED, ms=7, label="selected: the next baseline")]
     if froi is not None:
         legend.append(Line2D([], [], ls="", marker=r"$\rho$", color=_ELIMINATED, ms=7, label="ρ above the FROI"))
-    figure.legend(handles=legend, loc="outside lower center", ncols=3, fontsize=7.5, frameon=False)
+    figure.legend(handles=legend, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=3, fontsize=7.5,
+                  frameon=False)
     method = "IO-MODA" if co_check else "Extended MODA (no c/o check)"
     subtitle = f"Stage 1 of {method}" + (f", FROI {froi:g} rad/s" if froi is not None else "")
     stage2 = _stage2_summary(trace, components)
@@ -237,7 +244,17 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     windows = [_window_text(trace.get(key)) for key in ("epsilon_window", "alpha_window")
                if isinstance(trace, Mapping) and trace.get(key)]
     subtitle += "\nthe same ranks for " + " and ".join(windows) if windows else ""
-    figure.suptitle(f"{title}\n{subtitle}" if title else subtitle, fontsize=10.5)
+    heading = f"{title}\n{subtitle}" if title else subtitle
+    figure.suptitle(heading, fontsize=10.5, y=1 - 0.06 / size[1])
+    # A fixed layout from the text it must hold (constrained layout would
+    # cost half the drawing time): the longest lane name on the left, the
+    # heading's lines and the iteration labels above, the axis label and a
+    # legend of two rows below. Inches, at the font sizes used here.
+    width, height = size
+    left = (0.5 + 0.075 * max(len(name) for name in components)) / width
+    top = 1 - (0.4 + 0.2 * (heading.count("\n") + 1)) / height
+    bottom = (0.5 + 0.25 * -(-len(legend) // 3)) / height
+    figure.subplots_adjust(left=left, right=1 - 0.15 / width, top=top, bottom=bottom, hspace=0.12)
     return _save(figure, path, dpi)
 
 
@@ -453,7 +470,9 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
         radii = [("around the deduced model", 1.2 * max(np.abs(near).max(), 1e-9))]
     reach = max(np.abs(everything.real).max(), np.abs(everything.imag).max(), froi or 0, 1e-9) * 1.08
 
-    figure = Figure(figsize=size, layout="constrained")
+    figure = Figure(figsize=size)
+    # A fixed layout, legend below: constrained layout would cost half the drawing time.
+    figure.subplots_adjust(left=0.075, right=0.985, top=0.885, bottom=0.2, wspace=0.32)
     panels = figure.subplots(1, 1 + len(radii), squeeze=False)[0]
     styles = {"full": dict(color=_FULL, ms=11, mew=1.6, zorder=2), "deduced": dict(color=_DEDUCED, ms=7, mew=2.0,
                                                                                    zorder=3)}
@@ -485,6 +504,7 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
               Line2D([], [], ls="", marker="o", mfc="none", mec=_DEDUCED, ms=7, mew=1.6, label="deduced: zeros")]
     if froi is not None:
         legend.append(Line2D([], [], color="#777777", ls="--", lw=1.0, label=f"|s| = FROI = {froi:g} rad/s"))
-    figure.legend(handles=legend, loc="outside lower center", ncols=3, fontsize=7.5, frameon=False)
-    figure.suptitle(f"Poles (×) and zeros (○) of {output} / {input}", fontsize=10.5)
+    figure.legend(handles=legend, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=3, fontsize=7.5,
+                  frameon=False)
+    figure.suptitle(f"Poles (×) and zeros (○) of {output} / {input}", fontsize=10.5, y=0.985)
     return _save(figure, path, dpi)
