@@ -95,12 +95,28 @@ def _ratio_label(candidate: dict) -> str:
     return f"σ ratio {largest:.3g}" if largest < 1000 else f"σ ratio {largest:.0f}"
 
 
+#: Beyond this many components the progression draws only the lanes of
+#: those stage 1 selected: hundreds of lanes are unreadable and slow.
+MAX_LANES = 20
+
+
+def _shown_lanes(iterations: list[dict], components: list[str]) -> list[str]:
+    """The components that get a lane: all, or beyond :data:`MAX_LANES`
+    those stage 1 selected (at most MAX_LANES, in order)."""
+    if len(components) <= MAX_LANES:
+        return components
+    selected = {candidate["component"] for iteration in iterations for candidate in iteration["candidates"]
+                if candidate.get("chosen")}
+    return [name for name in components if name in selected][:MAX_LANES] or components[:1]
+
+
 def progression_figure(trace, component_order: Sequence[str], path: str | Path, title: str = "",
                        froi: float | None = None, size: tuple[float, float] = (8.0, 6.4), dpi: int = DPI) -> Path:
     """Draw stage 1 of IO-MODA, in the manner of the paper's Fig. 3.
 
-    One lane per component (in ``component_order``) and one for the system
-    rank, against the iteration index i. Iteration i runs from the baseline
+    One lane per component (in ``component_order``; beyond
+    :data:`MAX_LANES` components, only those stage 1 selected) and one for
+    the system rank, against the iteration index i. Iteration i runs from the baseline
     of the previous iteration through the point marked c/o (the
     controllability/observability check, Eq. 3-9) to the point marked ρ (the
     spectral-radius check, Eq. 10-11). A dotted line is an interim rank (a
@@ -138,13 +154,14 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     if missing or not components:
         raise UserError(f"progression figure: component(s) {', '.join(missing) or '(none)'} are not in the trace "
                         f"(it has {', '.join(baseline0)})")
+    shown = _shown_lanes(iterations, components)
     top = {name: max([it["baseline"][name] for it in iterations] +
-                     [c["ranks"][name] for it in iterations for c in it["candidates"]]) for name in components}
+                     [c["ranks"][name] for it in iterations for c in it["candidates"]]) for name in shown}
     system_top = max(sum(it["baseline"][n] for n in components) + 1 for it in iterations)
-    heights = [max(top[name], 1) + 1.0 for name in components] + [0.6 * system_top + 1.0]
+    heights = [max(top[name], 1) + 1.0 for name in shown] + [0.6 * system_top + 1.0]
 
     figure = Figure(figsize=size)
-    lanes = figure.subplots(len(components) + 1, 1, sharex=True, gridspec_kw={"height_ratios": heights})
+    lanes = figure.subplots(len(shown) + 1, 1, sharex=True, gridspec_kw={"height_ratios": heights})
     end = len(iterations)
 
     paths: dict[tuple, list] = {}  # (axes, dotted) -> polylines, drawn as one collection each
@@ -152,7 +169,7 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     def draw(axes, points, dotted):
         paths.setdefault((axes, dotted), []).append(points)
 
-    for lane, name in zip(lanes, components):
+    for lane, name in zip(lanes, shown):
         for k, iteration in enumerate(iterations):
             x0, check, rho = k, k + 0.5, k + 1.0
             b = iteration["baseline"][name]
@@ -241,6 +258,9 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     subtitle = f"Stage 1 of {method}" + (f", FROI {froi:g} rad/s" if froi is not None else "")
     stage2 = _stage2_summary(trace, components)
     subtitle += f"; {stage2}" if stage2 else ""
+    if len(shown) < len(components):
+        subtitle += (f"\nlanes of the {len(shown)} components stage 1 selected, of {len(components)}; "
+                     "the system rank counts all")
     windows = [_window_text(trace.get(key)) for key in ("epsilon_window", "alpha_window")
                if isinstance(trace, Mapping) and trace.get(key)]
     subtitle += "\nthe same ranks for " + " and ".join(windows) if windows else ""
@@ -251,7 +271,7 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     # heading's lines and the iteration labels above, the axis label and a
     # legend of two rows below. Inches, at the font sizes used here.
     width, height = size
-    left = (0.5 + 0.075 * max(len(name) for name in components)) / width
+    left = (0.5 + 0.075 * max(len(name) for name in shown + ["system"])) / width
     top = 1 - (0.4 + 0.2 * (heading.count("\n") + 1)) / height
     bottom = (0.5 + 0.25 * -(-len(legend) // 3)) / height
     figure.subplots_adjust(left=left, right=1 - 0.15 / width, top=top, bottom=bottom, hspace=0.12)

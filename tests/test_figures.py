@@ -135,3 +135,29 @@ def test_the_drawn_frequencies_hold_every_peak():
     omega = response_frequencies([resonant], 1.0, 1000.0)
     drawn = np.abs(np.asarray(control.frequency_response(resonant, omega).complex)).ravel().max()
     assert drawn == pytest.approx(1 / (2 * zeta), rel=1e-2)  # the peak |G| = 1/(2ζ), not clipped
+
+
+def test_a_progression_of_many_components_draws_only_the_selected_lanes(tmp_path):
+    # 30 stacked compliances, the top one seen: stage 1 selects a few; the
+    # figure has a lane for each of those and the system rank, not 31 lanes.
+    from fmu_moda.assembly import connect
+    from fmu_moda.figures import MAX_LANES
+    from quarter_car_models import chain_interconnection, compliant, rigid
+
+    names = [f"C{k:02d}" for k in range(30)]
+    wiring = chain_interconnection(names, "base_velocity", {"top_acceleration": f"{names[-1]}.a"})
+    frequencies = np.logspace(0.5, 3.5, 30)
+
+    def assemble(ranks):
+        parts = {name: compliant(w ** 2, 0.2 * w, 1.0, name) if ranks[name] else rigid(1.0, name)
+                 for name, w in zip(names, frequencies)}
+        return connect(parts, wiring)
+
+    result = deduce([ComponentVariants(name, 1) for name in names], assemble, Criteria(30.0, 0.1, 0.01))
+    selected = {c.component for it in result.trace if it.stage == 1 for c in it.candidates if c.chosen}
+    assert 0 < len(selected) < MAX_LANES < len(names)
+    path = progression_figure(result.to_dict(), names, tmp_path / "many.png")
+    figure_height = matplotlib.image.imread(path).shape[0]
+    assert figure_height == round(6.4 * DPI)
+    from fmu_moda.figures import _shown_lanes, _stage1
+    assert _shown_lanes(_stage1(result.to_dict())[0], names) == [n for n in names if n in selected]
