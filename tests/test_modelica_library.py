@@ -31,7 +31,9 @@ def test_build_is_skipped_when_nothing_changed_and_redone_when_the_source_change
     first = library.build_folder(folder, progress=lines.append)
     assert [o.built for o in first] == [True, True]
     assert lines[0] == f"[1/2] OscillatorR0: exporting {folder / 'Oscillator.mo'} ..."
-    assert lines[-1].startswith(f"[2/2] OscillatorR1: built {folder / 'OscillatorR1.fmu'} in ")
+    # Built in parallel (one process per core), so finished in either order.
+    assert sum(line.startswith(f"[2/2] OscillatorR1: built {folder / 'OscillatorR1.fmu'} in ") for line in lines) == 1
+    assert sum(line.startswith(f"[1/2] OscillatorR0: built {folder / 'OscillatorR0.fmu'} in ") for line in lines) == 1
     stamp = (folder / library.STAMP_FILE).read_text()
 
     second = library.build_folder(folder, progress=lines.append)
@@ -73,3 +75,63 @@ def test_a_foreign_fmu_beside_a_source_of_the_same_name_is_never_overwritten(tmp
     source = folder / "Oscillator.mo"
     source.write_text(source.read_text().replace('m(unit="kg") = 1 "Mass";', 'm(unit="kg") = 3 "Mass";'))
     assert [e.model for e in library.stale([supplier])] == ["OscillatorR1"]
+
+
+def test_models_built_in_parallel_are_those_built_one_by_one(tmp_path):
+    # The same sources give the same model descriptions (GUIDs from the
+    # source), whether exported in this process or in two build processes.
+    import zipfile
+
+    (tmp_path / "one").mkdir(), (tmp_path / "two").mkdir()
+    one, two = copy_oscillator(tmp_path / "one"), copy_oscillator(tmp_path / "two")
+    library.build(library.entries(one), progress=lambda line: None, jobs=1)
+    library.build(library.entries(two), progress=lambda line: None, jobs=2)
+    for model in ("OscillatorR0", "OscillatorR1"):
+        read = lambda folder: zipfile.ZipFile(folder / f"{model}.fmu").read("modelDescription.xml")
+        assert read(one) == read(two)
+    assert library.stale(folder / f"{m}.fmu" for folder in (one, two) for m in ("OscillatorR0", "OscillatorR1")) == []
+
+
+def test_a_model_that_fails_in_a_build_process_is_one_user_error(tmp_path):
+    from fmu_moda.errors import UserError
+
+    folder = copy_oscillator(tmp_path)
+    (folder / "Broken.mo").write_text("model Broken\n  Real x;\nequation\n  der(x) = y;\nend Broken;\n")
+    with pytest.raises(UserError, match="y"):
+        library.build(library.entries(folder), progress=lambda line: None, jobs=2)
+
+
+def test_ctrl_c_during_a_parallel_build_leaves_only_stamped_fmus(tmp_path):
+    # Interrupted once the first model is built: exit code 130, one line, no
+    # staging file left, and every FMU in place has its stamp (an FMU without
+    # one would look foreign and never be rebuilt).
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "lib"
+    folder.mkdir()
+    for source in ("fig1/Coupling.mo", "fig1/Oscillator.mo"):
+        (folder / Path(source).name).write_text((REPOSITORY / "fmus" / source).read_text())
+    run = subprocess.Popen([sys.executable, "-m", "fmu_moda.cli", "export", str(folder)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(folder.glob("*.fmu")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate(timeout=60)
+    assert run.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    def staging():
+        return [path.name for path in folder.iterdir()
+                if path.name.startswith(".") and "fmu-moda-" in path.name and path.name != library.STAMP_FILE]
+
+    # The build processes stop within 0.2 s of their parent, removing what
+    # they wrote; 30 s is for a machine that is very busy.
+    deadline = time.monotonic() + 30
+    while staging() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not staging()
+    stamps = json.loads((folder / library.STAMP_FILE).read_text())
+    assert {fmu.stem for fmu in folder.glob("*.fmu")} <= set(stamps)

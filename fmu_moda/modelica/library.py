@@ -13,8 +13,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
+import selectors
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from importlib import metadata, resources
@@ -129,8 +133,11 @@ def stale(fmus) -> list[LibraryEntry]:
 
 
 def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = False,
-          progress: Callable[[str], None] | None = None) -> list[BuildOutcome]:
+          progress: Callable[[str], None] | None = None, jobs: int | None = None) -> list[BuildOutcome]:
     """Build the FMUs of ``selected`` that are missing or out of date.
+
+    With more than one model to build, they are exported in child processes,
+    one per core (:mod:`fmu_moda.modelica.build_worker`).
 
     Parameters
     ----------
@@ -140,33 +147,108 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
         Rebuild even what is up to date.
     progress : callable, optional
         Receives one line per model; by default lines go to stderr.
+    jobs : int, optional
+        How many models to export at once; default the number of cores.
 
     Returns
     -------
     list of BuildOutcome
+        In the order of ``selected``.
     """
     report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
     fingerprint = exporter_fingerprint()
-    outcomes = []
-    for number, entry in enumerate(selected, start=1):
-        key = build_key(entry, fmi_version, fingerprint)
-        counter = f"[{number}/{len(selected)}]"
+    for entry in selected:
+        atomic.remove_stale(entry.fmu)  # what a killed build left beside it
+    outcomes: dict[int, BuildOutcome] = {}
+    pending = []
+    for number, entry in enumerate(selected):
         if not force and is_current(entry, fmi_version, fingerprint):
-            outcomes.append(BuildOutcome(entry, False, 0.0))
-            report(f"{counter} {entry.model}: up to date")
-            continue
-        report(f"{counter} {entry.model}: exporting {entry.source} ...")
-        started = time.perf_counter()
+            outcomes[number] = BuildOutcome(entry, False, 0.0)
+            report(f"[{number + 1}/{len(selected)}] {entry.model}: up to date")
+        else:
+            pending.append(number)
+            report(f"[{number + 1}/{len(selected)}] {entry.model}: exporting {entry.source} ...")
+
+    def built(number: int, seconds: float) -> None:
+        entry = selected[number]
+        stamps = _read_stamps(entry.source.parent)  # written by this process only
+        stamps[entry.model] = build_key(entry, fmi_version, fingerprint)
+        atomic.write_text(entry.source.parent / STAMP_FILE, json.dumps(stamps, indent=1, sort_keys=True))
+        outcomes[number] = BuildOutcome(entry, True, seconds)
+        report(f"[{number + 1}/{len(selected)}] {entry.model}: built {entry.fmu} in {seconds:.1f} s")
+
+    workers = min(len(pending), jobs or os.cpu_count() or 1)
+    if workers > 1 and os.name == "posix":
+        _export_in_children([(n, selected[n]) for n in pending], fmi_version, workers, built)
+    else:
         from .export import export_fmu  # sympy and rumoca load only when a model is built
 
-        export_fmu(entry.source, entry.model, entry.fmu, fmi_version)
-        seconds = time.perf_counter() - started
-        stamps = _read_stamps(entry.source.parent)
-        stamps[entry.model] = key
-        atomic.write_text(entry.source.parent / STAMP_FILE, json.dumps(stamps, indent=1, sort_keys=True))
-        outcomes.append(BuildOutcome(entry, True, seconds))
-        report(f"{counter} {entry.model}: built {entry.fmu} in {seconds:.1f} s")
-    return outcomes
+        for number in pending:
+            entry, started = selected[number], time.perf_counter()
+            export_fmu(entry.source, entry.model, entry.fmu, fmi_version)
+            built(number, time.perf_counter() - started)
+    return [outcomes[number] for number in range(len(selected))]
+
+
+def _export_in_children(jobs: list[tuple[int, LibraryEntry]], fmi_version: str, workers: int,
+                        built: Callable[[int, float], None]) -> None:
+    """Export ``jobs`` in ``workers`` child processes, calling ``built`` as each
+    model is done; the first failure stops them all and is raised."""
+    environment = dict(os.environ)
+    package_root = str(Path(__file__).resolve().parents[2])
+    environment["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, environment.get("PYTHONPATH")) if p)
+    # Each child writes to a temporary name; the FMU is put in place only with
+    # its stamp, so an interrupted build leaves no FMU without one (which
+    # would look foreign, and never be rebuilt).
+    staging = {number: atomic.register(entry.fmu.with_name(f".{entry.fmu.name}.{atomic.tag()}.fmu"))
+               for number, entry in jobs}
+    target = {number: entry.fmu for number, entry in jobs}
+    children = []
+    selector = selectors.DefaultSelector()
+    try:
+        for share in (jobs[k::workers] for k in range(workers)):
+            read, write = os.pipe()
+            log = tempfile.TemporaryFile("w+")
+            child = subprocess.Popen([sys.executable, "-m", "fmu_moda.modelica.build_worker", str(write)],
+                                     stdin=subprocess.PIPE, stdout=log, stderr=log, pass_fds=(write,),
+                                     env=environment, text=True)
+            os.close(write)
+            answers = os.fdopen(read)
+            children.append((child, log))
+            selector.register(answers, selectors.EVENT_READ, (child, log))
+            child.stdin.write(json.dumps([[n, str(e.source), e.model, str(staging[n]), fmi_version] for n, e in share]))
+            child.stdin.close()
+        while selector.get_map():
+            for key, _ in selector.select():
+                line = key.fileobj.readline()
+                if not line:  # the child is done
+                    selector.unregister(key.fileobj)
+                    key.fileobj.close()
+                    child, log = key.data
+                    if child.wait() != 0:
+                        log.seek(0)
+                        tail = " ".join(log.read().split()[-40:])
+                        raise RuntimeError(f"a build process ended with code {child.returncode}: {tail}")
+                    continue
+                answer = json.loads(line)
+                if "error" in answer:
+                    raise UserError(answer["error"])
+                number = answer["index"]
+                os.replace(staging[number], target[number])
+                atomic.unregister(staging[number])
+                built(number, answer["seconds"])
+    finally:
+        for child, log in children:
+            if child.poll() is None:
+                child.terminate()
+                child.wait()
+            log.close()
+        for key in list(selector.get_map().values()):
+            key.fileobj.close()
+        selector.close()
+        for path in staging.values():
+            path.unlink(missing_ok=True)
+            atomic.unregister(path)
 
 
 def build_folder(folder: str | Path, fmi_version: str = "2.0", force: bool = False,
