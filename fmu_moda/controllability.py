@@ -513,8 +513,8 @@ def _require_finite(**matrices) -> None:
                             "or the parameters it came from)")
 
 
-def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray,
-                                       separated: np.ndarray) -> np.ndarray:
+def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, separated: np.ndarray,
+                                       eigenvalues: np.ndarray | None = None) -> np.ndarray:
     """Hankel singular values of the stable part, the ``separated`` modes split off.
 
     The additive stable/unstable decomposition G = G_stable + G_separated
@@ -528,6 +528,8 @@ def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarr
         The system.
     separated : ndarray of bool
         Which eigenvalues of :func:`spectrum` (A) are separated.
+    eigenvalues : ndarray, optional
+        The eigenvalues of A, if already computed.
 
     Returns
     -------
@@ -539,7 +541,7 @@ def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarr
         return hankel_singular_values(A, B, C)
     if separated.all():
         return np.zeros(0)
-    real = np.sort(np.linalg.eigvals(A).real)
+    real = np.sort((np.linalg.eigvals(A) if eigenvalues is None else eigenvalues).real)
     kept = n - int(separated.sum())
     # The kept modes are the `kept` leftmost; the boundary lies between.
     alpha = min(0.5 * (real[kept - 1] + real[kept]), 0.0)
@@ -644,7 +646,7 @@ def check_controllability_observability(
     if A.shape[0] == 0:
         return COCheck(empty, empty, True, "no states to check", False, "", kept_modes, epsilon)
     redundant = exact_redundancy(A, B, C, values) if redundancy == "basis_free" else ""
-    hankel = stable_part_hankel_singular_values(A, B, C, separated)
+    hankel = stable_part_hankel_singular_values(A, B, C, separated, values.eigenvalues)
     if redundancy == "gramian_rank":
         if separated.any():
             raise UserError("options: redundancy = 'gramian_rank' needs unstable = 'refuse'; the rank of "
@@ -689,9 +691,12 @@ def ratio_errors(model: LinearModel, *, sigma: str = "hankel", normalise: bool =
     """
     def ratios_of(A, B, C):
         B, C = _normalise(B, C) if normalise else (B, C)
-        separated = (spectrum(A).marginal(separation_floor(froi, unstable_margin)) if unstable == "separate"
-                     else np.zeros(A.shape[0], dtype=bool))
-        hankel = stable_part_hankel_singular_values(A, B, C, separated)
+        if unstable == "separate":
+            values = spectrum(A)
+            separated, eigenvalues = values.marginal(separation_floor(froi, unstable_margin)), values.eigenvalues
+        else:
+            separated, eigenvalues = np.zeros(A.shape[0], dtype=bool), None
+        hankel = stable_part_hankel_singular_values(A, B, C, separated, eigenvalues)
         return _ratios(np.sqrt(hankel) if sigma == "sqrt_hankel" else hankel)
 
     reference = ratios_of(model.A, model.B, model.C)
