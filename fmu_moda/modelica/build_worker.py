@@ -20,6 +20,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 
 
 def _stop(*_) -> None:
@@ -50,17 +51,23 @@ def main(argv: list[str]) -> int:
     from ..errors import UserError
     from .export import export_fmu
 
-    for index, source, model, fmu, fmi_version in jobs:
-        # The parent moves it into place; if the parent is gone first, _stop
-        # removes it with the rest.
-        atomic.register(fmu)
-        started = time.perf_counter()
-        try:
-            export_fmu(source, model, fmu, fmi_version)
-        except UserError as problem:
-            answers.write(json.dumps({"index": index, "error": str(problem)}) + "\n")
-            return 1
-        answers.write(json.dumps({"index": index, "seconds": time.perf_counter() - started}) + "\n")
+    try:
+        for index, source, model, fmu, fmi_version in jobs:
+            # The parent moves it into place; if the parent is gone first,
+            # _stop removes it with the rest.
+            atomic.register(fmu)
+            started = time.perf_counter()
+            try:
+                export_fmu(source, model, fmu, fmi_version)
+            except UserError as problem:
+                answers.write(json.dumps({"index": index, "error": str(problem)}) + "\n")
+                return 1
+            answers.write(json.dumps({"index": index, "seconds": time.perf_counter() - started}) + "\n")
+    except BrokenPipeError:  # the parent is gone
+        _stop()
+    except BaseException:  # a bug: the parent shows the end of this log
+        traceback.print_exc()
+        _stop()
     return 0
 
 

@@ -234,9 +234,10 @@ def _export_in_children(jobs: list[tuple[int, LibraryEntry]], fmi_version: str, 
                 if "error" in answer:
                     raise UserError(answer["error"])
                 number = answer["index"]
-                os.replace(staging[number], target[number])
-                atomic.unregister(staging[number])
-                built(number, answer["seconds"])
+                with atomic.commit_lock:  # a signal's clean-up waits: no FMU in place without its stamp
+                    os.replace(staging[number], target[number])
+                    atomic.unregister(staging[number])
+                    built(number, answer["seconds"])
     finally:
         for child, log in children:
             if child.poll() is None:
