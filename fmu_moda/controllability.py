@@ -234,7 +234,7 @@ def exact_redundancy(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectr
     the mode is redundant
     when ‖C v‖/‖C‖ or ‖wᴴ B‖/‖B‖ is at most 1e3 n eps κ_i, κ_i its
     condition number: exactly hidden modes in random, badly conditioned
-    bases of stiff systems come out between 1e-18 and 1e-13, while the
+    bases of stiff systems came out between 1e-18 and 4e-13, while the
     weakest coupling of a mode kept by Eq. 9 in the tests is 1e-3. For
     eigenvalues equal to 1e-8 relative (repeated modes, as of two identical
     subsystems side by side), the span of their eigenvectors is tested

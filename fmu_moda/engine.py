@@ -289,7 +289,8 @@ class Counters:
         Eigenvalue computations for ρ and ΔCSE.
     window_runs : int
         Further runs of both stages, to find the ε window or search ε;
-        the counts above are of the deduction itself.
+        the counts above are of the deduction itself, except after an ε
+        search (``epsilon: auto``), whose runs they include.
     seconds_windows : float
         Their time, candidates they alone needed included.
     """
@@ -372,7 +373,7 @@ class Window:
     def describe(self) -> str:
         """One line, e.g. ``epsilon 0.12 in (0.1001, 0.1238]``, four digits."""
         low, high = self.interval
-        return f"{self.name} {self.value:g} in ({low:.4g}, {high:.4g}]"
+        return f"{self.name} {self.value:g} in ({low:.4g}, " + (f"{high:.4g}]" if np.isfinite(high) else "inf)")
 
     def to_dict(self) -> dict:
         low, high = self.interval
@@ -779,23 +780,19 @@ def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _R
     """The interval of ε with the ranks of ``run``: its path interval,
     widened by running again just past each end while the ranks stay."""
     low, high = _epsilon_path(run, engine)
-    edge = high
-    while edge is not None and edge.value < 1.0:  # upwards
-        beyond = _run(components, engine, replace(criteria, epsilon=min(edge.value * (1 + _STEP), 1.0)))
-        engine.counters.window_runs += 1
-        if beyond.ranks != run.ranks:
-            break
-        edge = _epsilon_path(beyond, engine)[1]
-    high = edge
-    edge = low
-    while edge is not None:  # downwards
-        beyond = _run(components, engine, replace(criteria, epsilon=edge.value * (1 - _STEP)))
-        engine.counters.window_runs += 1
-        if beyond.ranks != run.ranks:
-            break
-        edge = _epsilon_path(beyond, engine)[0]
-    low = edge
-    return _with_errors(Window("epsilon", criteria.epsilon, low, high), engine)
+
+    def widen(edge: Bound | None, end: int, factor: float) -> Bound | None:
+        # end 1: upwards, to at most ε = 1; end 0: downwards.
+        while edge is not None and (end == 0 or edge.value < 1.0):
+            beyond = _run(components, engine, replace(criteria, epsilon=min(edge.value * factor, 1.0)))
+            engine.counters.window_runs += 1
+            if beyond.ranks != run.ranks:
+                break
+            edge = _epsilon_path(beyond, engine)[end]
+        return edge
+
+    window = Window("epsilon", criteria.epsilon, widen(low, 0, 1 - _STEP), widen(high, 1, 1 + _STEP))
+    return _with_errors(window, engine)
 
 
 def _with_errors(window: Window, engine: _Candidates) -> Window:
