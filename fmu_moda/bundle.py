@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import atomic, frequency_response
+from . import atomic, drawing, frequency_response
 from .deduction import Deduction
 from .errors import UserError
 from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
@@ -243,6 +243,32 @@ def _container_step(deduction: Deduction) -> float:
     return min(1e-3, 0.05 / fastest) if fastest > 0 else 1e-3
 
 
+def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tuple, dict]], dict]:
+    """The figures of a bundle as :mod:`fmu_moda.drawing` jobs, and the
+    report's ``figures`` entry (paths relative to ``folder``)."""
+    (folder / "figures").mkdir()
+    system, froi = deduction.spec.system, deduction.spec.criteria.froi
+    full, deduced = deduction.full_model, deduction.model
+    files: dict = {"progression": "figures/progression.png"}
+    jobs = [("progression_figure", (deduction.result.to_dict(), list(deduction.result.ranks),
+                                    folder / files["progression"]),
+             {"title": f"{system}: progression of stage 1", "froi": froi})]
+    search = deduction.result.epsilon_search
+    if search is not None:
+        files["epsilon"] = "figures/epsilon.png"
+        jobs.append(("epsilon_figure", (search.to_dict(), deduction.result.criteria.epsilon,
+                                        folder / files["epsilon"]), {"title": f"{system}: the epsilon search"}))
+    files["pole_zero"], files["bode"] = [], []
+    for input, output in _pairs(full):
+        stem = f"{slug(input)}__{slug(output)}"
+        pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
+        jobs.append(("pole_zero_figure", (full, deduced, input, output, folder / pole_zero), {"froi": froi}))
+        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {}))
+        files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
+        files["bode"].append({"input": input, "output": output, "file": bode})
+    return jobs, files
+
+
 def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(), container: bool = False,
                  progress: Callable[[str], None] | None = None, draw_figures: bool = True) -> Bundle:
     """Write the bundle of ``deduction`` to ``outdir``, replacing it whole.
@@ -284,56 +310,39 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                         "leave out --container")
 
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
-        if arrays:
-            # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
-            reason = f"{arrays}, which SSP 1.0 cannot describe; no SSP was written"
-            files = {"ssp": None, "container": None, "figures": {},
-                     "ssp_simulation": {"fmpy_master": False, "reason": reason, "algebraic_loops": [],
-                                        "delayed_loop_gain": None}}
-            report_line(f"no SSP: {reason}")
-        else:
-            system = ssp_system(deduction)
-            write_ssp(system, folder / f"{name}.ssp")
-            support = fmpy_master_support(system, chosen)
-            report_line(f"wrote {outdir / (name + '.ssp')}")
-            files = {"ssp": f"{name}.ssp", "container": None, "figures": {},
-                     "ssp_simulation": {"fmpy_master": support.simulates, "reason": support.reason,
-                                        "algebraic_loops": [list(loop) for loop in support.loops],
-                                        "delayed_loop_gain": support.loop_gain}}
-        if container:
-            from .container import build_container
+        figure_jobs, figure_files = _figure_jobs(deduction, folder) if draw_figures else ([], {})
+        drawn = drawing.start(figure_jobs)  # in child processes, while the rest is written
+        try:
+            if arrays:
+                # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
+                reason = f"{arrays}, which SSP 1.0 cannot describe; no SSP was written"
+                files = {"ssp": None, "container": None, "figures": figure_files,
+                         "ssp_simulation": {"fmpy_master": False, "reason": reason, "algebraic_loops": [],
+                                            "delayed_loop_gain": None}}
+                report_line(f"no SSP: {reason}")
+            else:
+                system = ssp_system(deduction)
+                write_ssp(system, folder / f"{name}.ssp")
+                support = fmpy_master_support(system, chosen)
+                report_line(f"wrote {outdir / (name + '.ssp')}")
+                files = {"ssp": f"{name}.ssp", "container": None, "figures": figure_files,
+                         "ssp_simulation": {"fmpy_master": support.simulates, "reason": support.reason,
+                                            "algebraic_loops": [list(loop) for loop in support.loops],
+                                            "delayed_loop_gain": support.loop_gain}}
+            if container:
+                from .container import build_container
 
-            built = build_container(system, folder / f"{name}.fmu", _container_step(deduction), chosen)
-            files["container"] = {"file": f"{name}.fmu", "step_size": built.step_size,
-                                  "delayed_loop_gain": built.loop_gain, "log": list(built.log)}
-            report_line(f"wrote {outdir / (name + '.fmu')}")
-
-        if draw_figures:
-            from . import figures  # matplotlib loads only when figures are drawn
-
-            (folder / "figures").mkdir()
-            figure_files = files["figures"]
-            figure_files["progression"] = "figures/progression.png"
-            figures.progression_figure(deduction.result.to_dict(), list(deduction.result.ranks),
-                                       folder / figure_files["progression"],
-                                       title=f"{deduction.spec.system}: progression of stage 1", froi=froi)
-            search = deduction.result.epsilon_search
-            if search is not None:
-                figure_files["epsilon"] = "figures/epsilon.png"
-                figures.epsilon_figure(search.to_dict(), deduction.result.criteria.epsilon,
-                                       folder / figure_files["epsilon"],
-                                       title=f"{deduction.spec.system}: the epsilon search")
-            figure_files["pole_zero"], figure_files["bode"] = [], []
-            for input, output in _pairs(full):
-                stem = f"{slug(input)}__{slug(output)}"
-                pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
-                figures.pole_zero_figure(full, deduced, input, output, folder / pole_zero, froi=froi)
-                figures.bode_figure(full, deduced, input, output, froi, folder / bode)
-                figure_files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
-                figure_files["bode"].append({"input": input, "output": output, "file": bode})
-            report_line(f"wrote {1 + (search is not None) + 2 * len(_pairs(full))} figures to {outdir / 'figures'}")
-
-        errors = frequency_response.magnitude_errors(full, deduced, froi)
+                built = build_container(system, folder / f"{name}.fmu", _container_step(deduction), chosen)
+                files["container"] = {"file": f"{name}.fmu", "step_size": built.step_size,
+                                      "delayed_loop_gain": built.loop_gain, "log": list(built.log)}
+                report_line(f"wrote {outdir / (name + '.fmu')}")
+            errors = frequency_response.magnitude_errors(full, deduced, froi)
+        except BaseException:
+            drawn.settle()  # before the staged folder goes
+            raise
+        drawn.wait()
+        if figure_jobs:
+            report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
                     + epsilon_search_gate(deduction.result.epsilon_search))
         report = build_report(deduction, errors, files, outcomes)

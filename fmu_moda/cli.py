@@ -143,6 +143,10 @@ def _deduce(arguments) -> int:
     from .fmu import isolation
 
     isolation.prestart()  # the FMU host starts while the modules below load
+    if not arguments.no_figures:
+        from . import drawing
+
+        drawing.prestart()  # and the figures' processes import matplotlib meanwhile
     from .bundle import check_outdir, write_bundle
     from .deduction import deduce_workflow
     from .fmu import FmuWarning

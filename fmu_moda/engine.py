@@ -29,7 +29,6 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, UNSTABLE_MARGIN, UNSTABLE_TREATMENTS, COCheck,
                               check_controllability_observability, ratio_errors, require_hurwitz,
@@ -539,12 +538,31 @@ def cse_change(cses: np.ndarray, eigenvalues: np.ndarray, change: str = "relativ
         with np.errstate(invalid="ignore", divide="ignore"):
             cost = np.nan_to_num(cost / np.maximum(np.abs(cses), floor)[:, None], nan=0.0)
     if matching == "assignment":
-        rows, columns = linear_sum_assignment(cost)
-        order = np.argsort(rows)
-        rows, columns = rows[order], columns[order]
+        rows, columns = assignment(cost)
     else:
         rows, columns = np.arange(cses.size), cost.argmin(axis=1)
     return float(cost[rows, columns].max()), eigenvalues[columns]
+
+
+def assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row matched to its own column at the least total cost (rows ≤ columns).
+
+    scipy's sparse solver (``scipy.sparse.csgraph``, LAPJVsp) rather than
+    ``scipy.optimize.linear_sum_assignment``: the same optimal assignment,
+    without importing scipy.optimize, which costs 0.4 s on every run. Its
+    edges must have non-zero weights, so an exact zero becomes the smallest
+    normal float, which changes no sum that matters.
+
+    Returns
+    -------
+    rows, columns : ndarray of int
+        ``rows`` is ``0, 1, ..., m-1``; ``columns[i]`` is row i's column.
+    """
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import min_weight_full_bipartite_matching
+
+    weights = np.where(cost == 0, np.finfo(float).tiny, cost)
+    return min_weight_full_bipartite_matching(csr_array(weights))
 
 
 class _Candidates:

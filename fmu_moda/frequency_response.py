@@ -161,34 +161,69 @@ def response_frequencies(systems, low: float, high: float) -> np.ndarray:
 
 def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[float, float]:
     """The largest relative error and its frequency: each of the grid's
-    largest local maxima refined by a bounded scalar search between its
-    neighbours, the interval walking on while the best lies at its edge."""
-    from scipy.optimize import minimize_scalar
-
+    largest local maxima refined by a golden-section search between its
+    neighbours (in log ω), the interval walking on while the best lies at
+    its edge."""
     k = int(np.argmax(error))
     best, where = float(error[k]), float(omega[k])
     if not np.isfinite(best) or len(omega) < 3 or best == error.min():
         return best, where  # infinite, or flat: nothing to refine
 
-    def negative(logarithm):
-        w = np.array([np.exp(logarithm)])
-        return -float(relative_error(response(full, w), response(deduced, w))[0])
+    def error_at(logarithms):
+        w = np.exp(logarithms)
+        return relative_error(response(full, w), response(deduced, w))
 
     inner = (error[1:-1] >= error[:-2]) & (error[1:-1] >= error[2:])
     peaks = np.flatnonzero(np.concatenate([[error[0] >= error[1]], inner, [error[-1] >= error[-2]]]))
-    for i in peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]:
-        low, high = np.log(omega[max(i - 1, 0)]), np.log(omega[min(i + 1, len(omega) - 1)])
-        for _ in range(_SEARCH_WALKS):
-            found = minimize_scalar(negative, bounds=(low, high), method="bounded", options={"xatol": 1e-13})
-            if -found.fun > best:
-                best, where = float(-found.fun), float(np.exp(found.x))
-            span = high - low
-            edge = min(found.x - low, high - found.x)
-            if edge > 1e-3 * span or not (np.log(omega[0]) < found.x < np.log(omega[-1])):
-                break  # inside its interval, or at the end of the range
-            # The best is at an edge: the maximum lies beyond it.
-            low, high = max(found.x - span, np.log(omega[0])), min(found.x + span, np.log(omega[-1]))
+    peaks = peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]
+    first, last = np.log(omega[0]), np.log(omega[-1])
+    low = np.log(omega[np.maximum(peaks - 1, 0)])
+    high = np.log(omega[np.minimum(peaks + 1, len(omega) - 1)])
+    for _ in range(_SEARCH_WALKS):
+        found, value = _golden_section_maxima(error_at, low, high)
+        if value.max() > best:
+            best, where = float(value.max()), float(np.exp(found[np.argmax(value)]))
+        span = high - low
+        at_edge = (np.minimum(found - low, high - found) <= 1e-3 * span) & (first < found) & (found < last)
+        if not at_edge.any():
+            break  # every maximum inside its interval, or at the end of the range
+        # Where the best is at an edge, the maximum lies beyond it.
+        found, span = found[at_edge], span[at_edge]
+        low, high = np.maximum(found - span, first), np.minimum(found + span, last)
     return best, where
+
+
+def _golden_section_maxima(function, low: np.ndarray, high: np.ndarray,
+                           tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Golden-section maximisation of ``function`` on every interval [low_k, high_k] at once.
+
+    Written here because scipy's scalar searches take one interval at a time,
+    one frequency per call; here each step evaluates ``function`` (a batched
+    frequency response) at one new point of every interval. The interval
+    shrinks by the golden ratio per step, to ``tolerance``.
+
+    Returns the abscissae of the maxima and their values.
+    """
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
+    inner_low, inner_high = b - ratio * (b - a), a + ratio * (b - a)
+    f_low, f_high = function(inner_low), function(inner_high)
+    width = float(np.max(b - a))
+    steps = int(np.ceil(np.log(tolerance / width) / np.log(ratio))) if width > tolerance else 0
+    for _ in range(min(steps, 200)):
+        left = f_low >= f_high  # the maximum lies in [a, inner_high]: the low point becomes the high one
+        b, a = np.where(left, inner_high, b), np.where(left, a, inner_low)
+        point = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
+        value = function(point)
+        inner_low, inner_high = np.where(left, point, inner_high), np.where(left, inner_low, point)
+        f_low, f_high = np.where(left, value, f_high), np.where(left, f_low, value)
+    # The ends are candidates too: a maximum at an interval's edge.
+    points = np.stack([low, inner_low, inner_high, high])
+    values = np.stack([function(np.asarray(low, dtype=float)), f_low, f_high, function(np.asarray(high, dtype=float))])
+    values = np.where(np.isnan(values), -np.inf, values)
+    pick = np.argmax(values, axis=0)
+    columns = np.arange(points.shape[1])
+    return points[pick, columns], values[pick, columns]
 
 
 #: How many of the grid's local maxima the search refines, and how far each may walk.

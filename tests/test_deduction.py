@@ -166,6 +166,24 @@ def test_each_distinct_fmu_and_parameters_is_linearised_once(project, monkeypatc
     assert shared.component_models["Subsystem1"][1] is shared.component_models["Subsystem2"][1]
 
 
+def test_a_deduction_and_its_bundle_read_each_fmu_archive_once(project, monkeypatch, tmp_path):
+    # Its member list, its model description and its digest: each once per
+    # process, however many steps ask (workflow check, linearisation, SSP).
+    from fmu_moda.bundle import write_bundle
+    from fmu_moda.fmu import archive
+    from fmu_moda.report import Gates
+
+    reads = []
+    for name in ("_checked_members", "_read_model_description", "_file_digest"):
+        real = getattr(archive, name)
+        monkeypatch.setattr(archive, name, lambda path, real=real, name=name: reads.append((name, Path(path).name))
+                            or real(path))
+    monkeypatch.setattr(archive, "_read", {})
+    deduction = deduce_workflow(project / "workflows" / "quarter_car_tire_deflection.yaml", progress=lambda line: None)
+    write_bundle(deduction, tmp_path / "out", Gates(None, None), progress=lambda line: None, draw_figures=False)
+    assert reads and len(reads) == len(set(reads))
+
+
 def test_component_models_and_stats_are_returned(deduced):
     result = deduced("quarter_car_tire_deflection.yaml")
     assert [len(result.component_models[name]) for name in QUARTER_CAR] == [2, 3, 2, 2, 2]

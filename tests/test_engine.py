@@ -8,7 +8,8 @@ import pytest
 
 from fmu_moda.assembly import Interconnection, connect
 from fmu_moda.controllability import NotHurwitz
-from fmu_moda.engine import (ComponentVariants, Criteria, Options, critical_eigenvalues, cse_change, deduce)
+from fmu_moda.engine import (ComponentVariants, Criteria, Options, assignment, critical_eigenvalues, cse_change,
+                             deduce)
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS,
@@ -244,6 +245,25 @@ def test_assignment_does_not_let_two_cses_share_one_eigenvalue():
     nearest, shared = cse_change(cses, eigenvalues, matching="nearest")
     np.testing.assert_array_equal(shared, [-10.4, -10.4])
     assert nearest == pytest.approx(0.6 / 11.0, rel=1e-14)  # -10.4 is inexact in binary
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_assignment_is_as_optimal_as_scipy_optimize(seed):
+    # Oracle: scipy.optimize's dense linear_sum_assignment (a different
+    # algorithm). The totals agree to rounding of a sum of at most 12 terms;
+    # exact zeros (a CSE that did not move) are edges too.
+    from scipy.optimize import linear_sum_assignment
+
+    rng = np.random.default_rng(seed)
+    rows = int(rng.integers(1, 8))
+    cost = rng.exponential(size=(rows, rows + int(rng.integers(0, 5))))
+    cost[rng.random(cost.shape) < 0.2] = 0.0
+    matched_rows, columns = assignment(cost)
+    oracle_rows, oracle_columns = linear_sum_assignment(cost)
+    np.testing.assert_array_equal(matched_rows, np.arange(rows))
+    assert len(set(columns)) == rows  # one-to-one
+    assert cost[matched_rows, columns].sum() == pytest.approx(cost[oracle_rows, oracle_columns].sum(),
+                                                              rel=1e-13, abs=1e-300)
 
 
 def test_result_and_trace_are_json_ready():

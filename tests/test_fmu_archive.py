@@ -110,6 +110,39 @@ def test_duplicate_members_with_the_same_content_are_used_once_with_a_warning(tm
     assert (tmp_path / "out" / "sources" / "a.c").read_bytes() == b"int a;"
 
 
+def test_an_archive_is_read_once_until_it_changes(tmp_path, monkeypatch):
+    fmu = make_zip(tmp_path / "m.fmu", {"modelDescription.xml": DESCRIPTION})
+    opened = []
+    real = zipfile.ZipFile
+
+    def counted(*args, **kwargs):
+        opened.append(args[0])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(archive.zipfile, "ZipFile", counted)
+    for _ in range(3):
+        assert archive.read_model_description(fmu) == DESCRIPTION
+        assert archive.listing(fmu) == ["modelDescription.xml"]
+        digest = archive.content_digest(fmu)
+    assert len(opened) == 2  # the member list, then the description
+    # Written again (as an exporter does, by replacing the file): read again.
+    changed = DESCRIPTION.replace(b"{g}", b"{h}")
+    monkeypatch.setattr(archive.zipfile, "ZipFile", real)
+    make_zip(tmp_path / "new.fmu", {"modelDescription.xml": changed}).replace(fmu)
+    monkeypatch.setattr(archive.zipfile, "ZipFile", counted)
+    assert archive.read_model_description(fmu) == changed
+    assert archive.content_digest(fmu) != digest
+    assert len(opened) == 4
+
+
+def test_the_duplicate_warning_is_given_on_every_read(tmp_path):
+    with pytest.warns(UserWarning):
+        fmu = make_zip(tmp_path / "m.fmu", [("modelDescription.xml", DESCRIPTION), ("modelDescription.xml", DESCRIPTION)])
+    for _ in range(2):
+        with pytest.warns(archive.FmuWarning, match="twice with the same content"):
+            archive.checked_members(fmu)
+
+
 def test_zip_bomb_is_refused(tmp_path, monkeypatch):
     # 4 MiB of zeros deflate to a few kB; with the ratio-free allowance
     # lowered to 1 MiB the ratio rule applies (the real allowance is 64 MiB).

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from fmu_moda.engine import ComponentVariants, Criteria, deduce
-from fmu_moda.frequency_response import FREQUENCY_POINTS, error_frequencies, largest_error, magnitude_errors
+from fmu_moda.frequency_response import (FREQUENCY_POINTS, _golden_section_maxima, error_frequencies, largest_error,
+                                          magnitude_errors)
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
 
@@ -32,6 +33,26 @@ def test_identical_models_have_no_magnitude_error():
     assert [(e["input"], e["output"]) for e in errors] == [("road_velocity", "tire_deflection"),
                                                            ("road_velocity", "head_acceleration")]
     assert all(e["max_relative_error"] == 0.0 for e in errors)
+
+
+def test_golden_section_finds_every_interval_maximum_at_once():
+    # Analytic maxima: cos(x - c_k) peaks at c_k inside its interval; the
+    # third interval is [2, 3] on a function falling beyond c = 1.5, so its
+    # maximum is its left end. The search stops at width 1e-9, so the
+    # abscissae are within 1e-9 and the values (flat at a peak) within 1e-17.
+    centres = np.array([0.3, -4.0, 1.5])
+    low, high = np.array([0.0, -5.0, 2.0]), np.array([1.0, -3.5, 3.0])
+    calls = []
+
+    def function(x):
+        calls.append(np.shape(x))
+        return np.cos(x - centres)
+
+    where, value = _golden_section_maxima(function, low, high)
+    np.testing.assert_allclose(where, [0.3, -4.0, 2.0], atol=1e-9)
+    np.testing.assert_allclose(value, [1.0, 1.0, np.cos(0.5)], rtol=1e-15)
+    assert all(shape == (3,) for shape in calls)  # one batched call per step
+    assert len(calls) < 60
 
 
 def test_magnitude_error_of_two_first_order_lags():

@@ -49,6 +49,24 @@ def describe(path: str | Path) -> str:
     return os.fspath(path)
 
 
+#: What was read of an archive file, per (kind, path, inode, size, mtime):
+#: one run asks for the same FMU's members, model description and digest
+#: many times (workflow check, linearisation, SSP, bundle).
+_read: dict[tuple, object] = {}
+_READ_LIMIT = 1024
+
+
+def _once(kind: str, path: Path, read):
+    """``read()``, remembered for this file as long as it is unchanged."""
+    status = path.stat()
+    key = (kind, os.fspath(path.resolve()), status.st_ino, status.st_size, status.st_mtime_ns)
+    if key not in _read:
+        if len(_read) >= _READ_LIMIT:
+            _read.pop(next(iter(_read)))
+        _read[key] = read()
+    return _read[key]
+
+
 def content_digest(path: str | Path) -> str:
     """SHA-256 of an FMU's content, the key of every cache.
 
@@ -62,7 +80,8 @@ def content_digest(path: str | Path) -> str:
             digest.update(relative.encode("utf-8") + b"\0")
             digest.update(_file_digest(path / relative).encode("ascii"))
         return "dir-" + digest.hexdigest()
-    return _file_digest(_existing_file(path))
+    path = _existing_file(path)
+    return _once("digest", path, lambda: _file_digest(path))
 
 
 def listing(path: str | Path) -> list[str]:
@@ -110,6 +129,11 @@ def read_model_description(path: str | Path) -> bytes:
     path = Path(path)
     if path.is_dir():
         return _read_bounded_file(path / MODEL_DESCRIPTION, describe(path))
+    path = _existing_file(path)
+    return _once("model description", path, lambda: _read_model_description(path))
+
+
+def _read_model_description(path: Path) -> bytes:
     members = {info.filename: info for info in checked_members(path)}
     info = members.get(MODEL_DESCRIPTION)
     if info is None:
@@ -179,6 +203,15 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
     :class:`FmuWarning`.
     """
     path = _existing_file(Path(path))
+    members, duplicated = _once("members", path, lambda: _checked_members(path))
+    if duplicated:
+        warnings.warn(duplicated, FmuWarning, stacklevel=2)
+    return list(members)
+
+
+def _checked_members(path: Path) -> tuple[tuple[zipfile.ZipInfo, ...], str | None]:
+    """The members of :func:`checked_members`, and the warning about
+    members stored twice, if any."""
     source = describe(path)
     if not zipfile.is_zipfile(path):
         raise UserError(f"{source}: is not a zip archive; an FMU is a zip file with "
@@ -212,14 +245,12 @@ def checked_members(path: str | Path) -> list[zipfile.ZipInfo]:
     if total > MAX_UNPACKED_BYTES or (total > RATIO_FREE_BYTES and total > MAX_COMPRESSION_RATIO * compressed):
         raise UserError(f"{source}: unpacks to {total} bytes from {compressed}, out of all proportion "
                         f"(a zip bomb?); fmu-moda refuses it")
-    if duplicates:
-        _check_duplicates(path, duplicates)
-    return list(seen.values())
+    return tuple(seen.values()), _check_duplicates(path, duplicates) if duplicates else None
 
 
-def _check_duplicates(path: Path, duplicates: list[tuple[zipfile.ZipInfo, zipfile.ZipInfo]]) -> None:
+def _check_duplicates(path: Path, duplicates: list[tuple[zipfile.ZipInfo, zipfile.ZipInfo]]) -> str:
     """Accept members stored twice with the same content (some build tools
-    write them so), with a warning; refuse any whose copies differ."""
+    write them so), returning the warning to give; refuse any whose copies differ."""
     source = describe(path)
     try:
         with zipfile.ZipFile(path) as archive:
@@ -230,8 +261,8 @@ def _check_duplicates(path: Path, duplicates: list[tuple[zipfile.ZipInfo, zipfil
     except (zipfile.BadZipFile, zlib.error, OSError, EOFError, NotImplementedError, RuntimeError) as problem:
         raise UserError(f"{source}: is a corrupt zip archive ({problem}); export the FMU again") from None
     names = sorted({first.filename for first, _ in duplicates})
-    warnings.warn(f"{source}: the archive stores {', '.join(names[:6])}{' …' if len(names) > 6 else ''} twice "
-                  "with the same content; fmu-moda uses one copy", FmuWarning, stacklevel=3)
+    return (f"{source}: the archive stores {', '.join(names[:6])}{' …' if len(names) > 6 else ''} twice "
+            "with the same content; fmu-moda uses one copy")
 
 
 def _member_digest(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> str:

@@ -178,7 +178,9 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
         report(f"[{number + 1}/{len(selected)}] {entry.model}: built {entry.fmu} in {seconds:.1f} s")
 
     workers = min(len(pending), jobs or os.cpu_count() or 1)
-    if workers > 1 and os.name == "posix":
+    if not pending:
+        pass
+    elif workers > 1 and os.name == "posix":
         _export_in_children([(n, selected[n]) for n in pending], fmi_version, workers, built)
     else:
         from .export import export_fmu  # sympy and rumoca load only when a model is built

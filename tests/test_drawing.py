@@ -1,0 +1,118 @@
+"""Tests of the figures drawn in child processes (fmu_moda.drawing).
+
+The oracle is the same figure drawn in this process: the PNG bytes are
+equal, as matplotlib's Agg output depends only on the figure and the
+library's version.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from fmu_moda import drawing, figures
+from fmu_moda.errors import UserError
+from fmu_moda.linear_model import LinearModel
+
+needs_two_cores = pytest.mark.skipif(drawing.drawers_wanted() == 0, reason="one core: figures are drawn here")
+
+
+def lag(gain, pole, name):
+    return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)
+
+
+def jobs(folder):
+    full, deduced = lag(1.0, 1.0, "full"), lag(2.0, 2.0, "deduced")
+    return [("bode_figure", (full, deduced, "u", "y", 10.0, folder / "bode.png"), {}),
+            ("pole_zero_figure", (full, deduced, "u", "y", folder / "pole_zero.png"), {"froi": 10.0})]
+
+
+@needs_two_cores
+def test_figures_drawn_by_the_drawers_are_those_drawn_here(tmp_path):
+    (tmp_path / "here").mkdir()
+    (tmp_path / "there").mkdir()
+    for function, arguments, keywords in jobs(tmp_path / "here"):
+        getattr(figures, function)(*arguments, **keywords)
+    written = drawing.start(jobs(tmp_path / "there")).wait()
+    assert written == [tmp_path / "there" / "bode.png", tmp_path / "there" / "pole_zero.png"]
+    assert drawing._drawers  # they were drawn by child processes
+    for name in ("bode.png", "pole_zero.png"):
+        assert (tmp_path / "there" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+
+
+@needs_two_cores
+def test_an_error_of_a_figure_is_raised_by_wait(tmp_path):
+    bad = jobs(tmp_path)
+    bad[1] = ("bode_figure", (lag(1.0, 1.0, "full"), lag(1.0, 1.0, "deduced"), "u", "nothing", 10.0,
+                              tmp_path / "b.png"), {})
+    with pytest.raises(UserError, match="no output 'nothing'"):
+        drawing.start(bad).wait()
+    assert (tmp_path / "bode.png").is_file()  # the other figure was still drawn
+    assert drawing._idle.qsize() == len(drawing._drawers)  # and no drawer was lost
+
+
+@needs_two_cores
+def test_drawers_killed_between_bundles_are_replaced(tmp_path):
+    drawing.prestart()
+    for drawer in list(drawing._drawers):
+        drawer.process.kill()
+        drawer.process.wait()
+    written = drawing.start(jobs(tmp_path)).wait()
+    assert all(path.is_file() for path in written)
+    assert all(drawer.process.poll() is None for drawer in drawing._drawers)  # new drawers drew them
+
+
+@needs_two_cores
+def test_a_figure_whose_drawer_dies_is_drawn_here(tmp_path):
+    (tmp_path / "first").mkdir()
+    drawing.start(jobs(tmp_path / "first")).wait()  # the drawers are up
+    started = drawing.start(jobs(tmp_path))
+    for drawer in list(drawing._drawers):  # while they draw (or before: either way they are gone)
+        drawer.process.kill()
+    written = started.wait()
+    assert all(path.is_file() for path in written)
+    for name in ("bode.png", "pole_zero.png"):
+        assert (tmp_path / name).read_bytes() == (tmp_path / "first" / name).read_bytes()
+
+
+@needs_two_cores
+def test_drawers_ignore_ctrl_c_and_end_with_their_parent(tmp_path):
+    # A parent that starts its drawers, then is killed: they end by themselves.
+    # They are in a session of their own: a Ctrl-C at the terminal does not
+    # reach them; one sent to them directly is ignored.
+    parent = subprocess.Popen([sys.executable, "-c", "import time; from fmu_moda import drawing; "
+                               "drawing.prestart(); print(*[d.process.pid for d in drawing._drawers], flush=True); "
+                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    pids = [int(word) for word in parent.stdout.readline().split()]
+    assert pids and all(os.getsid(pid) == pid for pid in pids)
+    time.sleep(5)  # until they have started (and set SIGINT aside)
+    for pid in pids:
+        os.kill(pid, signal.SIGINT)
+    time.sleep(0.5)
+    assert all(_alive(pid) for pid in pids)  # Ctrl-C is the parent's to handle
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 30
+    while any(_alive(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pids)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_one_core_draws_here(tmp_path, monkeypatch):
+    monkeypatch.setattr(drawing, "drawers_wanted", lambda: 0)
+    monkeypatch.setattr(drawing, "_idle", None)
+    monkeypatch.setattr(drawing, "_drawers", [])
+    written = drawing.start(jobs(tmp_path)).wait()
+    assert all(path.is_file() for path in written)
+    assert drawing._drawers == []
