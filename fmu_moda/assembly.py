@@ -177,16 +177,37 @@ def _build_wiring(interconnection: Interconnection, interfaces: Mapping[str, tup
         output_units=tuple(flat_output_units[j] for j in reads))
 
 
-#: The nonzero entries of each component model's D, kept while the model lives.
-_FEEDTHROUGH: "weakref.WeakKeyDictionary[LinearModel, tuple]" = weakref.WeakKeyDictionary()
+@dataclass(frozen=True, eq=False)
+class _Pieces:
+    """What one component model adds to a system, for one wiring and one
+    position in it: computed once per (model, wiring, position), as a
+    candidate differs from its baseline in one component only."""
+
+    wiring: _Wiring
+    feedthrough: tuple[np.ndarray, np.ndarray, np.ndarray]  # used row, driven column, value of D
+    used_rows: np.ndarray        # used positions of the outputs read ...
+    read: np.ndarray             # ... and which outputs they are (rows of C)
+    driven_columns: np.ndarray   # driven positions of the inputs driven ...
+    driving: np.ndarray          # ... and which inputs they are (columns of B)
 
 
-def _feedthrough(model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    entries = _FEEDTHROUGH.get(model)
-    if entries is None:
+#: The pieces of each component model, kept while the model lives.
+_PIECES: "weakref.WeakKeyDictionary[LinearModel, dict]" = weakref.WeakKeyDictionary()
+
+
+def _pieces(model: LinearModel, wiring: _Wiring, position: int) -> _Pieces:
+    by_place = _PIECES.setdefault(model, {})
+    pieces = by_place.get((id(wiring), position))
+    if pieces is None or pieces.wiring is not wiring:
+        used = wiring.used_of_output[wiring.output_offsets[position] + np.arange(model.C.shape[0])]
+        driven = wiring.driven_of_input[wiring.input_offsets[position] + np.arange(model.B.shape[1])]
         rows, columns = np.nonzero(model.D)
-        entries = _FEEDTHROUGH[model] = (rows, columns, model.D[rows, columns])
-    return entries
+        keep = (used[rows] >= 0) & (driven[columns] >= 0)
+        rows, columns = rows[keep], columns[keep]
+        pieces = by_place[(id(wiring), position)] = _Pieces(
+            wiring, (used[rows], driven[columns], model.D[rows, columns]), used[used >= 0],
+            np.flatnonzero(used >= 0), driven[driven >= 0], np.flatnonzero(driven >= 0))
+    return pieces
 
 
 def _singular_loop_error(K: np.ndarray, names: Sequence[str]) -> UserError:
@@ -251,19 +272,10 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
     m, n_used = len(interconnection.inputs), wiring.used
     state_offsets = np.cumsum([0] + [model.A.shape[0] for model in models])
     nx = int(state_offsets[-1])
+    pieces = [_pieces(model, wiring, position) for position, model in enumerate(models)]
 
     # The feedthrough of every component between used outputs and driven inputs.
-    entries = [(rows + yo, columns + uo, values) for model, yo, uo in
-               zip(models, wiring.output_offsets, wiring.input_offsets)
-               for rows, columns, values in [_feedthrough(model)] if values.size]
-    if entries:
-        rows, columns, values = (np.concatenate(parts) for parts in zip(*entries))
-        rows, columns = wiring.used_of_output[rows], wiring.driven_of_input[columns]
-        keep = (rows >= 0) & (columns >= 0)
-        rows, columns, values = rows[keep], columns[keep], values[keep]
-    else:
-        rows = columns = np.zeros(0, dtype=int)
-        values = np.zeros(0)
+    rows, columns, values = (np.concatenate(parts) for parts in zip(*(p.feedthrough for p in pieces)))
     source, fed_by = wiring.source_of_driven, wiring.input_of_driven
     in_loop = source[columns] >= 0
     fed = fed_by[columns] >= 0
@@ -279,14 +291,12 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
 
     A = np.zeros((nx, nx))
     B_c = np.zeros((nx, len(source)))
-    for model, x0, yo, uo in zip(models, state_offsets, wiring.output_offsets, wiring.input_offsets):
+    for model, x0, piece in zip(models, state_offsets, pieces):
         n = model.A.shape[0]
         if n:
             A[x0:x0 + n, x0:x0 + n] = model.A
-            used = wiring.used_of_output[yo:yo + model.C.shape[0]]
-            right[used[used >= 0], x0:x0 + n] = model.C[used >= 0]
-            driven = wiring.driven_of_input[uo:uo + model.B.shape[1]]
-            B_c[x0:x0 + n, driven[driven >= 0]] = model.B[:, driven >= 0]
+            right[piece.used_rows, x0:x0 + n] = model.C[piece.read]
+            B_c[x0:x0 + n, piece.driven_columns] = model.B[:, piece.driving]
 
     Y = _solve_loop(K, right, wiring.output_names) if n_used else right
     Y_x, Y_u = Y[:, :nx], Y[:, nx:]

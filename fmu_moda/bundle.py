@@ -243,7 +243,8 @@ def _container_step(deduction: Deduction) -> float:
     return min(1e-3, 0.05 / fastest) if fastest > 0 else 1e-3
 
 
-def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tuple, dict]], dict]:
+def _figure_jobs(deduction: Deduction, folder: Path,
+                 errors: list[dict]) -> tuple[list[tuple[str, tuple, dict]], dict]:
     """The figures of a bundle as :mod:`fmu_moda.drawing` jobs, and the
     report's ``figures`` entry (paths relative to ``folder``)."""
     (folder / "figures").mkdir()
@@ -263,7 +264,8 @@ def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tu
         stem = f"{slug(input)}__{slug(output)}"
         pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
         jobs.append(("pole_zero_figure", (full, deduced, input, output, folder / pole_zero), {"froi": froi}))
-        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {}))
+        largest = next(e["max_relative_error"] for e in errors if (e["input"], e["output"]) == (input, output))
+        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {"largest": largest}))
         files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
         files["bode"].append({"input": input, "output": output, "file": bode})
     return jobs, files
@@ -310,7 +312,8 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                         "leave out --container")
 
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
-        figure_jobs, figure_files = _figure_jobs(deduction, folder) if draw_figures else ([], {})
+        errors = frequency_response.magnitude_errors(full, deduced, froi)  # the Bode figures show them
+        figure_jobs, figure_files = _figure_jobs(deduction, folder, errors) if draw_figures else ([], {})
         drawn = drawing.start(figure_jobs)  # in child processes, while the rest is written
         try:
             if arrays:
@@ -336,7 +339,6 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                 files["container"] = {"file": f"{name}.fmu", "step_size": built.step_size,
                                       "delayed_loop_gain": built.loop_gain, "log": list(built.log)}
                 report_line(f"wrote {outdir / (name + '.fmu')}")
-            errors = frequency_response.magnitude_errors(full, deduced, froi)
         except BaseException:
             drawn.settle()  # before the staged folder goes
             raise

@@ -558,6 +558,11 @@ def assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows, columns : ndarray of int
         ``rows`` is ``0, 1, ..., m-1``; ``columns[i]`` is row i's column.
     """
+    nearest = cost.argmin(axis=1)
+    if np.unique(nearest).size == nearest.size:
+        # Every row at its own minimum: no assignment costs less (the usual
+        # case, and a thousand times faster than building a sparse graph).
+        return np.arange(cost.shape[0]), nearest
     from scipy.sparse import csr_array
     from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 
@@ -579,6 +584,7 @@ class _Candidates:
         self.models: dict[tuple, LinearModel] = {}
         self.spectra: dict[tuple, object] = {}
         self.checks: dict[tuple, COCheck] = {}
+        self.cse_changes: dict[tuple, tuple[float, np.ndarray]] = {}
 
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
@@ -629,6 +635,15 @@ class _Candidates:
         candidate.passed, candidate.reason = outcome.passed, outcome.reason
         candidate.breakpoint = outcome.breakpoint
         return outcome.passed
+
+    def cse_change(self, cses: np.ndarray, candidate: CandidateTrace, floor: float) -> tuple[float, np.ndarray]:
+        """ΔCSE of a candidate against ``cses`` (Eq. 13-14), remembered: the
+        window runs ask again for the same pairs."""
+        key = (cses.tobytes(), tuple(candidate.ranks.values()), floor)
+        if key not in self.cse_changes:
+            self.cse_changes[key] = cse_change(cses, candidate.eigenvalues, self.options.cse_change,
+                                               self.options.cse_matching, floor)
+        return self.cse_changes[key]
 
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
@@ -755,8 +770,7 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
         matched = {}
         for candidate in candidates:
             engine.spectral_radius(candidate)
-            candidate.delta_cse, matched[candidate.component] = cse_change(
-                cses, candidate.eigenvalues, options.cse_change, options.cse_matching, floor)  # Eq. 13-14
+            candidate.delta_cse, matched[candidate.component] = engine.cse_change(cses, candidate, floor)
         best = max(candidates, key=lambda c: c.delta_cse)  # first of equal changes
         if best.delta_cse < criteria.alpha:  # Eq. 15
             iteration.outcome = (f"converged: largest change of the CSEs {best.delta_cse:.4g} < alpha "
@@ -776,18 +790,17 @@ def _epsilon_path(run: _Run, engine: _Candidates) -> tuple[Bound | None, Bound |
     """The interval of ε over which every c/o verdict of a run, and so its
     path, stays the same: a candidate passes for ε ≤ its breakpoint
     1/ratio (Eq. 9) and fails above it."""
-    low = high = None
+    low = high = None  # the deciding candidates
     for iteration in run.trace:
         for candidate in iteration.candidates:
             if candidate.breakpoint is None:
                 continue
-            bound = Bound(candidate.breakpoint, engine.label(candidate.ranks), 1.0 / candidate.breakpoint,
-                          ranks=dict(candidate.ranks))
-            if candidate.passed and (high is None or bound.value < high.value):
-                high = bound
-            elif not candidate.passed and (low is None or bound.value > low.value):
-                low = bound
-    return low, high
+            if candidate.passed and (high is None or candidate.breakpoint < high.breakpoint):
+                high = candidate
+            elif not candidate.passed and (low is None or candidate.breakpoint > low.breakpoint):
+                low = candidate
+    return tuple(None if c is None else Bound(c.breakpoint, engine.label(c.ranks), 1.0 / c.breakpoint,
+                                              ranks=dict(c.ranks)) for c in (low, high))
 
 
 #: A run just past a breakpoint steps this far, relatively, beyond it.

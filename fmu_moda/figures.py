@@ -358,14 +358,25 @@ def _units(model: LinearModel, input: str, output: str) -> str:
     return f" ({unit_out} per {unit_in})" if unit_in and unit_out else ""
 
 
+#: A model name longer than this (the ranks of many components) is shortened in legends.
+MAX_NAME_CHARACTERS = 60
+
+
 def _label(model: LinearModel, role: str) -> str:
     n = len(model.states)
     states = f"{n} state" if n == 1 else f"{n} states"
-    return f"{role}: {model.name} ({states})" if model.name else f"{role} ({states})"
+    name = model.name if len(model.name) <= MAX_NAME_CHARACTERS else model.name[:MAX_NAME_CHARACTERS - 1] + "…"
+    return f"{role}: {name} ({states})" if name else f"{role} ({states})"
+
+
+#: The magnitude axis of a Bode figure spans at most this many decades below its largest value ...
+MAGNITUDE_DECADES = 20
+#: ... and its error panel at most this relative error (in %); the panel's note gives the true largest.
+MAX_ERROR_PERCENT = 1e6
 
 
 def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, froi: float, path: str | Path,
-                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI) -> Path:
+                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI, largest: float | None = None) -> Path:
     """Magnitude response of the full and the deduced model (the paper's Figs. 5 and 8).
 
     From two decades below the FROI to a decade beyond it, with
@@ -387,6 +398,9 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     size : (float, float), optional
         Width and height in inches.
     dpi : int, optional
+    largest : float, optional
+        The pair's largest relative error over the FROI, if already known
+        (from :func:`magnitude_errors`); computed here otherwise.
 
     Returns
     -------
@@ -402,7 +416,7 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     g_full = response(full_siso, omega)
     g_deduced = response(deduced_siso, omega)
     error = relative_error(g_full, g_deduced)
-    worst = pair_error(full_siso, deduced_siso, froi)[0]
+    worst = pair_error(full_siso, deduced_siso, froi)[0] if largest is None else largest
 
     figure = Figure(figsize=size)
     # A fixed layout: constrained layout would cost half the drawing time.
@@ -413,18 +427,26 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
                      label=_label(deduced, "deduced"))
     magnitude.set_ylabel(f"|G|{_units(full, input, output)}", fontsize=9)
     magnitude.legend(fontsize=8, loc="best")
-    positive = np.isfinite(error) & (error > 0)  # a log axis shows neither 0 nor infinity
+    magnitudes = np.abs(np.concatenate([g_full, g_deduced]))
+    shown = magnitudes[np.isfinite(magnitudes) & (magnitudes > 0)]  # a log axis shows neither 0 nor infinity
+    if shown.size:
+        top = shown.max()
+        bottom = max(shown.min(), top * 10.0 ** -MAGNITUDE_DECADES)
+        magnitude.set_ylim(bottom / 1.5, top * 1.5)
+    positive = np.isfinite(error) & (error > 0)
     relative.set_xscale("log")
     relative.set_yscale("log")
     if positive.any():
-        relative.plot(omega, np.where(positive, error, np.nan) * 100, color=_DEDUCED, lw=1.5)
-        low = max(error[positive].min() * 100, 1e-6)
-        high = max(error[positive].max() * 100, worst * 100 if np.isfinite(worst) else 0.0)
+        percent = np.clip(error, None, MAX_ERROR_PERCENT / 100) * 100  # the note says the true largest
+        relative.plot(omega, np.where(positive, percent, np.nan), color=_DEDUCED, lw=1.5)
+        low = max(percent[positive].min(), 1e-6)
+        high = max(percent[positive].max(), min(worst * 100, MAX_ERROR_PERCENT) if np.isfinite(worst) else 0.0,
+                   10 * low)
         relative.set_ylim(low, high * (high / low) ** 0.35)  # room above the curve for the label
     else:
         relative.set_ylim(1e-6, 1.0)
     if np.isfinite(worst) and worst > 0:
-        relative.hlines(worst * 100, omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
+        relative.hlines(min(worst * 100, MAX_ERROR_PERCENT), omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
     note = (f"largest over the FROI (dashed): {worst * 100:.3g} %" if worst > 0 else
             "no difference over the FROI")
     relative.text(0.01, 0.94, note, transform=relative.transAxes, fontsize=7.5, color=_ELIMINATED, va="top",

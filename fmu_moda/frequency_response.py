@@ -31,8 +31,8 @@ class Siso:
 
     Written here rather than taken from python-control, whose import (with
     scipy.signal) costs some 3 s, more than a whole warm deduction; the
-    numerics are scipy's: an upper Hessenberg form for G(jω) and the QZ
-    algorithm for the zeros.
+    numerics are LAPACK's and SLICOT's: batched LU or the Hessenberg form
+    of TB05AD for G(jω), and the QZ algorithm for the zeros.
 
     Attributes
     ----------
@@ -52,11 +52,15 @@ class Siso:
         return self.A.shape[0]
 
     @cached_property
-    def hessenberg(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        """H = Qᵀ A Q upper Hessenberg, Qᵀ B, C Q, and the indices of H's band."""
-        H, Q = scipy.linalg.hessenberg(self.A, calc_q=True)
-        band = np.nonzero(np.triu(np.ones((self.nstates, self.nstates)), -1))
-        return H, (Q.T @ self.B[:, 0]).astype(complex), self.C[0] @ Q, band
+    def hessenberg(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A, B and C transformed by SLICOT TB05AD to A upper Hessenberg (in
+        its storage: the lower triangle holds the transformation)."""
+        from slycot import tb05ad
+
+        # It also evaluates G at the frequency it is given: one beyond every
+        # eigenvalue (|λ| ≤ ‖A‖₁), where (sI - A) is never singular.
+        beyond = complex(1.0 + 2.0 * np.abs(self.A).sum(axis=0).max())
+        return tuple(tb05ad(self.nstates, 1, 1, beyond, self.A, self.B, self.C, job="NG")[:3])
 
     def poles(self) -> np.ndarray:
         """The eigenvalues of A."""
@@ -88,7 +92,7 @@ def siso(model: LinearModel, input: str, output: str, role: str) -> Siso:
 
 
 #: Up to this many states G(jω) is solved for all frequencies in one
-#: batched LU (numpy); above, each frequency is a banded Hessenberg solve.
+#: batched LU (numpy); above, each frequency is a Hessenberg solve (TB05AD).
 BATCHED_STATES = 64
 
 
@@ -97,8 +101,8 @@ def response(system: Siso, omega: np.ndarray) -> np.ndarray:
 
     Small systems solve (jωI - A) x = B for every frequency at once, in
     chunks. Larger ones reduce A once per system to upper Hessenberg form
-    H = Qᵀ A Q; each frequency then costs one banded solve of
-    (jωI - H) y = Qᵀ B, O(n²).
+    H = Qᵀ A Q (SLICOT TB05AD, as python-control's frequency response
+    does); each frequency then costs one Hessenberg solve, O(n²).
     """
     omega = np.asarray(omega, dtype=float)
     n = system.nstates
@@ -114,13 +118,15 @@ def response(system: Siso, omega: np.ndarray) -> np.ndarray:
             solved = np.linalg.solve(shifted, np.broadcast_to(b, (chunk.size, n, 1)))
             values[start:start + chunk.size] = (system.C @ solved)[:, 0, 0] + system.D
         return values.reshape(omega.shape)
-    H, b, c, (rows, columns) = system.hessenberg
-    banded = np.zeros((n + 1, n), dtype=complex)  # scipy's (1, n-1) band storage
+    from slycot import tb05ad
+    from slycot.exceptions import SlycotArithmeticError
+
+    H, b, c = system.hessenberg
     for k, w in enumerate(flat):
-        shifted = -H.astype(complex)
-        shifted[np.diag_indices(n)] += 1j * w
-        banded[n - 1 + rows - columns, columns] = shifted[rows, columns]
-        values[k] = c @ scipy.linalg.solve_banded((1, n - 1), banded, b) + system.D
+        try:
+            values[k] = tb05ad(n, 1, 1, 1j * w, H, b, c, job="NH")[0][0, 0] + system.D
+        except SlycotArithmeticError:  # jω is an eigenvalue of A (to working precision)
+            values[k] = complex(np.inf)
     return values.reshape(omega.shape)
 
 
@@ -233,7 +239,7 @@ _SEARCH_WALKS = 40
 
 def relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
     reference, value = np.abs(full), np.abs(deduced)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a tiny |G_f|: a huge error
         error = np.abs(value - reference) / reference
     return np.where(reference == 0, np.where(value == 0, 0.0, np.inf), error)
 

@@ -125,6 +125,20 @@ def test_bode_figure_of_identical_models_draws_without_warnings(tmp_path, recwar
 
 # --------------------------------------------------------------------------- the error as a true supremum
 
+def test_a_bode_figure_of_a_response_below_the_smallest_float_draws(tmp_path):
+    # 120 lags 1/(s+1) in series: |G| = (1 + w^2)^-60 is 1e-240 at w = 100 and
+    # underflows to 0 beyond, while the one-lag model stays near 1/w. The
+    # axes keep to finite decades (a chain of 300 components once crashed
+    # matplotlib's tick locator this way) and the error panel's note gives
+    # the true largest error.
+    n = 120
+    A = -np.eye(n) + np.diag(np.ones(n - 1), -1)
+    B, C = np.eye(n)[:, :1], np.eye(n)[-1:, :]
+    full = LinearModel(A, B, C, [[0.0]], [f"x{k}" for k in range(n)], ["u"], ["y"], name="lags " + "1 " * 80)
+    path = bode_figure(full, first_order(1.0, 1.0, "one lag"), "u", "y", 100.0, tmp_path / "bode.png")
+    assert_png(path, int(8.0 * DPI), int(5.6 * DPI))
+
+
 def test_the_drawn_frequencies_hold_every_peak():
     import control
 

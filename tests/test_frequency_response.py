@@ -154,6 +154,34 @@ def test_largest_error_is_the_worst_pair():
     assert largest_error(full, result.model, 100.0) == max(e["max_relative_error"] for e in errors) > 0
 
 
+@pytest.mark.parametrize("n", [65, 150])
+def test_the_hessenberg_response_of_a_large_system_matches_a_direct_solve(n):
+    # Oracle: G(jω) = C (jωI - A)^-1 B + D by numpy's dense LU at each
+    # frequency (python-control itself uses TB05AD, so it is no oracle here).
+    # The two agree to 1e-11 relative on these well-conditioned systems.
+    from fmu_moda.frequency_response import BATCHED_STATES, Siso, response
+
+    assert n > BATCHED_STATES
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n)) / np.sqrt(n)
+    A -= (np.linalg.eigvals(A).real.max() + 0.2) * np.eye(n)
+    B, C = rng.standard_normal((n, 1)), rng.standard_normal((1, n))
+    omega = np.logspace(-2, 2, 60)
+    direct = np.array([(C @ np.linalg.solve(1j * w * np.eye(n) - A, B))[0, 0] + 0.5 for w in omega])
+    np.testing.assert_allclose(response(Siso(A, B, C, 0.5), omega), direct, rtol=1e-11)
+
+
+def test_a_frequency_at_an_undamped_pole_of_a_large_system_is_infinite(monkeypatch):
+    from fmu_moda import frequency_response
+    from fmu_moda.frequency_response import Siso, response
+
+    monkeypatch.setattr(frequency_response, "BATCHED_STATES", 0)
+    oscillator = Siso(np.array([[0.0, 1.0], [-1.0, 0.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), 0.0)
+    values = response(oscillator, np.array([0.5, 1.0, 2.0]))
+    np.testing.assert_allclose(values[[0, 2]], [1 / (1 - 0.25), 1 / (1 - 4)], rtol=1e-14)
+    assert np.isinf(values[1])
+
+
 @pytest.mark.parametrize("seed, batched", [(seed, True) for seed in range(6)] + [(3, False), (4, False)])
 def test_response_and_zeros_match_python_control(seed, batched, monkeypatch):
     # The Hessenberg solve and the QZ zeros against python-control (SLICOT
@@ -164,7 +192,7 @@ def test_response_and_zeros_match_python_control(seed, batched, monkeypatch):
     from fmu_moda import frequency_response
     from fmu_moda.frequency_response import Siso, response
 
-    if not batched:  # the banded Hessenberg solve of large systems
+    if not batched:  # the Hessenberg solve (TB05AD) of large systems
         monkeypatch.setattr(frequency_response, "BATCHED_STATES", 0)
     rng = np.random.default_rng(seed)
     n = 2 * seed + 1
