@@ -39,6 +39,7 @@ takes about fifteen seconds).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -157,6 +158,9 @@ def main(argv=None):
     parser.add_argument("--alpha", type=float, default=0.1)
     parser.add_argument("--epsilons", type=float, nargs="+", default=[0.01, 0.12])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--against", metavar="REV",
+                        help="also run this benchmark on the fmu_moda of a git revision; print new / old")
+    parser.add_argument("--json", metavar="FILE", help=argparse.SUPPRESS)  # the rows, for --against
     arguments = parser.parse_args(argv)
     criteria = Criteria(arguments.froi, arguments.alpha, arguments.epsilons[0])
     for fmu in OSCILLATOR:
@@ -177,8 +181,10 @@ def main(argv=None):
     line = ("{:>4} {:>7} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
             "{:>10} {:>13} {:>5} {:>5} {:>5} {:>5} {:>6}  {}")
     print(line.format(*header))
+    every = []
     for size in arguments.sizes:
         rows = bench(size, criteria, arguments.epsilons, arguments.seed)
+        every += rows
         for row in rows:
             print(line.format(size, f"{row['epsilon']:g}", row["order"], row["rank"], f"{row['validate']:.2f}",
                               f"{row['linearize']:.2f}", f"{row['stage1']:.3f}", f"{row['stage2']:.3f}",
@@ -194,6 +200,53 @@ def main(argv=None):
             if forward["ranks"] != reverse["ranks"]:
                 print(f"{size:>4} epsilon {forward['epsilon']:g}: forward and reverse orders disagree: "
                       f"{forward['ranks']} vs {reverse['ranks']}")
+    if arguments.json:
+        Path(arguments.json).write_text(json.dumps(every, default=str))
+    if arguments.against:
+        compare(every, against(arguments.against, argv))
+
+
+#: What --against compares: the assembly time per candidate, the total time
+#: (assembly + engine) and the total over the solver time.
+COMPARED = ("assembly/candidate ms", "total s", "total/solver")
+
+
+def _compared(row: dict) -> dict:
+    total = row["assembly"] + row["engine"]
+    return {"assembly/candidate ms": 1e3 * row["assembly"] / max(row["candidates"], 1), "total s": total,
+            "total/solver": total / row["solver"] if row["solver"] else float("nan")}
+
+
+def against(revision: str, argv) -> list[dict]:
+    """The rows of this benchmark run with the fmu_moda of ``revision`` (a
+    temporary git worktree, the same Python and FMUs)."""
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory() as scratch:
+        tree = Path(scratch) / "old"
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), revision], cwd=REPOSITORY, check=True,
+                       capture_output=True)
+        try:
+            options = [a for a in (argv if argv is not None else sys.argv[1:])]
+            k = options.index("--against")
+            options = options[:k] + options[k + 2:] + ["--json", str(Path(scratch) / "old.json")]
+            print(f"\n{revision}:", flush=True)
+            subprocess.run([sys.executable, __file__, *options], check=True,
+                           env=dict(os.environ, PYTHONPATH=str(tree)))
+            return json.loads((Path(scratch) / "old.json").read_text())
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPOSITORY, capture_output=True)
+
+
+def compare(new: list[dict], old: list[dict]) -> None:
+    print(f"\nnew / old: {', '.join(COMPARED)} (new, old, ratio)")
+    for row, previous in zip(new, old):
+        cells = []
+        for key in COMPARED:
+            a, b = _compared(row)[key], _compared(previous)[key]
+            cells.append(f"{key} {a:.3g} vs {b:.3g} ({a / b:.2f})")
+        print(f"{row['size']:>4} {row['epsilon']:>7g} {row['order']:>8}  " + "; ".join(cells))
 
 
 if __name__ == "__main__":

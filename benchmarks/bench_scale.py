@@ -110,13 +110,17 @@ def in_process(path: Path, scratch: Path) -> dict:
             "states": deduction.full_model.A.shape[0], "rank": deduction.result.system_rank}
 
 
-def cli_seconds(tree: Path, path: Path, scratch: Path, *options: str) -> float:
+def cli_seconds(tree: Path, path: Path, scratch: Path, *options: str) -> float | None:
+    """Wall time of ``fmu-moda deduce`` in ``tree``, or None where that tree
+    does not know an option (an old revision without --no-figures)."""
     environment = dict(os.environ, PYTHONPATH=str(tree))
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", *options, str(path),
                            "-o", str(scratch / f"cli_{path.stem}_{len(options)}")], cwd=tree, env=environment,
                           capture_output=True, text=True)
     if done.returncode != 0:
+        if "unrecognized arguments" in done.stderr:
+            return None
         raise SystemExit(f"{tree}: deduce {path} failed: {done.stderr.strip()[-400:]}")
     return time.perf_counter() - start
 
@@ -148,11 +152,11 @@ def main(argv=None):
             row["cli figures"] = cli_seconds(REPOSITORY, paths[size], scratch)
             rows[size] = row
             print(f"N = {size}: done", file=sys.stderr, flush=True)
-        old = {}
+        report(arguments.sizes, rows)
         if arguments.against:
             old = against(arguments.against, [n for n in arguments.sizes if n in arguments.against_sizes],
                           paths, scratch)
-    report(arguments.sizes, rows, arguments.against, old)
+            compare(rows, arguments.against, old)
 
 
 def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Path) -> dict[int, dict]:
@@ -168,7 +172,7 @@ def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Pa
             text = paths[size].read_text().replace(str(REPOSITORY), str(tree))
             path = scratch / f"old_chain_{size}.yaml"
             path.write_text(text)
-            cli_seconds(tree, path, scratch, "--no-figures")  # fills its linearisation cache
+            cli_seconds(tree, path, scratch)  # fills its linearisation cache
             old[size] = {"cli --no-figures": cli_seconds(tree, path, scratch, "--no-figures"),
                          "cli figures": cli_seconds(tree, path, scratch)}
             print(f"N = {size} at {revision}: done", file=sys.stderr, flush=True)
@@ -177,7 +181,7 @@ def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Pa
         subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPOSITORY, capture_output=True)
 
 
-def report(sizes: list[int], rows: dict[int, dict], revision: str | None, old: dict[int, dict]) -> None:
+def report(sizes: list[int], rows: dict[int, dict]) -> None:
     columns = ["deduce", "bundle", *BUNDLE_PARTS, "cli --no-figures", "cli figures"]
     print("fmu-moda deduce on chains of N components (FROI 30 rad/s, alpha 0.1, epsilon 0.12), seconds of wall "
           "time;\nbundle = write_bundle without figures, split into its parts; figures/none = cli figures / "
@@ -193,14 +197,18 @@ def report(sizes: list[int], rows: dict[int, dict], revision: str | None, old: d
         for column in columns:
             steps, fit = exponents(sizes, [rows[n][column] for n in sizes])
             print(f"{column:>16}: {' '.join(f'{s:>6}' for s in steps)}   fit {fit}")
-    if revision:
-        print(f"\nthrough the CLI against {revision}, seconds and new / old")
-        for size in sorted(old):
-            cells = []
-            for column in ("cli --no-figures", "cli figures"):
-                new_value, old_value = rows[size][column], old[size][column]
-                cells.append(f"{column} {new_value:.2f} vs {old_value:.2f} ({new_value / old_value:.2f})")
-            print(f"{size:>4}: " + "; ".join(cells))
+    sys.stdout.flush()
+
+
+def compare(rows: dict[int, dict], revision: str, old: dict[int, dict]) -> None:
+    print(f"\nthrough the CLI against {revision}, seconds: new vs old (new / old)")
+    for size in sorted(old):
+        cells = []
+        for column in ("cli --no-figures", "cli figures"):
+            new_value, old_value = rows[size][column], old[size][column]
+            cells.append(f"{column} {new_value:.2f} vs -" if old_value is None else
+                         f"{column} {new_value:.2f} vs {old_value:.2f} ({new_value / old_value:.2f})")
+        print(f"{size:>4}: " + "; ".join(cells))
 
 
 if __name__ == "__main__":

@@ -107,9 +107,9 @@ def _linearize(arguments) -> int:
     return EXIT_OK
 
 
-def _timeout(seconds: float) -> float:
+def _timeout(seconds: float, option: str = "--fmu-timeout") -> float:
     if not seconds > 0:
-        raise UserError(f"--fmu-timeout {seconds:g}: give the seconds an FMU may take, more than 0, e.g. 300")
+        raise UserError(f"{option} {seconds:g}: give the seconds an FMU may take, more than 0, e.g. 300")
     return seconds
 
 
@@ -186,6 +186,64 @@ def _deduce(arguments) -> int:
     return EXIT_OK if bundle.passed else EXIT_GATE_FAILED
 
 
+def _batch(arguments) -> int:
+    from .report import Gates
+    from .study import load_study
+
+    if arguments.max_frf_error is not None and not arguments.max_frf_error >= 0:
+        raise UserError(f"--max-frf-error {arguments.max_frf_error}: give a non-negative relative error, e.g. 0.1")
+    if arguments.max_rank is not None and arguments.max_rank < 0:
+        raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
+    if arguments.workers is not None and arguments.workers < 1:
+        raise UserError(f"--workers {arguments.workers}: give at least 1 worker process")
+    if arguments.scheduler and arguments.workers is not None:
+        raise UserError("--workers sets the size of the local cluster; an existing cluster (--scheduler) has "
+                        "its own workers: give one of the two")
+    timeout = _timeout(arguments.task_timeout, "--task-timeout")
+    study_path = Path(arguments.study)
+    outdir = Path(arguments.output) if arguments.output else Path("out") / study_path.stem
+    from .batch import check_outdir, run_study
+
+    check_outdir(outdir)  # before any FMU is read
+    study = load_study(study_path)
+    quiet = arguments.quiet or arguments.json
+    bar = None if quiet else _progress_bar(len(study.cases))
+    result = run_study(study, outdir, workers=arguments.workers, scheduler=arguments.scheduler,
+                       task_timeout=timeout, bundles=arguments.bundles, force=arguments.force,
+                       gates=Gates(arguments.max_frf_error, arguments.max_rank), progress=bar)
+    if arguments.json:
+        print((outdir / "study.json").read_text(), end="")
+    elif not arguments.quiet:
+        done, skipped, failed = (result.count(status) for status in ("done", "skipped", "failed"))
+        print(f"{study.name}: {len(study.cases)} cases, {done} done, {skipped} skipped (done before), "
+              f"{failed} failed; {outdir / 'results.csv'}")
+    for outcome in result.outcomes:
+        if outcome.status == "failed":
+            _say(f"fmu-moda: case {outcome.case.id} ({outcome.case.source}) failed: {outcome.reason}")
+    return result.exit_code
+
+
+def _progress_bar(total: int):
+    """A progress bar on stderr (tqdm): cases done, failed and skipped, the rate and the ETA."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="case", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+
+    def progress(result, event: str) -> None:
+        bar.set_postfix_str(f"{result.count('done')} done, {result.count('failed')} failed, "
+                            f"{result.count('skipped')} skipped", refresh=False)
+        if event == "started":
+            bar.update(result.count("skipped"))
+            if result.dashboard:
+                bar.write(f"Dask dashboard: {result.dashboard}")
+        elif event == "case":
+            bar.update(1)
+        elif event == "ended":
+            bar.close()
+
+    return progress
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fmu-moda", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"fmu-moda {__version__}")
@@ -239,6 +297,28 @@ def build_parser() -> argparse.ArgumentParser:
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")
     deduce.set_defaults(run=_deduce)
+
+    batch = commands.add_parser("batch", help="run the deductions of a study (many workflows or parameter "
+                                              "values) on Dask",
+                                description="Run every case of a study file on a Dask cluster (a local one by "
+                                            "default), writing each case as it finishes. Exit codes: 0 every "
+                                            "case done and passed, 1 a gate failed in some case, 2 bad input, "
+                                            "3 some cases failed.")
+    batch.add_argument("study", help="a study .yaml file")
+    batch.add_argument("-o", "--output", metavar="OUTDIR", help="the batch's folder (default: out/<study name>)")
+    batch.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster "
+                                                                "(default: one per core)")
+    batch.add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask cluster (tcp://host:8786)")
+    batch.add_argument("--task-timeout", type=float, default=300.0, metavar="SECONDS",
+                       help="stop an FMU that takes longer to answer (default 300); the case fails")
+    batch.add_argument("--bundles", action="store_true", help="keep each case's whole bundle, not only "
+                                                              "deduction.json")
+    batch.add_argument("--force", action="store_true", help="compute again the cases an earlier run did")
+    batch.add_argument("--max-frf-error", type=float, metavar="X", help="a gate of each case (exit 1 if failed)")
+    batch.add_argument("--max-rank", type=int, metavar="N", help="a gate of each case (exit 1 if failed)")
+    batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
+    batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
+    batch.set_defaults(run=_batch)
 
     info = commands.add_parser("info", help="show an FMU's interfaces, variables and capabilities")
     info.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")

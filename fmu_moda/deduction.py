@@ -23,7 +23,7 @@ from typing import Callable, Mapping
 from .assembly import connect
 from .engine import DeductionResult, deduce, search_epsilon
 from .frequency_response import largest_error
-from .fmu import LinearizationStats, identify, isolation, linearize
+from .fmu import LinearizationStats, archive, identify, isolation, linearize
 from .linear_model import LinearModel
 from .workflow import WorkflowSpec, load_workflow
 
@@ -114,6 +114,13 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def linearization_identity(variant) -> tuple:
+    """What makes two variants the same linearisation wherever they are: the
+    FMU's content (its SHA-256), the values set, and how it is linearised.
+    A batch computes each once, on any machine (:mod:`fmu_moda.batch`)."""
+    return (archive.content_digest(variant.fmu), _linearization_key(variant)[1:])
+
+
 def _linearization_key(variant) -> tuple:
     """What makes two variants the same linearisation: the FMU file and the values set."""
     return (Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
@@ -131,9 +138,13 @@ def _plain(value):
 
 
 def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | None = None,
-                         fmu_timeout: float | None = None) -> tuple[dict, tuple[Linearization, ...]]:
+                         fmu_timeout: float | None = None,
+                         known: Mapping[tuple, tuple] | None = None) -> tuple[dict, tuple[Linearization, ...]]:
     """Linearise every variant of every component, each distinct
     (FMU, parameter values) once, each FMU given ``fmu_timeout`` seconds.
+
+    ``known`` maps :func:`linearization_identity` to (LinearModel,
+    LinearizationStats) computed elsewhere; those are not computed again.
 
     Returns
     -------
@@ -149,14 +160,18 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
     done: dict[tuple, Linearization] = {}
     for number, (key, users) in enumerate(served.items(), start=1):
         path, parameters = users[0][1].fmu, {name: _plain(value) for name, value in key[1]}
-        if users[0][1].identify:
+        given = known.get(linearization_identity(users[0][1])) if known else None
+        if given is not None:
+            model, stats = given
+        elif users[0][1].identify:
             model, stats = identify(path, parameters, step=users[0][1].step, timeout=fmu_timeout)
         else:
             model, stats = linearize(path, parameters, timeout=fmu_timeout)
         done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))
         names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)
-        how = f"from the {stats.cache} cache" if stats.cache else f"{stats.seconds:.2f} s"
+        how = ("computed for the batch" if given is not None else f"from the {stats.cache} cache" if stats.cache
+               else f"{stats.seconds:.2f} s")
         report(f"[{number}/{len(served)}] linearised {path.name} for {names}: {len(model.states)} states, "
                f"{stats.method}, {how}")
     models = {component.name: tuple(done[_linearization_key(v)].model for v in component.variants)
@@ -183,7 +198,8 @@ def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple
 def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
                     progress: Callable[[str], None] | None = None, *,
                     base: str | os.PathLike | None = None, fmu_timeout: float | None = None,
-                    epsilon: float | str | None = None, max_frf_error: float | None = None) -> Deduction:
+                    epsilon: float | str | None = None, max_frf_error: float | None = None,
+                    known: Mapping[tuple, tuple] | None = None) -> Deduction:
     """Deduce the proper input-output model of a workflow's system.
 
     Parameters
@@ -204,6 +220,8 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     max_frf_error : float, optional
         Overrides the workflow's ``criteria.max_frf_error`` (the target of
         ``epsilon: auto``).
+    known : mapping, optional
+        Linearisations already computed (see :func:`linearize_components`).
 
     Returns
     -------
@@ -225,7 +243,7 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
         spec = dataclasses.replace(spec, criteria=criteria)
 
     start = time.perf_counter()
-    component_models, linearizations = linearize_components(spec, report, fmu_timeout)
+    component_models, linearizations = linearize_components(spec, report, fmu_timeout, known)
     seconds_linearizing = time.perf_counter() - start
 
     assemble = candidate_assembler(spec, component_models)

@@ -77,7 +77,10 @@ class _Drawer:
         except OSError:
             pass
         try:
-            self.process.wait(timeout=5)
+            # An idle drawer ends at once; one still starting (importing
+            # matplotlib) or drawing a figure nobody waits for is killed:
+            # it holds nothing half-written (figures are written atomically).
+            self.process.wait(timeout=0.2)
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
@@ -143,9 +146,9 @@ def start(jobs: list[tuple[str, tuple, dict]]) -> Drawing:
     """Start drawing ``jobs``: each a name of a function of
     :mod:`fmu_moda.figures`, its positional and its keyword arguments
     (picklable). Returns at once."""
-    idle = _running_drawers()
-    if idle is None or len(jobs) < 2:
+    if len(jobs) < 2 or not drawers_wanted():  # nothing to draw side by side
         return Drawing([_here(job) for job in jobs], None)
+    idle = _running_drawers()
     threads = ThreadPoolExecutor(len(_drawers), thread_name_prefix="fmu-moda-drawing")
     return Drawing([threads.submit(_draw, idle, job) for job in jobs], threads)
 

@@ -116,3 +116,12 @@ def test_one_core_draws_here(tmp_path, monkeypatch):
     written = drawing.start(jobs(tmp_path)).wait()
     assert all(path.is_file() for path in written)
     assert drawing._drawers == []
+
+
+def test_no_figure_or_one_starts_no_drawer(tmp_path, monkeypatch):
+    # --no-figures must not pay for drawers starting (nor wait for them at exit).
+    monkeypatch.setattr(drawing, "_idle", None)
+    monkeypatch.setattr(drawing, "_drawers", [])
+    assert drawing.start([]).wait() == []
+    assert drawing.start(jobs(tmp_path)[:1]).wait() == [tmp_path / "bode.png"]
+    assert drawing._drawers == [] and drawing._idle is None

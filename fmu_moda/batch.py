@@ -1,0 +1,420 @@
+"""Batches of deductions on Dask: every case of a study, each distinct
+linearisation once, faults kept inside their case, results kept as they come.
+
+:func:`run_study` runs a :class:`~fmu_moda.study.Study` on a Dask cluster: by
+default a ``LocalCluster`` of worker processes, one per core, or an existing
+``dask scheduler`` given by its address. Its workers need not share the
+client's file system:
+
+1. every distinct FMU (by content) is sent to the cluster once, and written
+   on a worker only where it is not already there with the same content;
+2. every distinct linearisation across all cases (same FMU content, same
+   values, same method; :func:`~fmu_moda.deduction.linearization_identity`)
+   is one task, computed once;
+3. every case is one task that takes the linearisations it needs and runs
+   :func:`~fmu_moda.deduction.deduce_workflow` and the bundle (without
+   figures) in a scratch folder; the files come back to the client.
+
+Vendor FMU code runs in each worker's FMU host (:mod:`fmu_moda.fmu.isolation`):
+a segfault, an abort, a call of ``exit`` or a hang past the timeout ends that
+host, and the case that needed it fails with the reason in one line; the
+worker and every other case go on. No task is retried: a case whose worker
+dies fails once.
+
+The client writes each case as it finishes, atomically, under
+``OUTDIR/cases/<case id>/`` (``deduction.json``, and the whole bundle with
+``bundles=True``), or ``failure.json`` for a failed case, and rewrites
+``OUTDIR/results.csv`` and ``OUTDIR/study.json``. A case whose folder exists
+is done: running the study again skips it (``force=True`` recomputes).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from . import __version__, atomic
+from .errors import UserError
+from .report import Gates
+from .study import Case, Study
+
+#: The study summary's format, in ``study.json``.
+SCHEMA, SCHEMA_VERSION = "fmu-moda-study", 1
+STUDY_FILE, RESULTS_FILE, CASES_FOLDER = "study.json", "results.csv", "cases"
+FAILURE_FILE, REPORT_FILE = "failure.json", "deduction.json"
+#: Seconds an FMU may take to answer one call, by default (``--task-timeout``).
+DEFAULT_TASK_TIMEOUT = 300.0
+#: The study summary is rewritten at most this often while cases finish, in seconds.
+SUMMARY_SECONDS = 1.0
+
+
+@dataclass(frozen=True)
+class CaseOutcome:
+    """What became of one case.
+
+    Attributes
+    ----------
+    case : Case
+    status : {"done", "failed", "skipped"}
+        Skipped: done by an earlier run (its folder exists).
+    report : dict or None
+        The case's ``deduction.json`` content, where there is one.
+    reason : str
+        Why it failed, in one line.
+    seconds : float
+        Wall time of the case's task (0 if skipped).
+    """
+
+    case: Case
+    status: str
+    report: dict | None = None
+    reason: str = ""
+    seconds: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        return self.report is not None and bool(self.report.get("passed", True))
+
+    def row(self, components: list[str], quantities: list[str]) -> dict:
+        """The case's row of ``results.csv``."""
+        report = self.report or {}
+        errors = [e["max_relative_error"] for e in report.get("frequency_response_error", [])]
+        row = {"case": self.case.id, "number": self.case.number}
+        row.update({key: self.case.values.get(key, "") for key in quantities})
+        row.update({"workflow": self.case.source, "status": self.status,
+                    "passed": "" if not report else str(self.passed).lower()})
+        ranks = report.get("ranks", {})
+        row.update({f"rank {name}": ranks.get(name, "") for name in components})
+        row.update({"system rank": report.get("system_rank", ""),
+                    "max frf error": max(errors) if errors else "", "seconds": round(self.seconds, 3),
+                    "reason": self.reason})
+        return row
+
+
+@dataclass
+class BatchResult:
+    """The outcome of a batch: one :class:`CaseOutcome` per case, in the study's order."""
+
+    study: Study
+    outdir: Path
+    outcomes: list[CaseOutcome] = field(default_factory=list)
+    dashboard: str | None = None
+
+    def count(self, status: str) -> int:
+        return sum(outcome.status == status for outcome in self.outcomes)
+
+    @property
+    def exit_code(self) -> int:
+        """3 if a case failed, else 1 if a gate failed in some case, else 0."""
+        if any(outcome.status == "failed" for outcome in self.outcomes):
+            return 3
+        return 0 if all(outcome.passed for outcome in self.outcomes) else 1
+
+
+# --------------------------------------------------------------------------- on the workers
+
+@dataclass(frozen=True)
+class _Fmu:
+    """An FMU as it travels to a worker: its content, and where the client has it."""
+
+    digest: str
+    original: str
+
+
+def _local_fmu(fmu: _Fmu, content: bytes) -> str:
+    """A path on this worker to an FMU with ``fmu``'s content."""
+    from .fmu import archive, cache
+
+    original = Path(fmu.original)
+    if original.is_file() and archive.content_digest(original) == fmu.digest:
+        return fmu.original  # the same machine (or the same shared file)
+    target = cache.cache_root() / "batch-fmus" / f"{fmu.digest}.fmu"
+    if not (target.is_file() and archive.content_digest(target) == fmu.digest):
+        atomic.write_bytes(target, content)
+    return str(target)
+
+
+def _linearize_task(fmu: _Fmu, content: bytes, parameters: dict, identify: bool, step, timeout: float) -> dict:
+    """One linearisation, as a record: the model and stats, or the error's one line."""
+    from .fmu import identify as identify_fmu
+    from .fmu import linearize
+
+    try:
+        path = _local_fmu(fmu, content)
+        if identify:
+            model, stats = identify_fmu(path, parameters, step=step, timeout=timeout)
+        else:
+            model, stats = linearize(path, parameters, timeout=timeout)
+        return {"model": model.to_dict(), "stats": stats.to_dict()}
+    except UserError as error:
+        return {"error": str(error)}
+
+
+def _case_task(workflow: dict, source: str, fmus: list[list[_Fmu]], contents: dict, linearizations: dict,
+               timeout: float, gates: Gates, bundles: bool) -> dict:
+    """One case on a worker: its deduction and bundle, the files returned."""
+    from .bundle import write_bundle
+    from .deduction import deduce_workflow
+    from .fmu import LinearizationStats
+    from .linear_model import LinearModel
+    from .workflow import load_workflow
+
+    started = time.perf_counter()
+    for record in linearizations.values():
+        if "error" in record:
+            return {"status": "failed", "reason": record["error"], "seconds": time.perf_counter() - started}
+    try:
+        local = {fmu.digest: _local_fmu(fmu, contents[fmu.digest]) for variants in fmus for fmu in variants}
+        workflow = json.loads(json.dumps(workflow))  # a copy to set the local FMU paths in
+        for component, variants in zip(workflow["components"], fmus):
+            for rank, fmu in enumerate(variants):
+                variant = component["variants"][rank]
+                if isinstance(variant, str):
+                    component["variants"][rank] = local[fmu.digest]
+                else:
+                    variant["fmu"] = local[fmu.digest]
+        known = {key: (LinearModel.from_dict(record["model"], source), LinearizationStats.from_dict(record["stats"]))
+                 for key, record in ((_key(text), record) for text, record in linearizations.items())}
+        spec = load_workflow(workflow, base=Path.cwd(), build=False, source=source)
+        deduction = deduce_workflow(spec, progress=lambda line: None, fmu_timeout=timeout, known=known)
+        with tempfile.TemporaryDirectory(prefix="fmu-moda-case-") as scratch:
+            outdir = Path(scratch) / "bundle"
+            write_bundle(deduction, outdir, gates, progress=lambda line: None, draw_figures=False)
+            names = [p for p in outdir.rglob("*") if p.is_file()] if bundles else [outdir / REPORT_FILE]
+            files = {str(p.relative_to(outdir)): p.read_bytes() for p in names}
+        return {"status": "done", "files": files, "seconds": time.perf_counter() - started}
+    except UserError as error:
+        return {"status": "failed", "reason": str(error), "seconds": time.perf_counter() - started}
+
+
+def _key(text: str) -> tuple:
+    """A linearisation identity from its JSON text (tuples travel as lists)."""
+    def tuples(value):
+        return tuple(tuples(item) for item in value) if isinstance(value, list) else value
+    return tuples(json.loads(text))
+
+
+# --------------------------------------------------------------------------- on the client
+
+def check_outdir(outdir: Path) -> None:
+    """Refuse an output folder that holds files a batch did not write."""
+    if not outdir.exists():
+        return
+    if not outdir.is_dir():
+        raise UserError(f"{outdir}: is a file; give a folder for the batch's outputs (-o)")
+    entries = {entry.name for entry in outdir.iterdir()}
+    if not entries:
+        return
+    summary = outdir / STUDY_FILE
+    try:
+        ours = json.loads(summary.read_text(encoding="utf-8")).get("schema") == SCHEMA
+    except (OSError, ValueError, AttributeError):
+        ours = False
+    if not ours:
+        raise UserError(f"{outdir}: holds files that fmu-moda's batch did not write (no {STUDY_FILE} of a "
+                        "study); give an empty or new folder with -o")
+
+
+def _done(outdir: Path, case: Case) -> CaseOutcome | None:
+    """The outcome an earlier run recorded for ``case``, if any."""
+    folder = outdir / CASES_FOLDER / case.id
+    try:
+        if (folder / REPORT_FILE).is_file():
+            return CaseOutcome(case, "skipped", json.loads((folder / REPORT_FILE).read_text(encoding="utf-8")))
+        if (folder / FAILURE_FILE).is_file():
+            failure = json.loads((folder / FAILURE_FILE).read_text(encoding="utf-8"))
+            return CaseOutcome(case, "failed", reason=str(failure.get("reason", "")),
+                               seconds=float(failure.get("seconds", 0.0)))
+    except (OSError, ValueError):
+        return None  # unreadable: computed again, and replaced
+    return None
+
+
+def _record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
+    """Write one finished case atomically, and say what became of it."""
+    with atomic.staged_directory(outdir / CASES_FOLDER / case.id) as folder:
+        if answer["status"] == "done":
+            for name, data in answer["files"].items():
+                (folder / name).parent.mkdir(parents=True, exist_ok=True)
+                (folder / name).write_bytes(data)
+        else:
+            (folder / FAILURE_FILE).write_text(json.dumps(
+                {"case": case.id, "values": case.values, "workflow": case.source, "reason": answer["reason"],
+                 "seconds": answer["seconds"]}, indent=1))
+    if answer["status"] == "done":
+        report = json.loads(answer["files"][REPORT_FILE])
+        return CaseOutcome(case, "done", report, seconds=answer["seconds"])
+    return CaseOutcome(case, "failed", reason=answer["reason"], seconds=answer["seconds"])
+
+
+def write_summary(result: BatchResult, complete: bool) -> None:
+    """Rewrite ``results.csv`` and ``study.json`` (atomically) from the outcomes so far."""
+    study = result.study
+    components = list(dict.fromkeys(c.name for case in study.cases for c in case.spec.components))
+    quantities = [q.key for q in study.quantities]
+    rows = [outcome.row(components, quantities) for outcome in result.outcomes]
+    text = io.StringIO()
+    columns = list(rows[0]) if rows else ["case"]
+    writer = csv.DictWriter(text, columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic.write_text(result.outdir / RESULTS_FILE, text.getvalue())
+    summary = {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "complete": complete,
+               "tool": {"name": "fmu-moda", "version": __version__}, "study": study.to_dict(),
+               "counts": {status: result.count(status) for status in ("done", "skipped", "failed")},
+               "cases": rows}
+    atomic.write_text(result.outdir / STUDY_FILE, json.dumps(summary, indent=1, default=str))
+
+
+def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = None,
+              scheduler: str | None = None, task_timeout: float = DEFAULT_TASK_TIMEOUT, bundles: bool = False,
+              force: bool = False, gates: Gates = Gates(),
+              progress: Callable[[BatchResult, str], None] | None = None) -> BatchResult:
+    """Run every case of ``study`` on Dask and write the results under ``outdir``.
+
+    Parameters
+    ----------
+    study : Study
+        From :func:`~fmu_moda.study.load_study`.
+    outdir : path-like
+        The batch's folder: new, empty, or an earlier run's of a study.
+    workers : int, optional
+        Worker processes of the local cluster; default one per core.
+    scheduler : str, optional
+        The address of an existing Dask scheduler (``tcp://host:8786``);
+        then ``workers`` does not apply.
+    task_timeout : float, optional
+        Seconds an FMU may take to answer one call.
+    bundles : bool, optional
+        Keep each case's whole bundle (the SSP), not only ``deduction.json``.
+    force : bool, optional
+        Compute again the cases an earlier run did.
+    gates : Gates, optional
+        Limits each case is checked against.
+    progress : callable, optional
+        Called as ``progress(result, event)`` after each case (``event`` is
+        "started", "case" or "ended").
+
+    Returns
+    -------
+    BatchResult
+    """
+    import dask
+    from distributed import Client, LocalCluster, as_completed
+
+    from .deduction import linearization_identity
+
+    outdir = Path(outdir)
+    check_outdir(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    result = BatchResult(study, outdir)
+    tell = progress or (lambda result, event: None)
+    outcomes: dict[str, CaseOutcome] = {}
+    todo = []
+    for case in study.cases:
+        earlier = None if force else _done(outdir, case)
+        if earlier is not None:
+            outcomes[case.id] = earlier if earlier.status == "skipped" else CaseOutcome(
+                case, "skipped", reason=f"failed in an earlier run: {earlier.reason}")
+        elif case.id not in {c.id for c in todo}:
+            todo.append(case)
+
+    def order() -> list[CaseOutcome]:
+        return [outcomes[case.id] for case in study.cases if case.id in outcomes]
+
+    result.outcomes = order()
+    write_summary(result, complete=not todo)
+    tell(result, "started")
+    if not todo:
+        tell(result, "ended")
+        return result
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        if scheduler:
+            cluster, client = None, Client(scheduler, timeout="30s")
+        else:
+            cluster = LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0" if _has_dashboard() else None, silence_logs=40)
+            client = Client(cluster)
+        result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
+        try:
+            futures = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
+            last_summary = time.monotonic()
+            for future in as_completed(list(futures)):
+                case = futures[future]
+                try:
+                    answer = future.result()
+                except Exception as error:  # the worker died, or the cluster went away
+                    answer = {"status": "failed", "seconds": 0.0,
+                              "reason": _worker_failure(error)}
+                outcomes[case.id] = _record(outdir, case, answer)
+                result.outcomes = order()
+                if time.monotonic() - last_summary >= SUMMARY_SECONDS:
+                    write_summary(result, complete=False)
+                    last_summary = time.monotonic()
+                tell(result, "case")
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    result.outcomes = order()
+    write_summary(result, complete=True)
+    tell(result, "ended")
+    return result
+
+
+def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates, bundles: bool) -> dict:
+    """Send the FMUs, the distinct linearisations and the cases to the cluster."""
+    contents, fmu_of = {}, {}
+    for case in cases:
+        for path, digest in case.fmus.items():
+            fmu_of.setdefault(digest, _Fmu(digest, path))
+            if digest not in contents:
+                contents[digest] = Path(path).read_bytes()
+    # The FMUs travel by content, once per worker that needs them.
+    scattered = {digest: client.scatter(data, hash=False) for digest, data in contents.items()}
+    linearizations = {}
+    case_futures = {}
+    for case in cases:
+        needed = {}
+        for component in case.spec.components:
+            for variant in component.variants:
+                key = identity(variant)
+                text = json.dumps(key)
+                if text not in linearizations:
+                    digest = key[0]
+                    linearizations[text] = client.submit(
+                        _linearize_task, fmu_of[digest], scattered[digest], dict(variant.parameters),
+                        variant.identify, variant.step, timeout, pure=False, retries=0,
+                        key=f"linearize-{digest[:12]}-{len(linearizations)}")
+                needed[text] = linearizations[text]
+        fmus = [[fmu_of[case.fmus[str(v.fmu)]] for v in c.variants] for c in case.spec.components]
+        own = {fmu.digest: scattered[fmu.digest] for variants in fmus for fmu in variants}
+        future = client.submit(_case_task, case.workflow, case.source, fmus, own, needed, timeout, gates, bundles,
+                               pure=False, retries=0, key=f"case-{case.id}")
+        case_futures[future] = case
+    return case_futures
+
+
+def _worker_failure(error: Exception) -> str:
+    name = type(error).__name__
+    if name == "KilledWorker":
+        return "the worker process running it died (it was killed, or ran out of memory); it is not retried"
+    return f"the cluster could not run it ({name}: {' '.join(str(error).split())[:200]})"
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _has_dashboard() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("bokeh") is not None

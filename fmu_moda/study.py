@@ -1,0 +1,407 @@
+"""Study files: many deductions at once, over workflows or parameter values.
+
+A study is a YAML file that names its cases in one of three ways::
+
+    study: stiffness study                   # a name for the outputs
+    workflows: [a.yaml, b.yaml]              # 1. a list of workflows
+
+    study: seat and suspension stiffness
+    workflow: quarter_car_head_acceleration.yaml   # 2. one base workflow ...
+    vary:                                    # ... and the values to vary
+      Suspension.k_s: {from: 8000, to: 32000, num: 5, scale: log}
+      Seat.k_e: [35000, 70000, 140000]       # a list of values
+      Suspension[2].k_b: [4.0e5, 8.0e5]      # one variant's parameter (rank 2)
+      criteria.froi: [50, 100]               # a criterion: froi, alpha, epsilon, max_frf_error
+    sampling: grid                           # 3. the full grid (default), or
+    # sampling: {method: latin-hypercube, samples: 20, seed: 1}   # over the ranges
+
+Paths are relative to the study file. :func:`load_study` validates the whole
+study, and every case's workflow, before any FMU runs; each problem is one
+line ``file:line: key: what is wrong; what to do``, as for workflow files.
+
+Each :class:`Case` has an id: a hash of everything its result depends on
+(the case's workflow content, the content of every FMU it names, and the
+fmu-moda version), so that a batch that is run again knows which cases are
+done.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import UserError
+from .fmu import archive
+from .workflow import (WorkflowSpec, _closest, _key_line, _kind, _settable, _short, _Validator, load_workflow,
+                       parse_yaml, read_workflow_text)
+
+STUDY_KEYS = ("study", "description", "workflows", "workflow", "vary", "sampling")
+RANGE_KEYS = ("from", "to", "num", "scale")
+SCALES = ("linear", "log")
+SAMPLING_KEYS = ("method", "samples", "seed")
+SAMPLING_METHODS = ("grid", "latin-hypercube")
+CRITERIA = ("froi", "alpha", "epsilon", "max_frf_error")
+#: The most cases one study may have (a grid grows fast).
+MAX_CASES = 100_000
+#: The length of a case id, in hex digits of its SHA-256.
+ID_DIGITS = 16
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One varied quantity of a study.
+
+    Attributes
+    ----------
+    key : str
+        As written: ``Component.parameter``, ``Component[rank].parameter`` or
+        ``criteria.name``.
+    values : tuple of float or str
+        The listed values, or those of the range (for the grid).
+    low, high : float or None
+        The range, where one is given (Latin hypercube samples within it).
+    scale : {"linear", "log"}
+    """
+
+    key: str
+    values: tuple
+    low: float | None = None
+    high: float | None = None
+    scale: str = "linear"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One deduction of a study.
+
+    Attributes
+    ----------
+    id : str
+        :data:`ID_DIGITS` hex digits of the hash of the case's inputs.
+    number : int
+        Its place in the study, from 0.
+    values : dict of str to value
+        The varied quantities' values (empty for a list of workflows).
+    workflow : dict
+        The case's workflow, as parsed from YAML, with the values set.
+    base : pathlib.Path
+        The folder its FMU paths are relative to.
+    source : str
+        How messages name it.
+    spec : WorkflowSpec
+        The case's validated workflow.
+    fmus : dict of str to str
+        Resolved FMU path -> SHA-256 of its content.
+    """
+
+    id: str
+    number: int
+    values: dict
+    workflow: dict
+    base: Path
+    source: str
+    spec: WorkflowSpec = field(repr=False, compare=False)
+    fmus: dict = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study.
+
+    Attributes
+    ----------
+    source : str
+        The study file, as messages name it.
+    name : str
+    description : str
+    quantities : tuple of Quantity
+        The varied quantities, in the file's order (none for a list of workflows).
+    sampling : str
+        "grid", "latin-hypercube" or "workflows".
+    cases : tuple of Case
+    """
+
+    source: str
+    name: str
+    description: str
+    quantities: tuple[Quantity, ...]
+    sampling: str
+    cases: tuple[Case, ...]
+
+    def to_dict(self) -> dict:
+        """JSON-ready data: the study as validated (the cases by id and values)."""
+        return {"source": self.source, "study": self.name, "description": self.description,
+                "sampling": self.sampling,
+                "quantities": [{"key": q.key, "values": list(q.values), "low": q.low, "high": q.high,
+                                "scale": q.scale} for q in self.quantities],
+                "cases": [{"id": c.id, "number": c.number, "values": c.values, "workflow": c.source}
+                          for c in self.cases]}
+
+
+def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
+    """Read and validate a study file and every case's workflow, running no FMU.
+
+    Parameters
+    ----------
+    path : path-like
+        The study YAML file.
+    build : bool, optional
+        Build example FMUs that are missing or stale (as :func:`load_workflow`).
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    UserError
+        For the first problem, in one line ``file:line: key: ...``.
+    """
+    path = Path(path)
+    label = os.fspath(path)
+    data = parse_yaml(read_workflow_text(path, label), label)
+    check = _Validator(label, path.parent)
+    if not isinstance(data, dict) or not any(key in STUDY_KEYS for key in data):
+        raise UserError(f"{label}: is not a study file (a mapping with 'study' and either 'workflows', or "
+                        "'workflow' and 'vary'); see workflows/ for an example")
+    check.keys(data, STUDY_KEYS, "", required=("study",))
+    at = lambda key: _key_line(data, key)
+    name = check.text(data["study"], at("study"), "study", "the study's name")
+    description = data.get("description") or ""
+    if not isinstance(description, str):
+        raise check.error(at("description"), "description", f"must be a text, not {_kind(description)}")
+    if ("workflows" in data) == ("workflow" in data):
+        raise check.error(None, "study", "give either 'workflows' (a list of workflow files) or 'workflow' "
+                                         "(one base workflow, with 'vary'), not both or neither")
+    if "workflows" in data:
+        for key in ("vary", "sampling"):
+            if key in data:
+                raise check.error(at(key), key, "applies to one base 'workflow', not to a list of 'workflows'; "
+                                                "remove it or give one 'workflow'")
+        cases = _listed_cases(check, data["workflows"], at("workflows"), build)
+        return Study(label, name, description, (), "workflows", tuple(cases))
+    workflow_path = check.base / check.text(data["workflow"], at("workflow"), "workflow",
+                                            "the path of the base workflow, relative to the study file")
+    base_text = read_workflow_text(workflow_path, os.fspath(workflow_path))
+    base_data = parse_yaml(base_text, os.fspath(workflow_path))
+    base_spec = load_workflow(workflow_path, build=build)
+    if "vary" not in data:
+        raise check.error(None, "vary", "the key 'vary' is missing; give the quantities to vary, e.g. "
+                                        "'Suspension.k_s: [8000, 16000]'")
+    quantities = _quantities(check, data["vary"], at("vary"), base_spec)
+    sampling, rows = _sampling(check, data.get("sampling"), at("sampling"), quantities)
+    cases = []
+    for number, values in enumerate(rows):
+        workflow = _with_values(_plain(base_data), base_spec, quantities, values)
+        source = f"{label}: case {number} ({_describe(values)})"
+        cases.append(_case(number, dict(zip((q.key for q in quantities), values)), workflow, workflow_path.parent,
+                           source, build))
+    return Study(label, name, description, tuple(quantities), sampling, tuple(cases))
+
+
+def _listed_cases(check: _Validator, value, line, build: bool) -> list[Case]:
+    items = check.sequence(value, line, "workflows", "a list of workflow files")
+    if not items:
+        raise check.error(line, "workflows", "the list is empty; list the workflow files to deduce")
+    cases = []
+    for number, item in enumerate(items):
+        written = check.text(item, line, f"workflows[{number}]", "the path of a workflow file")
+        path = check.base / written
+        data = parse_yaml(read_workflow_text(path, os.fspath(path)), os.fspath(path))
+        cases.append(_case(number, {}, _plain(data), path.parent, os.fspath(path), build))
+    return cases
+
+
+def _case(number: int, values: dict, workflow: dict, base: Path, source: str, build: bool) -> Case:
+    spec = load_workflow(workflow, base=base, build=build, source=source)
+    fmus = {str(v.fmu): archive.content_digest(v.fmu) for c in spec.components for v in c.variants}
+    record = {"workflow": workflow, "fmus": sorted(fmus.values()), "version": __version__}
+    digest = hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode("utf-8")).hexdigest()
+    return Case(digest[:ID_DIGITS], number, values, workflow, base, source, spec, fmus)
+
+
+def _plain(value):
+    """YAML data with line numbers as plain dicts and lists (picklable, hashable as JSON)."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_plain(item) for item in value]
+    return value
+
+
+def _describe(values: tuple) -> str:
+    return ", ".join(f"{value:g}" if isinstance(value, float) else str(value) for value in values)
+
+
+# --------------------------------------------------------------------------- what is varied
+
+def _target(check: _Validator, key: str, line, spec: WorkflowSpec) -> tuple[str, str | None, int | None, str]:
+    """(kind, component, rank, name) of a varied key; kind is "criteria" or "parameter"."""
+    if not isinstance(key, str):
+        raise check.error(line, "vary", f"{_kind(key)} is not a quantity; write Component.parameter, "
+                                        "Component[rank].parameter or criteria.name")
+    head, dot, name = key.rpartition(".")
+    if not dot or not head or not name:
+        raise check.error(line, f"vary.{_short(key)}", "is not a quantity; write Component.parameter, "
+                                                       "Component[rank].parameter or criteria.name")
+    if head == "criteria":
+        if name not in CRITERIA:
+            raise check.error(line, f"vary.{_short(key)}", f"unknown criterion{_closest(name, CRITERIA)}; the "
+                                                           f"criteria are {', '.join(CRITERIA)}")
+        return "criteria", None, None, name
+    rank = None
+    component_name = head
+    if head.endswith("]") and "[" in head:
+        component_name, _, written_rank = head[:-1].partition("[")
+        if not written_rank.isdigit():
+            raise check.error(line, f"vary.{_short(key)}", f"'{_short(written_rank)}' is not a rank; write "
+                                                           f"{component_name}[1].{name} for rank 1")
+        rank = int(written_rank)
+    names = [c.name for c in spec.components]
+    if component_name not in names:
+        raise check.error(line, f"vary.{_short(key)}", f"names no component of {spec.source}"
+                                                       f"{_closest(component_name, names)}; its components are "
+                                                       f"{', '.join(names)}")
+    component = spec.component(component_name)
+    if rank is not None and rank > component.max_rank:
+        raise check.error(line, f"vary.{_short(key)}", f"{component_name} has ranks 0 to {component.max_rank}; "
+                                                       "give one of them")
+    variants = component.variants if rank is None else (component.variants[rank],)
+    settable = sorted({p for v in variants for p in _settable(v.interface)})
+    if name not in settable:
+        where = f"{component_name}" + ("" if rank is None else f" rank {rank}")
+        raise check.error(line, f"vary.{_short(key)}", f"{where} has no parameter '{_short(name)}'"
+                                                       f"{_closest(name, settable)}; its parameters are "
+                                                       f"{', '.join(settable) or 'none'}")
+    return "parameter", component_name, rank, name
+
+
+def _quantities(check: _Validator, value, line, spec: WorkflowSpec) -> list[Quantity]:
+    mapping = check.mapping(value, line, "vary", "a mapping of quantities to their values")
+    if not mapping:
+        raise check.error(line, "vary", "is empty; give at least one quantity and its values")
+    quantities = []
+    for key, item in mapping.items():
+        item_line = _key_line(mapping, key) or line
+        _target(check, key, item_line, spec)
+        where = f"vary.{_short(key)}"
+        if isinstance(item, list):
+            if not item:
+                raise check.error(item_line, where, "the list of values is empty; give at least one")
+            values = tuple(check.number(v, item_line, where) for v in item)
+            quantities.append(Quantity(key, values))
+            continue
+        if not isinstance(item, dict):
+            raise check.error(item_line, where, f"must be a list of values or a range "
+                                                f"{{from: A, to: B, num: N}}, not {_kind(item)}")
+        check.keys(item, RANGE_KEYS, where, required=("from", "to", "num"), line=item_line)
+        low = check.number(item["from"], _key_line(item, "from") or item_line, f"{where}.from")
+        high = check.number(item["to"], _key_line(item, "to") or item_line, f"{where}.to")
+        num = item["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise check.error(_key_line(item, "num") or item_line, f"{where}.num",
+                              f"must be a whole number of values, at least 1, not {_kind(num)}")
+        scale = item.get("scale", "linear")
+        if scale not in SCALES:
+            raise check.error(_key_line(item, "scale") or item_line, f"{where}.scale",
+                              f"{_kind(scale)} is not a scale{_closest(scale, SCALES)}; use linear or log")
+        if scale == "log" and not (low > 0 and high > 0):
+            raise check.error(item_line, where, f"a log scale needs positive ends, not {low:g} to {high:g}; "
+                                                "use scale: linear or positive values")
+        values = (np.geomspace(low, high, num) if scale == "log" else np.linspace(low, high, num)).tolist()
+        quantities.append(Quantity(key, tuple(values), low, high, scale))
+    return quantities
+
+
+def _sampling(check: _Validator, value, line, quantities: list[Quantity]) -> tuple[str, list[tuple]]:
+    """The method and the cases' values, one tuple per case."""
+    if value is None or value == "grid":
+        method, samples, seed = "grid", None, None
+    elif isinstance(value, str):
+        raise check.error(line, "sampling", f"{_kind(value)} is not a sampling{_closest(value, SAMPLING_METHODS)}; "
+                                            "use grid or {method: latin-hypercube, samples: N, seed: S}")
+    else:
+        mapping = check.mapping(value, line, "sampling", "grid or {method: latin-hypercube, samples: N, seed: S}")
+        check.keys(mapping, SAMPLING_KEYS, "sampling", required=("method",), line=line)
+        method = mapping["method"]
+        if method not in SAMPLING_METHODS:
+            raise check.error(_key_line(mapping, "method") or line, "sampling.method",
+                              f"{_kind(method)} is not a sampling method{_closest(method, SAMPLING_METHODS)}; "
+                              f"use {' or '.join(SAMPLING_METHODS)}")
+        samples, seed = mapping.get("samples"), mapping.get("seed", 0)
+        if method == "latin-hypercube":
+            if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+                raise check.error(_key_line(mapping, "samples") or line, "sampling.samples",
+                                  f"must be a whole number of cases, at least 1, not {_kind(samples)}")
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise check.error(_key_line(mapping, "seed") or line, "sampling.seed",
+                                  f"must be a whole number, not {_kind(seed)}")
+        elif samples is not None:
+            raise check.error(_key_line(mapping, "samples") or line, "sampling.samples",
+                              "applies to latin-hypercube; the grid takes every combination")
+    if method == "grid":
+        count = math.prod(len(q.values) for q in quantities)
+        if count > MAX_CASES:
+            raise check.error(line, "sampling", f"the grid has {count:,} cases, more than {MAX_CASES:,}; vary "
+                                                "fewer values or sample with latin-hypercube")
+        return "grid", list(itertools.product(*(q.values for q in quantities)))
+    listed = [q.key for q in quantities if q.low is None]
+    if listed:
+        verb = "is" if len(listed) == 1 else "are"
+        raise check.error(line, "sampling", f"latin-hypercube samples ranges, and {', '.join(listed)} {verb} "
+                                            "a list; give {from: A, to: B, num: N} ranges")
+    if samples > MAX_CASES:
+        raise check.error(line, "sampling.samples", f"{samples:,} cases, more than {MAX_CASES:,}")
+    from scipy.stats import qmc
+
+    unit = qmc.LatinHypercube(d=len(quantities), seed=seed).random(samples)
+    rows = []
+    for point in unit:
+        row = []
+        for q, u in zip(quantities, point):
+            if q.scale == "log":
+                row.append(float(math.exp(math.log(q.low) + u * (math.log(q.high) - math.log(q.low)))))
+            else:
+                row.append(float(q.low + u * (q.high - q.low)))
+        rows.append(tuple(row))
+    return "latin-hypercube", rows
+
+
+def _with_values(workflow: dict, spec: WorkflowSpec, quantities: list[Quantity], values: tuple) -> dict:
+    """The base workflow with one case's values set."""
+    workflow = copy.deepcopy(workflow)
+    for quantity, value in zip(quantities, values):
+        head, _, name = quantity.key.rpartition(".")
+        if head == "criteria":
+            criteria = workflow["criteria"]
+            if name == "froi" and isinstance(criteria.get("froi"), dict):
+                criteria["froi"] = {**criteria["froi"], "value": value}  # in its unit as written
+            else:
+                criteria[name] = value
+            continue
+        component_name, _, rank = head.partition("[")
+        index = [c.name for c in spec.components].index(component_name)
+        component = workflow["components"][index]
+        if rank:
+            variants = component["variants"]
+            variant = variants[int(rank[:-1])]
+            if isinstance(variant, str):
+                variant = variants[int(rank[:-1])] = {"fmu": variant}
+            variant.setdefault("parameters", {})[name] = value
+        else:
+            component.setdefault("parameters", {})
+            component["parameters"] = {**(component["parameters"] or {}), name: value}
+            # A variant's own value would override the component's: the varied one wins.
+            for variant in component["variants"]:
+                if isinstance(variant, dict) and name in (variant.get("parameters") or {}):
+                    variant["parameters"][name] = value
+    return workflow
