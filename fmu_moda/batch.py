@@ -106,6 +106,10 @@ class BatchResult:
     outdir: Path
     outcomes: list[CaseOutcome] = field(default_factory=list)
     dashboard: str | None = None
+    #: Distinct linearisations the cases needed, and how many of them the
+    #: FMUs computed (the rest came from the cache).
+    linearizations: int = 0
+    linearizations_computed: int = 0
 
     def count(self, status: str) -> int:
         return sum(outcome.status == status for outcome in self.outcomes)
@@ -345,7 +349,7 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
             client = Client(cluster)
         result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
         try:
-            futures = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
+            futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
             last_summary = time.monotonic()
             for future in as_completed(list(futures)):
                 case = futures[future]
@@ -360,6 +364,9 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
                     write_summary(result, complete=False)
                     last_summary = time.monotonic()
                 tell(result, "case")
+            records = client.gather(list(linearizations.values()), errors="skip")
+            result.linearizations = len(linearizations)
+            result.linearizations_computed = sum("stats" in r and not r["stats"].get("cache") for r in records)
         finally:
             client.close()
             if cluster is not None:
@@ -370,8 +377,10 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     return result
 
 
-def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates, bundles: bool) -> dict:
-    """Send the FMUs, the distinct linearisations and the cases to the cluster."""
+def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates,
+            bundles: bool) -> tuple[dict, dict]:
+    """Send the FMUs, the distinct linearisations and the cases to the cluster;
+    the futures of the cases (to their case) and of the linearisations."""
     contents, fmu_of = {}, {}
     for case in cases:
         for path, digest in case.fmus.items():
@@ -400,7 +409,7 @@ def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates, b
         future = client.submit(_case_task, case.workflow, case.source, fmus, own, needed, timeout, gates, bundles,
                                pure=False, retries=0, key=f"case-{case.id}")
         case_futures[future] = case
-    return case_futures
+    return case_futures, linearizations
 
 
 def _worker_failure(error: Exception) -> str:

@@ -1,0 +1,203 @@
+"""Tests of batches on Dask (fmu_moda.batch), on real clusters: a LocalCluster
+of two worker processes, and a ``dask scheduler`` with two ``dask worker``
+processes started here. The oracle of a case is ``deduce_workflow`` run in
+this process on the same workflow."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fmu_moda.batch import _Fmu, _local_fmu, run_study
+from fmu_moda.deduction import deduce_workflow
+from fmu_moda.fmu import archive, cache
+from fmu_moda.study import load_study
+from misbehaving_fmus import misbehaving
+
+pytestmark = pytest.mark.slow
+
+GRID = """study: suspension stiffness
+workflow: quarter_car_tire_deflection.yaml
+vary:
+  Suspension.k_s: [8000, 15555, 32000]
+"""
+
+
+@pytest.fixture()
+def project_copy(project, tmp_path, monkeypatch):
+    """The workflows and FMUs in a folder of this test, with a cache of its own
+    (the cluster's workers inherit it)."""
+    shutil.copytree(project / "workflows", tmp_path / "workflows")
+    shutil.copytree(project / "fmus", tmp_path / "fmus")
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "cache"))
+    cache.clear_memory()
+    yield tmp_path
+    cache.clear_memory()
+
+
+def study_file(folder: Path, text: str, name: str = "study.yaml") -> Path:
+    path = folder / "workflows" / name
+    path.write_text(text)
+    return path
+
+
+def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
+    study = load_study(study_file(project_copy, GRID))
+    result = run_study(study, project_copy / "out", workers=2)
+    assert [o.status for o in result.outcomes] == ["done"] * 3 and result.exit_code == 0
+    # Each distinct linearisation once, all by an FMU (the cache is new): the
+    # suspension's ranks 1 and 2, which have k_s, once per value; its rigid
+    # rank 0 (masses only) and the other components' 8 variants once.
+    assert result.linearizations == result.linearizations_computed == 2 * 3 + 1 + 8
+    for outcome in result.outcomes:
+        alone = deduce_workflow(outcome.case.spec, progress=lambda line: None)
+        report = json.loads((project_copy / "out" / "cases" / outcome.case.id / "deduction.json").read_text())
+        assert report["ranks"] == alone.ranks
+        assert report["trace"] == json.loads(json.dumps(alone.result.to_dict()["trace"]))
+    rows = (project_copy / "out" / "results.csv").read_text().splitlines()
+    assert rows[0].startswith("case,number,Suspension.k_s,workflow,status,passed,rank Tire")
+    assert len(rows) == 4
+    summary = json.loads((project_copy / "out" / "study.json").read_text())
+    assert summary["schema"] == "fmu-moda-study" and summary["complete"] and summary["counts"]["done"] == 3
+    # Run again: every case is done already.
+    again = run_study(load_study(study_file(project_copy, GRID)), project_copy / "out", workers=2)
+    assert [o.status for o in again.outcomes] == ["skipped"] * 3 and again.exit_code == 0
+
+
+def test_an_fmu_that_segfaults_and_one_that_hangs_fail_their_cases_only(project_copy):
+    tire = project_copy / "fmus" / "quarter_car" / "TireR1.fmu"
+    base = (project_copy / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
+    for behaviour in ("segfault", "hang"):
+        misbehaving(tire, project_copy / "fmus" / "quarter_car" / f"Tire_{behaviour}.fmu", behaviour)
+        (project_copy / "workflows" / f"{behaviour}.yaml").write_text(
+            base.replace("quarter_car/TireR1.fmu", f"quarter_car/Tire_{behaviour}.fmu"))
+    study = load_study(study_file(project_copy, "study: faults\nworkflows: [quarter_car_tire_deflection.yaml, "
+                                                "segfault.yaml, hang.yaml]\n"))
+    result = run_study(study, project_copy / "out", workers=2, task_timeout=10)
+    good, crashed, hung = result.outcomes
+    assert good.status == "done" and good.report["ranks"] == {"Tire": 1, "Suspension": 1, "Seat": 0,
+                                                              "LowerBody": 0, "UpperBody": 0}
+    assert crashed.status == "failed" and "Tire_segfault.fmu" in crashed.reason
+    assert "segmentation fault" in crashed.reason and "\n" not in crashed.reason
+    assert hung.status == "failed" and "Tire_hang.fmu" in hung.reason and "within 10 s" in hung.reason
+    assert result.exit_code == 3
+    failure = json.loads((project_copy / "out" / "cases" / crashed.case.id / "failure.json").read_text())
+    assert failure["reason"] == crashed.reason
+
+
+def test_a_batch_killed_part_way_computes_exactly_the_missing_cases_again(project_copy):
+    study_path = study_file(project_copy, """study: killed
+workflow: quarter_car_tire_deflection.yaml
+vary:
+  Suspension.k_s: {from: 8000, to: 32000, num: 8, scale: log}
+""")
+    out = project_copy / "out"
+    command = [sys.executable, "-m", "fmu_moda.cli", "batch", "--quiet", "--workers", "2", str(study_path),
+               "-o", str(out)]
+    batch = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and batch.poll() is None:
+        if len(list((out / "cases").glob("[0-9a-f]*"))) >= 2:
+            break
+        time.sleep(0.05)
+    os.kill(batch.pid, signal.SIGKILL)
+    batch.wait()
+    done_before = {p.name for p in (out / "cases").iterdir() if not p.name.startswith(".")}
+    assert 2 <= len(done_before) < 8
+    for case in done_before:  # what is there is whole
+        json.loads((out / "cases" / case / "deduction.json").read_text())
+    rerun = subprocess.run(command + ["--json"], capture_output=True, text=True)
+    assert rerun.returncode == 0, rerun.stderr
+    summary = json.loads(rerun.stdout)
+    statuses = {row["case"]: row["status"] for row in summary["cases"]}
+    assert {case for case, status in statuses.items() if status == "skipped"} == done_before
+    assert sum(status == "done" for status in statuses.values()) == 8 - len(done_before)
+    assert not [p for p in (out / "cases").iterdir() if p.name.startswith(".")]  # no half-written case
+
+
+def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path):
+    scheduler_file = tmp_path / "scheduler.json"
+    environment = dict(os.environ)
+    processes = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--no-dashboard",
+                                   "--port", "0", "--scheduler-file", str(scheduler_file)],
+                                  env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        for _ in range(2):
+            processes.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
+                 "--no-dashboard"], env=environment, cwd=tmp_path, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        study = load_study(study_file(project_copy, GRID))
+        result = run_study(study, project_copy / "out", scheduler=address)
+        assert [o.status for o in result.outcomes] == ["done"] * 3
+        assert [o.report["ranks"]["Suspension"] for o in result.outcomes] == [
+            deduce_workflow(o.case.spec, progress=lambda line: None).ranks["Suspension"] for o in result.outcomes]
+    finally:
+        for process in processes[::-1]:
+            process.terminate()
+        for process in processes:
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+def test_an_fmu_travels_by_content_to_a_worker_that_lacks_the_file(project_copy):
+    tire = project_copy / "fmus" / "quarter_car" / "TireR1.fmu"
+    digest, content = archive.content_digest(tire), tire.read_bytes()
+    here = _local_fmu(_Fmu(digest, str(tire)), content)
+    assert here == str(tire)  # the same file is used where it is
+    elsewhere = Path(_local_fmu(_Fmu(digest, str(project_copy / "not" / "here.fmu")), content))
+    assert elsewhere.read_bytes() == content and elsewhere.name == f"{digest}.fmu"
+    # A different file at the original path (another machine's) is not taken for it.
+    other = project_copy / "fmus" / "quarter_car" / "SeatR1.fmu"
+    assert Path(_local_fmu(_Fmu(digest, str(other)), content)) == elsewhere
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--workers", "0"], "--workers 0: give at least 1 worker process"),
+    (["--task-timeout", "-1"], "--task-timeout -1: give the seconds an FMU may take"),
+    (["--workers", "2", "--scheduler", "tcp://localhost:1"], "give one of the two"),
+])
+def test_bad_options_are_one_line_and_exit_2(project_copy, arguments, message):
+    study_path = study_file(project_copy, GRID)
+    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", *arguments, str(study_path), "-o",
+                           str(project_copy / "out")], capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("fmu-moda: error: ") and message in line
+
+
+def test_a_bad_study_is_one_line_exit_2_and_runs_nothing(project_copy):
+    study_path = study_file(project_copy, "study: x\nworkflow: quarter_car_tire_deflection.yaml\nvary:\n"
+                                          "  Suspension.k_z: [1, 2]\n")
+    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", str(study_path), "-o",
+                           str(project_copy / "out")], capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.count("\n") == 1 and "study.yaml:4: vary.Suspension.k_z: Suspension has no parameter" in \
+        done.stderr
+    assert not (project_copy / "out").exists()
+
+
+def test_an_outdir_with_other_files_is_refused(project_copy):
+    out = project_copy / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", str(study_file(project_copy, GRID)), "-o",
+                           str(out)], capture_output=True, text=True)
+    assert done.returncode == 2 and "holds files that fmu-moda's batch did not write" in done.stderr
+    assert (out / "notes.txt").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]

@@ -1,0 +1,143 @@
+"""Tests of study files (fmu_moda.study): validation, the cases they name, and case ids."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from fmu_moda.errors import UserError
+from fmu_moda.study import load_study
+
+BASE = "quarter_car_tire_deflection.yaml"
+
+
+def write(folder, text, name="study.yaml"):
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture()
+def workflows(project, tmp_path):
+    """A folder with the repository's workflows beside the built FMUs."""
+    folder = tmp_path / "workflows"
+    shutil.copytree(project / "workflows", folder)
+    shutil.copytree(project / "fmus", tmp_path / "fmus")
+    return folder
+
+
+def test_a_grid_is_every_combination_in_order(workflows):
+    study = load_study(write(workflows, f"""study: grid
+workflow: {BASE}
+vary:
+  Suspension.k_s: {{from: 8000, to: 32000, num: 3, scale: log}}
+  criteria.froi: [50, 100]
+"""))
+    assert study.sampling == "grid" and len(study.cases) == 6
+    # numpy's geomspace: 16000 to rounding (its ends are exact).
+    np.testing.assert_allclose([tuple(c.values.values()) for c in study.cases], [
+        (8000.0, 50.0), (8000.0, 100.0), (16000.0, 50.0), (16000.0, 100.0), (32000.0, 50.0), (32000.0, 100.0)],
+        rtol=1e-14)
+    # The values are in each case's workflow, where the workflow loader reads them.
+    case = study.cases[3]
+    assert case.spec.criteria.froi == 100.0
+    suspension = case.spec.component("Suspension")
+    assert all(v.parameters["k_s"] == pytest.approx(16000.0, rel=1e-15) for v in suspension.variants
+               if "k_s" in v.parameters)
+    assert len({c.id for c in study.cases}) == 6
+
+
+def test_a_variant_parameter_is_set_on_that_variant_only(workflows):
+    study = load_study(write(workflows, f"""study: one variant
+workflow: {BASE}
+vary:
+  Suspension[2].k_b: [400000, 800000]
+"""))
+    suspension = study.cases[0].spec.component("Suspension")
+    assert suspension.variants[2].parameters["k_b"] == 400000.0
+    assert "k_b" not in suspension.variants[1].parameters
+
+
+def test_latin_hypercube_samples_within_the_ranges_reproducibly(workflows):
+    text = f"""study: sampled
+workflow: {BASE}
+vary:
+  Suspension.k_s: {{from: 8000, to: 32000, num: 2, scale: log}}
+  Tire.k_t: {{from: 1.0e5, to: 3.0e5, num: 2}}
+sampling: {{method: latin-hypercube, samples: 7, seed: 3}}
+"""
+    first, again = load_study(write(workflows, text)), load_study(write(workflows, text, "again.yaml"))
+    values = np.array([list(c.values.values()) for c in first.cases])
+    assert values.shape == (7, 2)
+    assert np.all((values[:, 0] >= 8000) & (values[:, 0] <= 32000))
+    assert np.all((values[:, 1] >= 1e5) & (values[:, 1] <= 3e5))
+    # One sample per stratum of each quantity (Latin), log-spaced for k_s.
+    strata = np.floor(7 * np.log(values[:, 0] / 8000) / np.log(4)).astype(int)
+    assert sorted(strata) == list(range(7))
+    assert [c.id for c in first.cases] == [c.id for c in again.cases]
+
+
+def test_a_list_of_workflows_is_one_case_each(workflows):
+    study = load_study(write(workflows, """study: paper
+workflows: [quarter_car_tire_deflection.yaml, quarter_car_head_acceleration.yaml]
+"""))
+    assert [c.spec.system for c in study.cases] == ["quarter car with driver"] * 2
+    assert study.cases[0].id != study.cases[1].id and study.sampling == "workflows"
+
+
+def test_the_case_id_follows_the_fmus_content_and_the_values(workflows):
+    text = f"study: ids\nworkflow: {BASE}\nvary:\n  Suspension.k_s: [10000, 20000]\n"
+    before = [c.id for c in load_study(write(workflows, text)).cases]
+    changed = [c.id for c in load_study(write(workflows, text.replace("20000", "20001"))).cases]
+    assert changed[0] == before[0] and changed[1] != before[1]  # one value: that case only
+    # Another FMU content (a rebuilt tire, one byte more) is another case.
+    tire = workflows.parent / "fmus" / "quarter_car" / "TireR1.fmu"
+    tire.write_bytes(tire.read_bytes() + b"\0")
+    after = [c.id for c in load_study(write(workflows, text), build=False).cases]
+    assert set(after).isdisjoint(before)
+
+
+@pytest.mark.parametrize("vary, message", [
+    ("  Suspenson.k_s: [1]", r"study\.yaml:4: vary\.Suspenson\.k_s: names no component of .* \(did you mean "
+                             r"Suspension\?\)"),
+    ("  Suspension.k_ss: [1]", r"study\.yaml:4: vary\.Suspension\.k_ss: Suspension has no parameter 'k_ss' "
+                               r"\(did you mean k_s"),
+    ("  Suspension[5].k_s: [1]", r"study\.yaml:4: vary\.Suspension\[5\]\.k_s: Suspension has ranks 0 to 2"),
+    ("  criteria.frio: [1]", r"study\.yaml:4: vary\.criteria\.frio: unknown criterion \(did you mean froi\?\)"),
+    ("  k_s: [1]", r"study\.yaml:4: vary\.k_s: is not a quantity; write Component\.parameter"),
+    ("  Suspension.k_s: []", r"study\.yaml:4: vary\.Suspension\.k_s: the list of values is empty"),
+    ("  Suspension.k_s: [1, soft]", r"study\.yaml:4: vary\.Suspension\.k_s: must be a number, not the text 'soft'"),
+    ("  Suspension.k_s: {from: 1, to: 2}", r"study\.yaml:4: vary\.Suspension\.k_s: the key 'num' is missing"),
+    ("  Suspension.k_s: {from: -1, to: 2, num: 3, scale: log}", r"a log scale needs positive ends"),
+    ("  Suspension.k_s: {from: 1, to: 2, num: 3, scale: cubic}", r"scale: the text 'cubic' is not a scale"),
+    ("  Suspension.k_s: {from: 1, to: 2, num: 0}", r"num: must be a whole number of values, at least 1"),
+])
+def test_bad_quantities_name_the_line(workflows, vary, message):
+    with pytest.raises(UserError, match=message):
+        load_study(write(workflows, f"study: bad\nworkflow: {BASE}\nvary:\n{vary}\n"))
+
+
+@pytest.mark.parametrize("text, message", [
+    ("study: x\nworkflow: nowhere.yaml\nvary: {Tire.k_t: [1]}\n", r"nowhere\.yaml: no such workflow file"),
+    ("study: x\n", r"study\.yaml: study: give either 'workflows' .* or 'workflow'"),
+    ("study: x\nworkflows: [a.yaml]\nworkflow: b.yaml\n", r"give either 'workflows'"),
+    ("study: x\nworkflows: [" + BASE + "]\nvary: {Tire.k_t: [1]}\n",
+     r"study\.yaml:3: vary: applies to one base 'workflow'"),
+    ("study: x\nworkflow: " + BASE + "\n", r"study\.yaml: vary: the key 'vary' is missing"),
+    ("study: x\nworkflow: " + BASE + "\nvary: {Tire.k_t: [1]}\nsamplng: grid\n",
+     r"study\.yaml:4: samplng: unknown key \(did you mean sampling\?\)"),
+    ("study: x\nworkflow: " + BASE + "\nvary: {Tire.k_t: [1, 2]}\nsampling: {method: latin-hypercube, samples: 3}\n",
+     r"study\.yaml:4: sampling: latin-hypercube samples ranges, and Tire\.k_t is a list"),
+    ("study: x\nworkflow: " + BASE + "\nvary: {Tire.k_t: [1]}\nsampling: random\n",
+     r"sampling: the text 'random' is not a sampling"),
+    ("- a list\n", r"study\.yaml: is not a study file"),
+])
+def test_bad_study_files_are_one_line_each(workflows, text, message):
+    with pytest.raises(UserError, match=message) as raised:
+        load_study(write(workflows, text))
+    assert "\n" not in str(raised.value)
+
+
+def test_a_value_the_workflow_refuses_names_the_case(workflows):
+    with pytest.raises(UserError, match=r"study\.yaml: case 1 \(2\): criteria\.epsilon: 2 must be in \(0, 1\]"):
+        load_study(write(workflows, f"study: x\nworkflow: {BASE}\nvary:\n  criteria.epsilon: [0.12, 2]\n"))
