@@ -277,9 +277,33 @@ def write_summary(result: BatchResult, complete: bool) -> None:
     atomic.write_text(result.outdir / STUDY_FILE, json.dumps(summary, indent=1, default=str))
 
 
+def write_figures(result: BatchResult) -> list[Path]:
+    """Draw the study's figures into ``OUTDIR/figures/`` (:mod:`fmu_moda.study_figures`)."""
+    from . import study_figures
+
+    study = result.study
+    components = list(dict.fromkeys(c.name for case in study.cases for c in case.spec.components))
+    keys = [q.key for q in study.quantities]
+    rows = [outcome.row(components, keys) for outcome in result.outcomes]
+    if not rows:
+        return []
+    folder = result.outdir / "figures"
+    folder.mkdir(exist_ok=True)
+    logs = [q.scale == "log" for q in study.quantities]
+    if not keys:
+        return [study_figures.cases_figure(rows, components, folder / "ranks.png", title=study.name)]
+    if len(keys) == 1:
+        return [study_figures.one_quantity_figure(rows, components, keys[0], logs[0], folder / "ranks.png",
+                                                  title=study.name)]
+    if len(keys) == 2:
+        return [study_figures.two_quantities_figure(rows, components, (keys[0], keys[1]), (logs[0], logs[1]),
+                                                    folder / "maps.png", title=study.name)]
+    return [study_figures.pairs_figure(rows, keys, logs, folder / "pairs.png", title=study.name)]
+
+
 def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, task_timeout: float = DEFAULT_TASK_TIMEOUT, bundles: bool = False,
-              force: bool = False, gates: Gates = Gates(),
+              force: bool = False, gates: Gates = Gates(), figures: bool = True,
               progress: Callable[[BatchResult, str], None] | None = None) -> BatchResult:
     """Run every case of ``study`` on Dask and write the results under ``outdir``.
 
@@ -302,6 +326,8 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
         Compute again the cases an earlier run did.
     gates : Gates, optional
         Limits each case is checked against.
+    figures : bool, optional
+        Draw the study's figures at the end (:func:`write_figures`).
     progress : callable, optional
         Called as ``progress(result, event)`` after each case (``event`` is
         "started", "case" or "ended").
@@ -337,10 +363,14 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     write_summary(result, complete=not todo)
     tell(result, "started")
     if not todo:
+        if figures:
+            write_figures(result)
         tell(result, "ended")
         return result
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    # No retries of a task whose worker died; no statistical profiler in the
+    # workers (its sampling every 10 ms slowed the cases by a fifth).
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.profile.enabled": False}):
         if scheduler:
             cluster, client = None, Client(scheduler, timeout="30s")
         else:
@@ -373,6 +403,8 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
                 cluster.close()
     result.outcomes = order()
     write_summary(result, complete=True)
+    if figures:
+        write_figures(result)
     tell(result, "ended")
     return result
 

@@ -210,7 +210,8 @@ def _batch(arguments) -> int:
     bar = None if quiet else _progress_bar(len(study.cases))
     result = run_study(study, outdir, workers=arguments.workers, scheduler=arguments.scheduler,
                        task_timeout=timeout, bundles=arguments.bundles, force=arguments.force,
-                       gates=Gates(arguments.max_frf_error, arguments.max_rank), progress=bar)
+                       gates=Gates(arguments.max_frf_error, arguments.max_rank), figures=not arguments.no_figures,
+                       progress=bar)
     if arguments.json:
         print((outdir / "study.json").read_text(), end="")
     elif not arguments.quiet:
@@ -316,6 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--force", action="store_true", help="compute again the cases an earlier run did")
     batch.add_argument("--max-frf-error", type=float, metavar="X", help="a gate of each case (exit 1 if failed)")
     batch.add_argument("--max-rank", type=int, metavar="N", help="a gate of each case (exit 1 if failed)")
+    batch.add_argument("--no-figures", action="store_true", help="draw no figures of the study")
     batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=_batch)

@@ -63,6 +63,7 @@ def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     rows = (project_copy / "out" / "results.csv").read_text().splitlines()
     assert rows[0].startswith("case,number,Suspension.k_s,workflow,status,passed,rank Tire")
     assert len(rows) == 4
+    assert (project_copy / "out" / "figures" / "ranks.png").is_file()  # one quantity: ranks and error over it
     summary = json.loads((project_copy / "out" / "study.json").read_text())
     assert summary["schema"] == "fmu-moda-study" and summary["complete"] and summary["counts"]["done"] == 3
     # Run again: every case is done already.
