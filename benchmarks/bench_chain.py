@@ -137,7 +137,9 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
             c = result.counters
             engine = total - c.seconds_assembling
             flagged, kept, near, overruled = old_rule_counts(result)
-            window = result.epsilon_window.describe() if result.epsilon_window is not None else "-"
+            # getattr: an older revision (--against) may not have the windows.
+            epsilon_window = getattr(result, "epsilon_window", None)
+            window = epsilon_window.describe() if epsilon_window is not None else "-"
             rows.append(dict(size=size, epsilon=epsilon, order=order, rank=result.system_rank, validate=validating,
                              linearize=linearizing, linearizations=len(linearizations), stage1=c.seconds_stage1,
                              stage2=c.seconds_stage2, candidates=c.candidates_assembled, checks=c.co_checks,
@@ -145,7 +147,7 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                              assembly=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
                              eigenvalues=clock.seconds["eigenvalues"], solver=clock.total, engine=engine,
                              ranks=result.ranks, flagged=flagged, kept=kept, near=near, overruled=overruled,
-                             window_runs=c.window_runs, window=window))
+                             window_runs=getattr(c, "window_runs", 0), window=window))
     return rows
 
 

@@ -18,8 +18,10 @@ client's file system:
 Vendor FMU code runs in each worker's FMU host (:mod:`fmu_moda.fmu.isolation`):
 a segfault, an abort, a call of ``exit`` or a hang past the timeout ends that
 host, and the case that needed it fails with the reason in one line; the
-worker and every other case go on. No task is retried: a case whose worker
-dies fails once.
+worker and every other case go on. Dask retries no task: when a worker
+process itself dies, every task queued on it is lost, so each case lost
+with it runs once more, alone, with FMUs and linearisations of its own;
+a case that kills its worker again then fails, and no other with it.
 
 The client writes each case as it finishes, atomically, under
 ``OUTDIR/cases/<case id>/`` (``deduction.json``, and the whole bundle with
@@ -347,6 +349,7 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     result = BatchResult(study, outdir)
     tell = progress or (lambda result, event: None)
     outcomes: dict[str, CaseOutcome] = {}
+    retried: set[str] = set()
     todo = []
     for case in study.cases:
         earlier = None if force else _done(outdir, case)
@@ -381,13 +384,25 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
         try:
             futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
             last_summary = time.monotonic()
-            for future in as_completed(list(futures)):
-                case = futures[future]
+            finished = as_completed(list(futures))
+            for future in finished:
+                case = futures.pop(future)
                 try:
                     answer = future.result()
-                except Exception as error:  # the worker died, or the cluster went away
+                except Exception as error:  # its worker died, or the cluster went away
+                    if case.id not in retried and _worker_failure(error) is not None:
+                        # A dying worker fails every task queued on it: run
+                        # this case once more, alone, with FMUs and
+                        # linearisations of its own. Only the case that
+                        # kills its worker fails twice.
+                        retried.add(case.id)
+                        again, _ = _submit(client, [case], linearization_identity, task_timeout, gates, bundles,
+                                           attempt=2)
+                        futures.update(again)
+                        finished.update(again)
+                        continue
                     answer = {"status": "failed", "seconds": 0.0,
-                              "reason": _worker_failure(error)}
+                              "reason": _worker_failure(error) or _cluster_failure(error)}
                 outcomes[case.id] = _record(outdir, case, answer)
                 result.outcomes = order()
                 if time.monotonic() - last_summary >= SUMMARY_SECONDS:
@@ -409,10 +424,11 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     return result
 
 
-def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates,
-            bundles: bool) -> tuple[dict, dict]:
+def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates, bundles: bool,
+            attempt: int = 1) -> tuple[dict, dict]:
     """Send the FMUs, the distinct linearisations and the cases to the cluster;
-    the futures of the cases (to their case) and of the linearisations."""
+    the futures of the cases (to their case) and of the linearisations.
+    A second ``attempt`` has task keys of its own."""
     contents, fmu_of = {}, {}
     for case in cases:
         for path, digest in case.fmus.items():
@@ -434,21 +450,27 @@ def _submit(client, cases: list[Case], identity, timeout: float, gates: Gates,
                     linearizations[text] = client.submit(
                         _linearize_task, fmu_of[digest], scattered[digest], dict(variant.parameters),
                         variant.identify, variant.step, timeout, pure=False, retries=0,
-                        key=f"linearize-{digest[:12]}-{len(linearizations)}")
+                        key=f"linearize-{digest[:12]}-{len(linearizations)}-{attempt}-{cases[0].id}")
                 needed[text] = linearizations[text]
         fmus = [[fmu_of[case.fmus[str(v.fmu)]] for v in c.variants] for c in case.spec.components]
         own = {fmu.digest: scattered[fmu.digest] for variants in fmus for fmu in variants}
         future = client.submit(_case_task, case.workflow, case.source, fmus, own, needed, timeout, gates, bundles,
-                               pure=False, retries=0, key=f"case-{case.id}")
+                               pure=False, retries=0, key=f"case-{case.id}-{attempt}")
         case_futures[future] = case
     return case_futures, linearizations
 
 
-def _worker_failure(error: Exception) -> str:
+def _worker_failure(error: Exception) -> str | None:
+    """The one line for a task lost with its worker, or None for another error."""
     name = type(error).__name__
-    if name == "KilledWorker":
-        return "the worker process running it died (it was killed, or ran out of memory); it is not retried"
-    return f"the cluster could not run it ({name}: {' '.join(str(error).split())[:200]})"
+    if name in ("KilledWorker", "FutureCancelledError", "CancelledError"):
+        return ("the worker process running it died (it was killed, or ran out of memory), "
+                "also when the case ran again alone")
+    return None
+
+
+def _cluster_failure(error: Exception) -> str:
+    return f"the cluster could not run it ({type(error).__name__}: {' '.join(str(error).split())[:200]})"
 
 
 def _cores() -> int:

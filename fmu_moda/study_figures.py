@@ -21,11 +21,13 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import NullFormatter, NullLocator
 
 from . import atomic
 
 DPI = 150
+#: Up to this many distinct values of a quantity, its values are the axis's ticks.
+MAX_VALUE_TICKS = 10
 _FAILED = "#c0392b"
 #: Colours of ranks 0, 1, 2, ... (rigid is light).
 _RANK_COLOURS = ["#f0f0f0", "#9ecae1", "#3182bd", "#08519c", "#08306b"]
@@ -129,16 +131,21 @@ def _system_rank_map(axes, rows: list[dict], xq: str, yq: str, logs: tuple[bool,
     if (~good).any():
         axes.scatter(x[~good], y[~good], marker="x", color=_FAILED, s=60, linewidths=2, label="failed")
         axes.legend(fontsize=8, loc="best")
-    _scales(axes, logs)
+    _scales(axes, logs, x, y)
     axes.set_xlabel(xq, fontsize=9)
     axes.set_ylabel(yq, fontsize=9)
 
 
-def _scales(axes, logs: tuple[bool, bool]) -> None:
+def _scales(axes, logs: tuple[bool, bool], x: np.ndarray, y: np.ndarray) -> None:
+    """Log or linear axes; a grid's few values are the ticks themselves."""
     axes.set_xscale("log" if logs[0] else "linear")
     axes.set_yscale("log" if logs[1] else "linear")
-    for axis in (axes.xaxis, axes.yaxis):
+    for axis, values in ((axes.xaxis, x), (axes.yaxis, y)):
         axis.set_minor_formatter(NullFormatter())  # labelled minor ticks of a short log axis collide
+        ticks = np.unique(values)
+        if len(ticks) <= MAX_VALUE_TICKS:
+            axis.set_ticks(ticks, [f"{t:,.0f}" if abs(t) >= 100 else f"{t:.3g}" for t in ticks])
+            axis.set_minor_locator(NullLocator())
 
 
 def two_quantities_figure(rows: list[dict], components: list[str], quantities: tuple[str, str],
@@ -146,7 +153,7 @@ def two_quantities_figure(rows: list[dict], components: list[str], quantities: t
     """The system rank over the plane of two quantities, and which components are kept."""
     xq, yq = quantities
     figure = Figure(figsize=(12.0, 5.0))
-    figure.subplots_adjust(left=0.07, right=0.97, top=0.88, bottom=0.12, wspace=0.28)
+    figure.subplots_adjust(left=0.085, right=0.97, top=0.88, bottom=0.12, wspace=0.3)
     rank_map, kept_map = figure.subplots(1, 2)
     _system_rank_map(rank_map, rows, xq, yq, logs)
     rank_map.set_title("system rank", fontsize=10)
@@ -162,7 +169,7 @@ def two_quantities_figure(rows: list[dict], components: list[str], quantities: t
         y = [float(rows[k][yq]) for k in members]
         kept_map.scatter(x, y, s=160, marker="s", color=colour, edgecolors="#555555", linewidths=0.6,
                          label=", ".join(kept) if kept else "none (all rigid)")
-    _scales(kept_map, logs)
+    _scales(kept_map, logs, np.array([float(row[xq]) for row in rows]), np.array([float(row[yq]) for row in rows]))
     kept_map.set_xlabel(xq, fontsize=9)
     kept_map.set_ylabel(yq, fontsize=9)
     kept_map.set_title("compliant components kept", fontsize=10)

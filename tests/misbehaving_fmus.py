@@ -20,6 +20,9 @@ BEHAVIOURS = {
     "segfault": "*(volatile int *)0 = 1;",
     "abort": "abort();",
     "exit": "exit(3);",
+    # Kills the process that runs the FMU host: a worker of a batch.
+    "kill_parent": "{ extern int kill(int, int); extern int getppid(void); kill(getppid(), 9); "
+                   "for (volatile int spin = 1; spin;) { } }",
 }
 
 #: The call patched in each runtime: the first one a linearisation makes

@@ -92,6 +92,25 @@ def test_an_fmu_that_segfaults_and_one_that_hangs_fail_their_cases_only(project_
     assert failure["reason"] == crashed.reason
 
 
+def test_a_worker_killed_by_an_fmu_fails_that_case_only(project_copy):
+    # The FMU's code kills the worker process itself (its host's parent):
+    # the case fails once, not retried, and the other cases are done by the
+    # worker that takes its place.
+    tire = project_copy / "fmus" / "quarter_car" / "TireR1.fmu"
+    misbehaving(tire, project_copy / "fmus" / "quarter_car" / "Tire_killer.fmu", "kill_parent")
+    base = (project_copy / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
+    (project_copy / "workflows" / "killer.yaml").write_text(
+        base.replace("quarter_car/TireR1.fmu", "quarter_car/Tire_killer.fmu"))
+    (project_copy / "workflows" / "head.yaml").write_text(
+        (project_copy / "workflows" / "quarter_car_head_acceleration.yaml").read_text())
+    study = load_study(study_file(project_copy, "study: killer\nworkflows: [killer.yaml, "
+                                                "quarter_car_tire_deflection.yaml, head.yaml]\n"))
+    result = run_study(study, project_copy / "out", workers=2)
+    killed, good, head = result.outcomes
+    assert killed.status == "failed" and "worker process running it died" in killed.reason
+    assert good.status == head.status == "done" and result.exit_code == 3
+
+
 def test_a_batch_killed_part_way_computes_exactly_the_missing_cases_again(project_copy):
     study_path = study_file(project_copy, """study: killed
 workflow: quarter_car_tire_deflection.yaml
@@ -123,11 +142,13 @@ vary:
 
 
 def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path):
+    # The two commands of the README, from this Python's environment.
+    dask = str(Path(sys.executable).with_name("dask"))
     scheduler_file = tmp_path / "scheduler.json"
     environment = dict(os.environ)
-    processes = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--no-dashboard",
-                                   "--port", "0", "--scheduler-file", str(scheduler_file)],
-                                  env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    processes = [subprocess.Popen([dask, "scheduler", "--no-dashboard", "--port", "0", "--scheduler-file",
+                                   str(scheduler_file)], env=environment, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)]
     try:
         deadline = time.monotonic() + 60
         while not scheduler_file.is_file() and time.monotonic() < deadline:
@@ -135,16 +156,17 @@ def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path
         address = json.loads(scheduler_file.read_text())["address"]
         for _ in range(2):
             processes.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
-                 "--no-dashboard"], env=environment, cwd=tmp_path, stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL))
+                [dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"], env=environment,
+                cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         study = load_study(study_file(project_copy, GRID))
-        result = run_study(study, project_copy / "out", scheduler=address)
+        result = run_study(study, project_copy / "out", scheduler=address, bundles=True)
         assert [o.status for o in result.outcomes] == ["done"] * 3
+        for outcome in result.outcomes:  # the whole bundle came back
+            assert (project_copy / "out" / "cases" / outcome.case.id / "quarter_car_with_driver.ssp").is_file()
         assert [o.report["ranks"]["Suspension"] for o in result.outcomes] == [
             deduce_workflow(o.case.spec, progress=lambda line: None).ranks["Suspension"] for o in result.outcomes]
     finally:
