@@ -180,6 +180,9 @@ def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, ca
 
     from fmu_moda import figures
 
+    from fmu_moda import drawing
+
+    monkeypatch.setattr(drawing, "drawers_wanted", lambda: 0)  # drawn here, where the patch applies
     monkeypatch.setattr(figures, "bode_figure", broken)
     code, _, err = run(capsys, "deduce", workflow, "-o", outdir, "--quiet")
     assert code == 3 and "internal error (RuntimeError: disk full)" in err

@@ -214,6 +214,9 @@ def test_a_failed_write_of_a_bundle_leaves_no_folder_and_no_partial(project, tmp
     def disk_full(*arguments, **keywords):
         raise OSError(errno.ENOSPC, "No space left on device", str(arguments[-1]))
 
+    from fmu_moda import drawing
+
+    monkeypatch.setattr(drawing, "drawers_wanted", lambda: 0)  # drawn here, where the patch applies
     monkeypatch.setattr(fmu_moda.figures, "bode_figure", disk_full)
     code, _, err = run("deduce", project / "workflows" / WORKFLOW, "-o", tmp_path / "out", "--quiet")
     one_line_error(code, err)

@@ -125,3 +125,28 @@ def test_no_figure_or_one_starts_no_drawer(tmp_path, monkeypatch):
     assert drawing.start([]).wait() == []
     assert drawing.start(jobs(tmp_path)[:1]).wait() == [tmp_path / "bode.png"]
     assert drawing._drawers == [] and drawing._idle is None
+
+
+@needs_two_cores
+def test_a_figure_failing_in_a_drawer_leaves_no_bundle_and_no_partial(project, tmp_path, monkeypatch):
+    # The real path: figures drawn by child processes. One of them fails (a
+    # pair the models lack); write_bundle raises it, after every figure has
+    # ended, and neither the bundle nor a temporary folder is left.
+    from fmu_moda import bundle
+    from fmu_moda.deduction import deduce_workflow
+    from fmu_moda.report import Gates
+
+    deduction = deduce_workflow(project / "workflows" / "quarter_car_tire_deflection.yaml", progress=lambda line: None)
+    real = bundle._figure_jobs
+
+    def with_a_bad_one(deduction, folder, errors):
+        jobs, files = real(deduction, folder, errors)
+        full = deduction.full_model
+        return jobs + [("bode_figure", (full, deduction.model, full.inputs[0], "no_such_output", 100.0,
+                                        folder / "figures" / "bad.png"), {})], files
+
+    monkeypatch.setattr(bundle, "_figure_jobs", with_a_bad_one)
+    with pytest.raises(UserError, match="no output 'no_such_output'"):
+        bundle.write_bundle(deduction, tmp_path / "out", Gates(), progress=lambda line: None)
+    assert list(tmp_path.iterdir()) == []
+    assert drawing._drawers  # drawn by child processes
