@@ -143,18 +143,28 @@ _RESONANCE_OFFSETS = np.concatenate([-np.logspace(2, -2, 9), [0.0], np.logspace(
 def critical_frequencies(systems, low: float, high: float) -> np.ndarray:
     """Frequencies within [low, high] near which |G| peaks or dips sharply:
     around the imaginary part of every pole and transmission zero of the
-    SISO ``systems``, at offsets scaled by its damping."""
+    SISO ``systems``, at offsets scaled by its damping. A peak wider than
+    :data:`WIDE_PEAK_POINTS` steps of the log-spaced grid is sampled by the
+    grid itself, and gets its centre only."""
+    step = np.log(high / low) / (FREQUENCY_POINTS - 1)  # of the grid, in log ω
     found = []
     for system in systems:
         if system.nstates == 0:
             continue
         roots = np.concatenate([system.poles(), system.zeros()])
-        for root in roots[np.isfinite(roots)]:
-            frequency = abs(root.imag) or abs(root.real)
-            width = max(abs(root.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width
-            around = frequency + width * _RESONANCE_OFFSETS
-            found.append(around[(around >= low) & (around <= high)])
-    return np.unique(np.concatenate(found)) if found else np.zeros(0)
+        roots = roots[np.isfinite(roots)]
+        frequency = np.where(roots.imag != 0, np.abs(roots.imag), np.abs(roots.real))
+        width = np.maximum(np.abs(roots.real), np.finfo(float).eps * frequency)  # ζω, the half-power half-width
+        sharp = width < WIDE_PEAK_POINTS * step * frequency
+        around = (frequency[sharp, None] + width[sharp, None] * _RESONANCE_OFFSETS).ravel()
+        found += [around, frequency[~sharp]]
+    found = np.concatenate(found) if found else np.zeros(0)
+    return np.unique(found[(found >= low) & (found <= high)])
+
+
+#: A resonance or anti-resonance whose half-power width spans at least this
+#: many steps of the log grid needs no samples of its own besides its centre.
+WIDE_PEAK_POINTS = 5
 
 
 def response_frequencies(systems, low: float, high: float) -> np.ndarray:

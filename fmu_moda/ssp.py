@@ -711,20 +711,33 @@ def delayed_loop_gain(models: Mapping[str, LinearModel], connections: Sequence[t
     connections : sequence of (str, str)
         ``("component.output", "component.input")`` pairs.
     """
-    outputs = [f"{c}.{y}" for c, model in models.items() for y in model.outputs]
-    inputs = [f"{c}.{u}" for c, model in models.items() for u in model.inputs]
-    D = np.zeros((len(outputs), len(inputs)))
-    row = column = 0
-    for model in models.values():
-        p, m = len(model.outputs), len(model.inputs)
-        D[row:row + p, column:column + m] = model.D
-        row, column = row + p, column + m
-    M = np.zeros((len(inputs), len(outputs)))
+    import scipy.sparse
+    from scipy.sparse.csgraph import connected_components
+
+    outputs = {f"{c}.{y}": k for k, (c, y) in enumerate((c, y) for c, model in models.items() for y in model.outputs)}
+    inputs = {f"{c}.{u}": k for k, (c, u) in enumerate((c, u) for c, model in models.items() for u in model.inputs)}
+    if not outputs:
+        return 0.0
+    D = scipy.sparse.block_diag([scipy.sparse.csr_matrix(model.D) for model in models.values()], format="csr")
+    rows, columns = [], []
     for source, target in connections:
         if source not in outputs or target not in inputs:
             raise UserError(f"connection {source} -> {target}: no such component output or input among the models")
-        M[inputs.index(target), outputs.index(source)] = 1.0
-    return float(np.abs(np.linalg.eigvals(D @ M)).max()) if outputs else 0.0
+        rows.append(inputs[target])
+        columns.append(outputs[source])
+    M = scipy.sparse.csr_matrix((np.ones(len(rows)), (rows, columns)), shape=(len(inputs), len(outputs)))
+    loop = (D @ M).tocsr()
+    # The spectrum of D M is that of its diagonal blocks once its signals are
+    # ordered by strongly connected parts (block-triangular form): only the
+    # loops' own blocks, each small, need eigenvalues.
+    count, labels = connected_components(loop, directed=True, connection="strong")
+    radius = float(np.abs(loop.diagonal()).max(initial=0.0))  # a signal that feeds itself
+    for part in range(count):
+        members = np.flatnonzero(labels == part)
+        if members.size > 1:
+            block = loop[members][:, members].toarray()
+            radius = max(radius, float(np.abs(np.linalg.eigvals(block)).max()))
+    return radius
 
 
 @dataclass(frozen=True)

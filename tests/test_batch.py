@@ -69,6 +69,12 @@ def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     # Run again: every case is done already.
     again = run_study(load_study(study_file(project_copy, GRID)), project_copy / "out", workers=2)
     assert [o.status for o in again.outcomes] == ["skipped"] * 3 and again.exit_code == 0
+    # --force computes them again, to the same reports.
+    forced = run_study(load_study(study_file(project_copy, GRID)), project_copy / "out", workers=2, force=True,
+                       figures=False)
+    assert [o.status for o in forced.outcomes] == ["done"] * 3
+    assert [o.report["ranks"] for o in forced.outcomes] == [json.loads(
+        (project_copy / "out" / "cases" / o.case.id / "deduction.json").read_text())["ranks"] for o in forced.outcomes]
 
 
 def test_an_fmu_that_segfaults_and_one_that_hangs_fail_their_cases_only(project_copy):

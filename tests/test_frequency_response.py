@@ -35,6 +35,22 @@ def test_identical_models_have_no_magnitude_error():
     assert all(e["max_relative_error"] == 0.0 for e in errors)
 
 
+def test_only_sharp_peaks_get_samples_of_their_own():
+    # A resonance at 10 rad/s with zeta 0.3 spans dozens of grid steps (1.4 %
+    # each over three decades): its centre alone. One with zeta 0.001 gets
+    # the 19 offsets around it.
+    from fmu_moda.frequency_response import Siso, critical_frequencies
+
+    def resonance(zeta, w):
+        return Siso(np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]]), np.array([[0.0], [1.0]]),
+                    np.array([[1.0, 0.0]]), 0.0)
+
+    wide = critical_frequencies([resonance(0.3, 10.0)], 0.1, 100.0)
+    np.testing.assert_allclose(wide, [10.0 * np.sqrt(1 - 0.3 ** 2)], rtol=1e-12)
+    sharp = critical_frequencies([resonance(0.001, 10.0)], 0.1, 100.0)
+    assert sharp.size == 19 and np.min(np.abs(sharp - 10.0 * np.sqrt(1 - 1e-6))) < 1e-9
+
+
 def test_golden_section_finds_every_interval_maximum_at_once():
     # Analytic maxima: cos(x - c_k) peaks at c_k inside its interval; the
     # third interval is [2, 3] on a function falling beyond c = 1.5, so its

@@ -12,6 +12,7 @@ import zipfile
 
 import control
 import numpy as np
+import scipy.linalg
 import pytest
 from fmpy.ssp.simulation import add_path, simulate_ssp
 from fmpy.ssp.ssd import get_connections, read_ssd
@@ -283,6 +284,32 @@ def test_delayed_loop_gain_of_a_rigid_upper_body():
     models = {name: QUARTER_CAR_VARIANTS[name](rank) for name, rank in zip(NAMES, (1, 1, 1, 1, 0))}
     gain = delayed_loop_gain(models, quarter_car_interconnection(BOTH).connections)
     assert gain == pytest.approx(math.sqrt(QUARTER_CAR["m_d"] / QUARTER_CAR["m_c"]), rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_delayed_loop_gain_by_parts_is_the_spectral_radius_of_the_whole(seed):
+    # Oracle: numpy's eigenvalues of the dense D M. The gain takes them block
+    # by block (strongly connected parts); the two agree to rounding of the
+    # eigenvalues of matrices of norm about 1.
+    from fmu_moda.linear_model import LinearModel
+
+    rng = np.random.default_rng(seed)
+    models, outputs, inputs = {}, [], []
+    for k in range(12):
+        p, m = int(rng.integers(1, 4)), int(rng.integers(1, 4))
+        D = rng.standard_normal((p, m)) * (rng.random((p, m)) < 0.6)
+        models[f"C{k}"] = LinearModel(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), D, [],
+                                      [f"u{j}" for j in range(m)], [f"y{i}" for i in range(p)])
+        outputs += [f"C{k}.y{i}" for i in range(p)]
+        inputs += [f"C{k}.u{j}" for j in range(m)]
+    targets = rng.permutation(inputs)[:int(0.7 * len(inputs))]
+    connections = [(str(rng.choice(outputs)), str(target)) for target in targets]
+    D = scipy.linalg.block_diag(*[model.D for model in models.values()])
+    M = np.zeros((len(inputs), len(outputs)))
+    for source, target in connections:
+        M[inputs.index(target), outputs.index(source)] = 1.0
+    dense = np.abs(np.linalg.eigvals(D @ M)).max()
+    assert delayed_loop_gain(models, connections) == pytest.approx(dense, rel=1e-10, abs=1e-12)
 
 
 @pytest.mark.parametrize("digits, simulates", [((1, 1, 1, 1, 1), True), ((1, 2, 1, 1, 1), True),
