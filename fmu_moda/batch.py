@@ -385,24 +385,37 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
             futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
             last_summary = time.monotonic()
             finished = as_completed(list(futures))
+            # A dying worker fails every task queued on it. Each case lost so
+            # runs once more, alone: one retry at a time, with FMUs and
+            # linearisations of its own. Only a case that kills its worker
+            # fails twice.
+            waiting: list[Case] = []
+            retrying: list[Case] = []
+
+            def retry_next() -> None:
+                if waiting and not retrying:
+                    retrying.append(waiting.pop(0))
+                    again, _ = _submit(client, retrying, linearization_identity, task_timeout, gates, bundles,
+                                       attempt=2)
+                    futures.update(again)
+                    finished.update(again)
+
             for future in finished:
                 case = futures.pop(future)
+                if case in retrying:
+                    retrying.remove(case)
                 try:
                     answer = future.result()
                 except Exception as error:  # its worker died, or the cluster went away
                     if case.id not in retried and _worker_failure(error) is not None:
-                        # A dying worker fails every task queued on it: run
-                        # this case once more, alone, with FMUs and
-                        # linearisations of its own. Only the case that
-                        # kills its worker fails twice.
                         retried.add(case.id)
-                        again, _ = _submit(client, [case], linearization_identity, task_timeout, gates, bundles,
-                                           attempt=2)
-                        futures.update(again)
-                        finished.update(again)
+                        waiting.append(case)
+                        retry_next()
                         continue
                     answer = {"status": "failed", "seconds": 0.0,
                               "reason": _worker_failure(error) or _cluster_failure(error)}
+                finally:
+                    retry_next()
                 outcomes[case.id] = _record(outdir, case, answer)
                 result.outcomes = order()
                 if time.monotonic() - last_summary >= SUMMARY_SECONDS:

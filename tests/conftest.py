@@ -83,3 +83,17 @@ def example_fmus_fmi3(request, tmp_path_factory) -> dict[str, Path]:
 
     folder = _built_once(request, tmp_path_factory, "fmus3", build)
     return {model: folder / f"{model}.fmu" for model in models}
+
+
+@pytest.fixture()
+def project_copy(project, tmp_path, monkeypatch):
+    """The workflows and FMUs in a folder of this test, with a cache of its own
+    (the cluster's workers inherit it)."""
+    from fmu_moda.fmu import cache
+
+    shutil.copytree(project / "workflows", tmp_path / "workflows")
+    shutil.copytree(project / "fmus", tmp_path / "fmus")
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "cache"))
+    cache.clear_memory()
+    yield tmp_path
+    cache.clear_memory()

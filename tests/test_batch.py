@@ -5,8 +5,6 @@ this process on the same workflow."""
 
 import json
 import os
-import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -16,36 +14,12 @@ import pytest
 
 from fmu_moda.batch import _Fmu, _local_fmu, run_study
 from fmu_moda.deduction import deduce_workflow
-from fmu_moda.fmu import archive, cache
+from fmu_moda.fmu import archive
 from fmu_moda.study import load_study
+from batch_studies import GRID, study_file
 from misbehaving_fmus import misbehaving
 
 pytestmark = pytest.mark.slow
-
-GRID = """study: suspension stiffness
-workflow: quarter_car_tire_deflection.yaml
-vary:
-  Suspension.k_s: [8000, 15555, 32000]
-"""
-
-
-@pytest.fixture()
-def project_copy(project, tmp_path, monkeypatch):
-    """The workflows and FMUs in a folder of this test, with a cache of its own
-    (the cluster's workers inherit it)."""
-    shutil.copytree(project / "workflows", tmp_path / "workflows")
-    shutil.copytree(project / "fmus", tmp_path / "fmus")
-    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "cache"))
-    cache.clear_memory()
-    yield tmp_path
-    cache.clear_memory()
-
-
-def study_file(folder: Path, text: str, name: str = "study.yaml") -> Path:
-    path = folder / "workflows" / name
-    path.write_text(text)
-    return path
-
 
 def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     study = load_study(study_file(project_copy, GRID))
@@ -77,74 +51,30 @@ def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
         (project_copy / "out" / "cases" / o.case.id / "deduction.json").read_text())["ranks"] for o in forced.outcomes]
 
 
-def test_an_fmu_that_segfaults_and_one_that_hangs_fail_their_cases_only(project_copy):
+def test_fmus_that_segfault_hang_or_kill_their_worker_fail_their_cases_only(project_copy):
+    # Three faulty tires, their C runtime patched and compiled by fmu-moda:
+    # a segfault and a hang in the FMU host, and one whose code kills the
+    # worker process itself (its host's parent). That case fails once it has
+    # killed a worker twice, alone the second time; the good case is done.
     tire = project_copy / "fmus" / "quarter_car" / "TireR1.fmu"
     base = (project_copy / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
-    for behaviour in ("segfault", "hang"):
+    for behaviour in ("segfault", "hang", "kill_parent"):
         misbehaving(tire, project_copy / "fmus" / "quarter_car" / f"Tire_{behaviour}.fmu", behaviour)
         (project_copy / "workflows" / f"{behaviour}.yaml").write_text(
             base.replace("quarter_car/TireR1.fmu", f"quarter_car/Tire_{behaviour}.fmu"))
     study = load_study(study_file(project_copy, "study: faults\nworkflows: [quarter_car_tire_deflection.yaml, "
-                                                "segfault.yaml, hang.yaml]\n"))
-    result = run_study(study, project_copy / "out", workers=2, task_timeout=10)
-    good, crashed, hung = result.outcomes
+                                                "segfault.yaml, hang.yaml, kill_parent.yaml]\n"))
+    result = run_study(study, project_copy / "out", workers=2, task_timeout=10, figures=False)
+    good, crashed, hung, killer = result.outcomes
     assert good.status == "done" and good.report["ranks"] == {"Tire": 1, "Suspension": 1, "Seat": 0,
                                                               "LowerBody": 0, "UpperBody": 0}
     assert crashed.status == "failed" and "Tire_segfault.fmu" in crashed.reason
     assert "segmentation fault" in crashed.reason and "\n" not in crashed.reason
     assert hung.status == "failed" and "Tire_hang.fmu" in hung.reason and "within 10 s" in hung.reason
+    assert killer.status == "failed" and "worker process running it died" in killer.reason
     assert result.exit_code == 3
     failure = json.loads((project_copy / "out" / "cases" / crashed.case.id / "failure.json").read_text())
     assert failure["reason"] == crashed.reason
-
-
-def test_a_worker_killed_by_an_fmu_fails_that_case_only(project_copy):
-    # The FMU's code kills the worker process itself (its host's parent):
-    # the case fails once, not retried, and the other cases are done by the
-    # worker that takes its place.
-    tire = project_copy / "fmus" / "quarter_car" / "TireR1.fmu"
-    misbehaving(tire, project_copy / "fmus" / "quarter_car" / "Tire_killer.fmu", "kill_parent")
-    base = (project_copy / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
-    (project_copy / "workflows" / "killer.yaml").write_text(
-        base.replace("quarter_car/TireR1.fmu", "quarter_car/Tire_killer.fmu"))
-    (project_copy / "workflows" / "head.yaml").write_text(
-        (project_copy / "workflows" / "quarter_car_head_acceleration.yaml").read_text())
-    study = load_study(study_file(project_copy, "study: killer\nworkflows: [killer.yaml, "
-                                                "quarter_car_tire_deflection.yaml, head.yaml]\n"))
-    result = run_study(study, project_copy / "out", workers=2)
-    killed, good, head = result.outcomes
-    assert killed.status == "failed" and "worker process running it died" in killed.reason
-    assert good.status == head.status == "done" and result.exit_code == 3
-
-
-def test_a_batch_killed_part_way_computes_exactly_the_missing_cases_again(project_copy):
-    study_path = study_file(project_copy, """study: killed
-workflow: quarter_car_tire_deflection.yaml
-vary:
-  Suspension.k_s: {from: 8000, to: 32000, num: 8, scale: log}
-""")
-    out = project_copy / "out"
-    command = [sys.executable, "-m", "fmu_moda.cli", "batch", "--quiet", "--workers", "2", str(study_path),
-               "-o", str(out)]
-    batch = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and batch.poll() is None:
-        if len(list((out / "cases").glob("[0-9a-f]*"))) >= 2:
-            break
-        time.sleep(0.05)
-    os.kill(batch.pid, signal.SIGKILL)
-    batch.wait()
-    done_before = {p.name for p in (out / "cases").iterdir() if not p.name.startswith(".")}
-    assert 2 <= len(done_before) < 8
-    for case in done_before:  # what is there is whole
-        json.loads((out / "cases" / case / "deduction.json").read_text())
-    rerun = subprocess.run(command + ["--json"], capture_output=True, text=True)
-    assert rerun.returncode == 0, rerun.stderr
-    summary = json.loads(rerun.stdout)
-    statuses = {row["case"]: row["status"] for row in summary["cases"]}
-    assert {case for case, status in statuses.items() if status == "skipped"} == done_before
-    assert sum(status == "done" for status in statuses.values()) == 8 - len(done_before)
-    assert not [p for p in (out / "cases").iterdir() if p.name.startswith(".")]  # no half-written case
 
 
 def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path):
@@ -195,38 +125,3 @@ def test_an_fmu_travels_by_content_to_a_worker_that_lacks_the_file(project_copy)
     # A different file at the original path (another machine's) is not taken for it.
     other = project_copy / "fmus" / "quarter_car" / "SeatR1.fmu"
     assert Path(_local_fmu(_Fmu(digest, str(other)), content)) == elsewhere
-
-
-@pytest.mark.parametrize("arguments, message", [
-    (["--workers", "0"], "--workers 0: give at least 1 worker process"),
-    (["--task-timeout", "-1"], "--task-timeout -1: give the seconds an FMU may take"),
-    (["--workers", "2", "--scheduler", "tcp://localhost:1"], "give one of the two"),
-])
-def test_bad_options_are_one_line_and_exit_2(project_copy, arguments, message):
-    study_path = study_file(project_copy, GRID)
-    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", *arguments, str(study_path), "-o",
-                           str(project_copy / "out")], capture_output=True, text=True)
-    assert done.returncode == 2 and "Traceback" not in done.stderr
-    (line,) = done.stderr.strip().splitlines()
-    assert line.startswith("fmu-moda: error: ") and message in line
-
-
-def test_a_bad_study_is_one_line_exit_2_and_runs_nothing(project_copy):
-    study_path = study_file(project_copy, "study: x\nworkflow: quarter_car_tire_deflection.yaml\nvary:\n"
-                                          "  Suspension.k_z: [1, 2]\n")
-    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", str(study_path), "-o",
-                           str(project_copy / "out")], capture_output=True, text=True)
-    assert done.returncode == 2 and "Traceback" not in done.stderr
-    assert done.stderr.count("\n") == 1 and "study.yaml:4: vary.Suspension.k_z: Suspension has no parameter" in \
-        done.stderr
-    assert not (project_copy / "out").exists()
-
-
-def test_an_outdir_with_other_files_is_refused(project_copy):
-    out = project_copy / "out"
-    out.mkdir()
-    (out / "notes.txt").write_text("mine")
-    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", str(study_file(project_copy, GRID)), "-o",
-                           str(out)], capture_output=True, text=True)
-    assert done.returncode == 2 and "holds files that fmu-moda's batch did not write" in done.stderr
-    assert (out / "notes.txt").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
