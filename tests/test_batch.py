@@ -64,13 +64,13 @@ def test_fmus_that_segfault_hang_or_kill_their_worker_fail_their_cases_only(proj
             base.replace("quarter_car/TireR1.fmu", f"quarter_car/Tire_{behaviour}.fmu"))
     study = load_study(study_file(project_copy, "study: faults\nworkflows: [quarter_car_tire_deflection.yaml, "
                                                 "segfault.yaml, hang.yaml, kill_parent.yaml]\n"))
-    result = run_study(study, project_copy / "out", workers=2, task_timeout=10, figures=False)
+    result = run_study(study, project_copy / "out", workers=2, task_timeout=4, figures=False)
     good, crashed, hung, killer = result.outcomes
     assert good.status == "done" and good.report["ranks"] == {"Tire": 1, "Suspension": 1, "Seat": 0,
                                                               "LowerBody": 0, "UpperBody": 0}
     assert crashed.status == "failed" and "Tire_segfault.fmu" in crashed.reason
     assert "segmentation fault" in crashed.reason and "\n" not in crashed.reason
-    assert hung.status == "failed" and "Tire_hang.fmu" in hung.reason and "within 10 s" in hung.reason
+    assert hung.status == "failed" and "Tire_hang.fmu" in hung.reason and "within 4 s" in hung.reason
     assert killer.status == "failed" and "worker process running it died" in killer.reason
     assert result.exit_code == 3
     failure = json.loads((project_copy / "out" / "cases" / crashed.case.id / "failure.json").read_text())

@@ -88,7 +88,9 @@ def test_drawers_ignore_ctrl_c_and_end_with_their_parent(tmp_path):
                                "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
     pids = [int(word) for word in parent.stdout.readline().split()]
     assert pids and all(os.getsid(pid) == pid for pid in pids)
-    time.sleep(5)  # until they have started (and set SIGINT aside)
+    deadline = time.monotonic() + 60
+    while not all(_ignores_sigint(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)  # until they have started and set SIGINT aside
     for pid in pids:
         os.kill(pid, signal.SIGINT)
     time.sleep(0.5)
@@ -99,6 +101,12 @@ def test_drawers_ignore_ctrl_c_and_end_with_their_parent(tmp_path):
     while any(_alive(pid) for pid in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(pid) for pid in pids)
+
+
+def _ignores_sigint(pid: int) -> bool:
+    with open(f"/proc/{pid}/status") as status:
+        ignored = next(line for line in status if line.startswith("SigIgn:")).split()[1]
+    return bool(int(ignored, 16) & (1 << (signal.SIGINT - 1)))
 
 
 def _alive(pid: int) -> bool:
