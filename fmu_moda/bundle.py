@@ -243,8 +243,7 @@ def _container_step(deduction: Deduction) -> float:
     return min(1e-3, 0.05 / fastest) if fastest > 0 else 1e-3
 
 
-def _figure_jobs(deduction: Deduction, folder: Path,
-                 errors: list[dict]) -> tuple[list[tuple[str, tuple, dict]], dict]:
+def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tuple, dict]], dict]:
     """The figures of a bundle as :mod:`fmu_moda.drawing` jobs, and the
     report's ``figures`` entry (paths relative to ``folder``)."""
     (folder / "figures").mkdir()
@@ -264,11 +263,18 @@ def _figure_jobs(deduction: Deduction, folder: Path,
         stem = f"{slug(input)}__{slug(output)}"
         pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
         jobs.append(("pole_zero_figure", (full, deduced, input, output, folder / pole_zero), {"froi": froi}))
-        largest = next(e["max_relative_error"] for e in errors if (e["input"], e["output"]) == (input, output))
-        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {"largest": largest}))
+        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {}))
         files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
         files["bode"].append({"input": input, "output": output, "file": bode})
     return jobs, files
+
+
+def _bode_jobs(jobs: list[tuple[str, tuple, dict]], errors: list[dict]) -> list[tuple[str, tuple, dict]]:
+    """The Bode figures among ``jobs``, each given its pair's largest error
+    (which it would otherwise compute again)."""
+    largest = {(e["input"], e["output"]): e["max_relative_error"] for e in errors}
+    return [(name, arguments, {**keywords, "largest": largest[arguments[2], arguments[3]]})
+            for name, arguments, keywords in jobs if name == "bode_figure"]
 
 
 def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(), container: bool = False,
@@ -312,10 +318,13 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                         "leave out --container")
 
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
-        errors = frequency_response.magnitude_errors(full, deduced, froi)  # the Bode figures show them
-        figure_jobs, figure_files = _figure_jobs(deduction, folder, errors) if draw_figures else ([], {})
-        drawn = drawing.start(figure_jobs)  # in child processes, while the rest is written
+        figure_jobs, figure_files = _figure_jobs(deduction, folder) if draw_figures else ([], {})
+        # In child processes, while the rest is written: the Bode figures as
+        # soon as the errors they show are known, the others at once.
+        drawn = [drawing.start([job for job in figure_jobs if job[0] != "bode_figure"])]
         try:
+            errors = frequency_response.magnitude_errors(full, deduced, froi)
+            drawn.append(drawing.start(_bode_jobs(figure_jobs, errors)))
             if arrays:
                 # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
                 reason = f"{arrays}, which SSP 1.0 cannot describe; no SSP was written"
@@ -340,9 +349,11 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
                                       "delayed_loop_gain": built.loop_gain, "log": list(built.log)}
                 report_line(f"wrote {outdir / (name + '.fmu')}")
         except BaseException:
-            drawn.settle()  # before the staged folder goes
+            for started in drawn:
+                started.settle()  # before the staged folder goes
             raise
-        drawn.wait()
+        for started in drawn:
+            started.wait()
         if figure_jobs:
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)

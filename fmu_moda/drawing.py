@@ -146,8 +146,8 @@ def start(jobs: list[tuple[str, tuple, dict]]) -> Drawing:
     """Start drawing ``jobs``: each a name of a function of
     :mod:`fmu_moda.figures`, its positional and its keyword arguments
     (picklable). Returns at once."""
-    if len(jobs) < 2 or not drawers_wanted():  # nothing to draw side by side
-        return Drawing([_here(job) for job in jobs], None)
+    if not jobs or not drawers_wanted() or (len(jobs) < 2 and _idle is None):
+        return Drawing([_here(job) for job in jobs], None)  # no drawer started for one figure
     idle = _running_drawers()
     threads = ThreadPoolExecutor(len(_drawers), thread_name_prefix="fmu-moda-drawing")
     return Drawing([threads.submit(_draw, idle, job) for job in jobs], threads)

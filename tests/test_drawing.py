@@ -147,11 +147,11 @@ def test_a_figure_failing_in_a_drawer_leaves_no_bundle_and_no_partial(project, t
     deduction = deduce_workflow(project / "workflows" / "quarter_car_tire_deflection.yaml", progress=lambda line: None)
     real = bundle._figure_jobs
 
-    def with_a_bad_one(deduction, folder, errors):
-        jobs, files = real(deduction, folder, errors)
+    def with_a_bad_one(deduction, folder):
+        jobs, files = real(deduction, folder)
         full = deduction.full_model
-        return jobs + [("bode_figure", (full, deduction.model, full.inputs[0], "no_such_output", 100.0,
-                                        folder / "figures" / "bad.png"), {})], files
+        return jobs + [("pole_zero_figure", (full, deduction.model, full.inputs[0], "no_such_output",
+                                             folder / "figures" / "bad.png"), {})], files
 
     monkeypatch.setattr(bundle, "_figure_jobs", with_a_bad_one)
     with pytest.raises(UserError, match="no output 'no_such_output'"):
