@@ -331,8 +331,9 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     figures : bool, optional
         Draw the study's figures at the end (:func:`write_figures`).
     progress : callable, optional
-        Called as ``progress(result, event)`` after each case (``event`` is
-        "started", "case" or "ended").
+        Called as ``progress(result, event)``: ``event`` is "started" (the
+        skipped cases are known), "cluster" (it is up), "case" (one more
+        finished) or "ended".
 
     Returns
     -------
@@ -381,6 +382,7 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
                                    dashboard_address=":0" if _has_dashboard() else None, silence_logs=40)
             client = Client(cluster)
         result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
+        tell(result, "cluster")
         try:
             futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
             last_summary = time.monotonic()

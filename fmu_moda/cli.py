@@ -235,8 +235,8 @@ def _progress_bar(total: int):
                             f"{result.count('skipped')} skipped", refresh=False)
         if event == "started":
             bar.update(result.count("skipped"))
-            if result.dashboard:
-                bar.write(f"Dask dashboard: {result.dashboard}")
+        elif event == "cluster" and result.dashboard:
+            bar.write(f"Dask dashboard: {result.dashboard}")
         elif event == "case":
             bar.update(1)
         elif event == "ended":
