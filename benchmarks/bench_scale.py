@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 
 from bench_chain import OSCILLATOR, chain_workflow
+from bench_main_job import deduce  # one timed CLI run (None where an old tree lacks an option)
 from fmu_moda import bundle as bundle_module
 from fmu_moda.bundle import write_bundle
 from fmu_moda.deduction import deduce_workflow
@@ -110,21 +111,6 @@ def in_process(path: Path, scratch: Path) -> dict:
             "states": deduction.full_model.A.shape[0], "rank": deduction.result.system_rank}
 
 
-def cli_seconds(tree: Path, path: Path, scratch: Path, *options: str) -> float | None:
-    """Wall time of ``fmu-moda deduce`` in ``tree``, or None where that tree
-    does not know an option (an old revision without --no-figures)."""
-    environment = dict(os.environ, PYTHONPATH=str(tree))
-    start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", *options, str(path),
-                           "-o", str(scratch / f"cli_{path.stem}_{len(options)}")], cwd=tree, env=environment,
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        if "unrecognized arguments" in done.stderr:
-            return None
-        raise SystemExit(f"{tree}: deduce {path} failed: {done.stderr.strip()[-400:]}")
-    return time.perf_counter() - start
-
-
 def exponents(sizes: list[int], values: list[float]) -> tuple[list[str], str]:
     """Growth exponents between successive sizes, and the least-squares fit over all."""
     logs_n, logs_t = np.log(sizes), np.log(np.maximum(values, 1e-9))
@@ -148,8 +134,8 @@ def main(argv=None):
         for size in arguments.sizes:
             deduce_workflow(paths[size], progress=lambda line: None)  # fills the linearisation cache
             row = in_process(paths[size], scratch)
-            row["cli --no-figures"] = cli_seconds(REPOSITORY, paths[size], scratch, "--no-figures")
-            row["cli figures"] = cli_seconds(REPOSITORY, paths[size], scratch)
+            row["cli --no-figures"] = deduce(REPOSITORY, [str(paths[size])], "--no-figures")
+            row["cli figures"] = deduce(REPOSITORY, [str(paths[size])])
             rows[size] = row
             print(f"N = {size}: done", file=sys.stderr, flush=True)
         report(arguments.sizes, rows)
@@ -172,9 +158,9 @@ def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Pa
             text = paths[size].read_text().replace(str(REPOSITORY), str(tree))
             path = scratch / f"old_chain_{size}.yaml"
             path.write_text(text)
-            cli_seconds(tree, path, scratch)  # fills its linearisation cache
-            old[size] = {"cli --no-figures": cli_seconds(tree, path, scratch, "--no-figures"),
-                         "cli figures": cli_seconds(tree, path, scratch)}
+            deduce(tree, [str(path)])  # fills its linearisation cache
+            old[size] = {"cli --no-figures": deduce(tree, [str(path)], "--no-figures"),
+                         "cli figures": deduce(tree, [str(path)])}
             print(f"N = {size} at {revision}: done", file=sys.stderr, flush=True)
         return old
     finally:
