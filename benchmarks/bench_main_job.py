@@ -36,15 +36,23 @@ PAPER = ["workflows/quarter_car_tire_deflection.yaml", "workflows/quarter_car_he
          "workflows/quarter_car_both_outputs.yaml", "workflows/quarter_car_extended_moda.yaml"]
 
 
+def environment(tree: Path) -> dict:
+    """The environment of a timed run: ``tree`` on the path, and Python's
+    default of caching bytecode (a user's runs read their ``.pyc`` files;
+    without them every run compiles fmu-moda's modules again)."""
+    variables = dict(os.environ, PYTHONPATH=str(tree))
+    variables.pop("PYTHONDONTWRITEBYTECODE", None)
+    return variables
+
+
 def deduce(tree: Path, workflows: list[str], *options: str) -> float | None:
     """Seconds of wall time for ``deduce`` of ``workflows`` in ``tree``, or
     None if that tree does not know an option."""
-    environment = dict(os.environ, PYTHONPATH=str(tree))
     start = time.perf_counter()
     for workflow in workflows:
         with tempfile.TemporaryDirectory() as scratch:
             done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", *options,
-                                   workflow, "-o", str(Path(scratch) / "out")], cwd=tree, env=environment,
+                                   workflow, "-o", str(Path(scratch) / "out")], cwd=tree, env=environment(tree),
                                   capture_output=True, text=True)
         if done.returncode != 0:
             if "unrecognized arguments" in done.stderr:
@@ -56,7 +64,7 @@ def deduce(tree: Path, workflows: list[str], *options: str) -> float | None:
 def import_seconds(tree: Path) -> float:
     """Cumulative import time of fmu_moda.bundle, from ``python -X importtime``."""
     done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import fmu_moda.bundle"], cwd=tree,
-                          env=dict(os.environ, PYTHONPATH=str(tree)), capture_output=True, text=True, check=True)
+                          env=environment(tree), capture_output=True, text=True, check=True)
     line = next(line for line in done.stderr.splitlines() if line.rstrip().endswith("| fmu_moda.bundle"))
     return int(line.split("|")[1]) / 1e6
 
