@@ -4,6 +4,7 @@
     OUTDIR/<system>.fmu           with ``container=True``: one FMU of the deduced system
     OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode magnitudes (not with --no-figures)
     OUTDIR/deduction.json         the machine-readable result (:mod:`fmu_moda.report`)
+    OUTDIR/report.html            the same for people, one self-contained page (:mod:`fmu_moda.html_report`)
     OUTDIR/.fmu-moda-bundle.json  the manifest: every file above, with its size and SHA-256
 
 The folder is built beside OUTDIR and put in its place only when everything
@@ -31,6 +32,7 @@ import numpy as np
 from . import atomic, drawing, frequency_response
 from .deduction import Deduction
 from .errors import UserError
+from .html_report import write_page
 from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
 from .ssp import SspComponent, SspSystem, fmpy_master_support, write_ssp
 
@@ -359,8 +361,9 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
                     + epsilon_search_gate(deduction.result.epsilon_search))
         report = build_report(deduction, errors, files, outcomes)
-        atomic.write_text(folder / REPORT_FILE, json.dumps(_strict(report), indent=2, allow_nan=False,
-                                                           default=_json))
+        strict = _strict(report)
+        atomic.write_text(folder / REPORT_FILE, json.dumps(strict, indent=2, allow_nan=False, default=_json))
+        write_page(json.loads(json.dumps(strict, default=_json)), folder)
         # Last: it marks the bundle as complete, and as fmu-moda's to replace.
         write_manifest(folder)
     return Bundle(outdir, report, summary(report, outdir))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 import traceback
 from pathlib import Path
 
@@ -160,21 +161,35 @@ def _deduce(arguments) -> int:
         raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
     workflow = Path(arguments.workflow)
     outdir = Path(arguments.output) if arguments.output else Path("out") / workflow.stem
-    check_outdir(outdir, workflow)  # before any FMU runs
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout),
-                                    epsilon=_epsilon(arguments.epsilon, arguments.max_frf_error),
-                                    max_frf_error=arguments.max_frf_error)
-    # The workflow's warnings (inputs held at their operating point) are in
-    # the spec; those of the FMUs are said once each.
-    said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
-    for warning in dict.fromkeys(said):
-        if not arguments.quiet:
-            print(f"fmu-moda: warning: {warning}", file=sys.stderr)
-    bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
-                          container=arguments.container, progress=progress,
-                          draw_figures=not arguments.no_figures)
+    junit = None
+    if arguments.junit:
+        from . import junit
+
+        junit.check_junit_path(arguments.junit, outdir)
+    started = time.perf_counter()
+    try:
+        check_outdir(outdir, workflow)  # before any FMU runs
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout),
+                                        epsilon=_epsilon(arguments.epsilon, arguments.max_frf_error),
+                                        max_frf_error=arguments.max_frf_error)
+        # The workflow's warnings (inputs held at their operating point) are in
+        # the spec; those of the FMUs are said once each.
+        said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
+        for warning in dict.fromkeys(said):
+            if not arguments.quiet:
+                print(f"fmu-moda: warning: {warning}", file=sys.stderr)
+        bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
+                              container=arguments.container, progress=progress,
+                              draw_figures=not arguments.no_figures)
+    except Exception as error:
+        if junit is not None:  # the CI's report says why, and no earlier result stays behind
+            junit.write_junit(arguments.junit, [junit.error_suite(workflow.stem, str(error),
+                                                                  time.perf_counter() - started)])
+        raise
+    if junit is not None:
+        junit.write_junit(arguments.junit, [junit.deduction_suite(bundle.report, seconds=time.perf_counter() - started)])
     if arguments.json:
         print((outdir / "deduction.json").read_text(), end="")
     elif not quiet:
@@ -205,6 +220,10 @@ def _batch(arguments) -> int:
     from .batch import check_outdir, run_study
 
     check_outdir(outdir)  # before any FMU is read
+    if arguments.junit:
+        from . import junit
+
+        junit.check_junit_path(arguments.junit, outdir)
     study = load_study(study_path)
     quiet = arguments.quiet or arguments.json
     bar = None if quiet else _progress_bar(len(study.cases))
@@ -212,6 +231,11 @@ def _batch(arguments) -> int:
                        task_timeout=timeout, bundles=arguments.bundles, force=arguments.force,
                        gates=Gates(arguments.max_frf_error, arguments.max_rank), figures=not arguments.no_figures,
                        progress=bar)
+    if arguments.junit:
+        junit.write_junit(arguments.junit, [
+            junit.error_suite(f"case {o.case.id}: {o.case.source}", o.reason, o.seconds) if o.report is None
+            else junit.deduction_suite(o.report, f"case {o.case.id}: {o.case.source}", o.seconds)
+            for o in result.outcomes])
     if arguments.json:
         print((outdir / "study.json").read_text(), end="")
     elif not arguments.quiet:
@@ -295,6 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
     deduce.add_argument("--no-figures", action="store_true", help="write no PNG figures (faster)")
     deduce.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
                         help="stop an FMU that takes longer to be linearised (default 300)")
+    deduce.add_argument("--junit", metavar="FILE", help="also write the gates as JUnit XML, for CI test reports")
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")
     deduce.set_defaults(run=_deduce)
@@ -318,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--max-frf-error", type=float, metavar="X", help="a gate of each case (exit 1 if failed)")
     batch.add_argument("--max-rank", type=int, metavar="N", help="a gate of each case (exit 1 if failed)")
     batch.add_argument("--no-figures", action="store_true", help="draw no figures of the study")
+    batch.add_argument("--junit", metavar="FILE", help="also write JUnit XML, one test suite per case")
     batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=_batch)

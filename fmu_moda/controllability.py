@@ -345,7 +345,15 @@ class COCheck:
         (exact redundancy, fewer than two σ, or an infinite ratio)."""
         if self.redundant or not self.ratios.size or not np.isfinite(self.largest_ratio):
             return None
-        return 1.0 / self.largest_ratio
+        ratio = self.largest_ratio
+        epsilon = 1.0 / ratio
+        # The largest ε that still passes, to the last bit: 1/ε is rounded,
+        # so ε = 1/r may fail Eq. 9's r <= 1/ε, or a slightly larger ε pass.
+        while ratio > 1.0 / epsilon:
+            epsilon = float(np.nextafter(epsilon, 0.0))
+        while ratio <= 1.0 / float(np.nextafter(epsilon, np.inf)):
+            epsilon = float(np.nextafter(epsilon, np.inf))
+        return epsilon
 
     def at(self, epsilon: float) -> COCheck:
         """The same check decided at another ε (the σ do not depend on it)."""

@@ -799,7 +799,7 @@ def _epsilon_path(run: _Run, engine: _Candidates) -> tuple[Bound | None, Bound |
                 high = candidate
             elif not candidate.passed and (low is None or candidate.breakpoint > low.breakpoint):
                 low = candidate
-    return tuple(None if c is None else Bound(c.breakpoint, engine.label(c.ranks), 1.0 / c.breakpoint,
+    return tuple(None if c is None else Bound(c.breakpoint, engine.label(c.ranks), float(np.max(c.ratios)),
                                               ranks=dict(c.ranks)) for c in (low, high))
 
 

@@ -72,16 +72,24 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     fmpy's SSP master can simulate the SSP and why.
 ``gates``
     Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``.
+``provenance``
+    ``created`` (UTC, ISO 8601), the ``workflow_sha256`` of the workflow
+    file, and ``fmus``: every variant's ``component``, ``rank``, ``fmu``
+    (as written) and the ``sha256`` of its content.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .deduction import ALGORITHM_NAMES, Deduction
+from .fmu.archive import content_digest
 
 SCHEMA, SCHEMA_VERSION = "fmu-moda.deduction", 1
 
@@ -145,6 +153,19 @@ def _chosen(deduction, name: str, rank: int) -> dict:
             "fit_error": fit_error if variant.identify else None}
 
 
+def provenance(deduction: Deduction) -> dict:
+    """Where the deduction came from: when, the workflow's and every
+    variant's FMU's SHA-256."""
+    source = deduction.spec.source
+    workflow = Path(source) if source else None
+    return {"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "workflow_sha256": (hashlib.sha256(workflow.read_bytes()).hexdigest()
+                                if workflow is not None and workflow.is_file() else None),
+            "fmus": [{"component": component.name, "rank": variant.rank, "fmu": variant.fmu_as_written,
+                      "sha256": content_digest(variant.fmu)}
+                     for component in deduction.spec.components for variant in component.variants]}
+
+
 def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict]) -> dict:
     """The content of ``deduction.json`` (see the module's docstring)."""
     spec, result = deduction.spec, deduction.result
@@ -178,6 +199,7 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
                            for item in deduction.linearizations],
         "bundle": bundle,
         "gates": gates,
+        "provenance": provenance(deduction),
     }
 
 

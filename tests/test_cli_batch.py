@@ -8,7 +8,11 @@ import subprocess
 import sys
 import time
 
+from pathlib import Path
+
+import junitparser
 import pytest
+import xmlschema
 
 from batch_studies import GRID, study_file
 
@@ -36,13 +40,19 @@ vary:
     assert 2 <= len(done_before) < 8
     for case in done_before:  # what is there is whole
         json.loads((out / "cases" / case / "deduction.json").read_text())
-    rerun = subprocess.run(command + ["--json"], capture_output=True, text=True)
+    results = project_copy / "results.xml"
+    rerun = subprocess.run(command + ["--json", "--junit", str(results)], capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stderr
     summary = json.loads(rerun.stdout)
     statuses = {row["case"]: row["status"] for row in summary["cases"]}
     assert {case for case, status in statuses.items() if status == "skipped"} == done_before
     assert sum(status == "done" for status in statuses.values()) == 8 - len(done_before)
     assert not [p for p in (out / "cases").iterdir() if p.name.startswith(".")]  # no half-written case
+    # --junit: one test suite per case, the skipped ones included.
+    xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd").validate(str(results))
+    suites = {suite.name: suite for suite in junitparser.JUnitXml.fromfile(str(results))}
+    assert {name.split(":")[0] for name in suites} == {f"case {case}" for case in statuses}
+    assert all(suite.tests == 1 and suite.failures == suite.errors == 0 for suite in suites.values())
 
 
 @pytest.mark.parametrize("arguments, message", [

@@ -256,3 +256,34 @@ def test_a_system_of_array_fmus_is_deduced_and_said_to_have_no_ssp(tmp_path, cap
     assert report["deduced_model"]["states"] == ["Plant.x[1]", "Plant.x[2]", "Ctrl.x[1]"]
     code, _, err = run(capsys, "deduce", tmp_path / "loop.yaml", "-o", tmp_path / "c", "--container")
     assert code == 2 and "--container: Plant has the array variables" in err
+
+
+def test_junit_results_name_each_gate_and_replace_only_their_own_file(project, tmp_path, capsys):
+    import junitparser
+    import xmlschema
+
+    schema = xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd")
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    results = tmp_path / "results.xml"
+    code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "out", "--no-figures", "--quiet",
+                       "--max-frf-error", "0.05", "--junit", results)
+    assert code == 1  # 9.36 % > 5 %
+    schema.validate(str(results))
+    suite = next(iter(junitparser.JUnitXml.fromfile(str(results))))
+    assert (suite.name, suite.tests, suite.failures) == ("quarter car with driver", 2, 2)
+    assert {case.name: case.result[0].message for case in suite} == {
+        "max-frf-error": "max-frf-error 0.09361 > threshold 0.05",
+        "road_velocity -> tire_deflection": "largest relative magnitude error over the FROI 9.361 % at 49.54 rad/s "
+                                            "> threshold 5 %"}
+    # A run that cannot be done replaces it with one error, so no earlier result stays behind.
+    code, _, err = run(capsys, "deduce", tmp_path / "missing.yaml", "-o", tmp_path / "out2", "--junit", results)
+    assert code == 2 and err.count("\n") == 1
+    schema.validate(str(results))
+    (case,) = next(iter(junitparser.JUnitXml.fromfile(str(results))))
+    assert type(case.result[0]).__name__ == "Error" and "missing.yaml: no such workflow file" in case.result[0].message
+    # A file it did not write is refused before anything runs, and kept.
+    foreign = tmp_path / "theirs.xml"
+    foreign.write_text("<testsuites name='other tool'/>")
+    code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "out3", "--junit", foreign)
+    assert code == 2 and "fmu-moda did not write it" in err and not (tmp_path / "out3").exists()
+    assert foreign.read_text() == "<testsuites name='other tool'/>"

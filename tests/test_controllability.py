@@ -5,7 +5,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from fmu_moda.controllability import (NotHurwitz, check_controllability_observability, hankel_singular_values,
+from fmu_moda.controllability import (COCheck, NotHurwitz, check_controllability_observability, hankel_singular_values,
                                       prepare, ratio_errors, require_hurwitz, spectrum)
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
@@ -366,3 +366,16 @@ def test_the_rounding_estimate_grows_with_the_conditioning():
 def test_nan_in_a_matrix_is_a_user_error_not_a_value_error(call):
     with pytest.raises(UserError, match="NaN or Inf"):
         call(np.array([[-1.0, np.nan], [0.0, -2.0]]))
+
+
+@pytest.mark.parametrize("ratio", [7.4510400065946625, 3.0, 49.96, 8.075000000000001, 1.0000000000000002])
+def test_the_breakpoint_is_the_largest_epsilon_that_passes_to_the_last_bit(ratio):
+    # 1/(1/r) rounds below r for some r (7.4510400065946625 among them): the
+    # breakpoint must then be one step below 1/r, or the closed end of the ε
+    # window would change the ranks.
+    sigma = np.array([ratio, 1.0])
+    check = COCheck(sigma, np.array([ratio]), True, "", True)
+    epsilon = check.breakpoint
+    assert check.at(epsilon).passed
+    assert not check.at(float(np.nextafter(epsilon, 1.0))).passed
+    assert epsilon == pytest.approx(1 / ratio, rel=4e-16)

@@ -240,8 +240,11 @@ def test_rigid_mode_no_input_reaches_is_exactly_redundant(epsilon):
     assert check.redundant.startswith("no input reaches the mode at") and "PBH test" in check.redundant
     assert abs(mode_named(check.redundant)) < 1e-12
     # The same masses driven from outside pass: it is the input path that fails.
-    assert check_controllability_observability(fig1_free_system(ranks(1, 0)), epsilon, unstable="separate",
-                                               froi=100.0).passed
+    # (Their two σ are equal, so at ε = 1 the verdict of ratio <= 1/ε is a
+    # rounding away from either side: that case is checked at ε = 0.5.)
+    driven = check_controllability_observability(fig1_free_system(ranks(1, 0)), min(epsilon, 0.5),
+                                                 unstable="separate", froi=100.0)
+    assert driven.passed and driven.ratios == pytest.approx([1.0], abs=1e-12)
 
 
 def test_rigid_mode_no_output_sees_is_exactly_redundant():

@@ -1,0 +1,215 @@
+"""report.html: its content against the deduction it reports, checked in
+the HTML; and every shipped workflow's page rendered by headless Chromium
+(Debian's package; ``.ci/run`` installs it when missing) through Playwright:
+no console errors, no network requests, every image decoded, a screenshot
+that is not blank."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fmu_moda.bundle import write_bundle
+from fmu_moda.deduction import deduce_workflow
+from fmu_moda.html_report import PAGE_FILE, render_page
+from fmu_moda.report import Gates
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+SHIPPED_WORKFLOWS = sorted(path.name for path in (REPOSITORY / "workflows").glob("*.yaml")
+                           if "components" in yaml.safe_load(path.read_text()))
+CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+class _Page(HTMLParser):
+    """The tags and text of a page."""
+
+    def __init__(self, html: str):
+        super().__init__()
+        self.tags: list[tuple[str, dict]] = []
+        self.text: list[str] = []
+        self.feed(html)
+
+    def handle_starttag(self, tag, attributes):
+        self.tags.append((tag, dict(attributes)))
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+    def all(self, tag: str, **having) -> list[dict]:
+        return [attributes for name, attributes in self.tags if name == tag
+                and all(attributes.get(key) == value for key, value in having.items())]
+
+    @property
+    def words(self) -> str:
+        return " ".join(" ".join(self.text).split())
+
+
+def _bundle(project: Path, tmp_path: Path, workflow: str, gates=Gates(), **changes) -> tuple[dict, str]:
+    path = project / "workflows" / workflow
+    if changes:
+        document = yaml.safe_load(path.read_text())
+        for key, value in changes.items():
+            section, _, name = key.partition(".")
+            if name:
+                document[section][name] = value
+            else:
+                document[section] = value
+        path = project / "workflows" / f"changed_{tmp_path.name}.yaml"
+        path.write_text(yaml.safe_dump(document, sort_keys=False))
+    deduction = deduce_workflow(path, progress=lambda line: None)
+    bundle = write_bundle(deduction, tmp_path / "out", gates, progress=lambda line: None, draw_figures=False)
+    return bundle.report, (tmp_path / "out" / PAGE_FILE).read_text(encoding="utf-8")
+
+
+def test_the_page_shows_the_outcome_every_iteration_and_the_provenance(project, tmp_path):
+    report, html = _bundle(project, tmp_path, "quarter_car_head_acceleration.yaml", Gates(max_frf_error=0.1,
+                                                                                           max_rank=6))
+    page = _Page(html)
+    words = page.words
+    assert f"System rank {report['system_rank']} of 6" in words
+    # Each gate with its value, its threshold and its verdict (max-frf-error fails, 11.3 % > 10 %).
+    assert not report["passed"]
+    assert "max-frf-error 0.1128 ≤ 0.1 failed" in words
+    assert "max-rank 5 ≤ 6 passed" in words
+    assert "gates FAILED" in words
+    # The windows, with the warning of a nearby breakpoint.
+    assert "ε in (0.0002305, 0.1238]" in words and "α in (0.05261, ∞)" in words
+    assert "Warning: epsilon 0.12 is within 5 %" in words
+    # One table row per candidate of the trace, the chosen ones marked.
+    candidates = sum(len(iteration["candidates"]) for iteration in report["trace"])
+    chosen = sum(candidate["chosen"] for iteration in report["trace"] for candidate in iteration["candidates"])
+    assert len(page.all("tr", **{"class": "chosen"})) == chosen == 5  # ranks 1 1 1 1 1 from 0 0 0 0 0
+    assert words.count("Iteration ") == len(report["trace"])
+    rows = [attributes for tag, attributes in page.tags if tag == "tr"]
+    assert len(rows) >= candidates
+    for iteration in report["trace"]:
+        assert iteration["outcome"] in words
+        for candidate in iteration["candidates"]:
+            assert candidate["reason"] in words
+    # The critical eigenvalues and the error of each pair.
+    for real, imaginary in report["critical_eigenvalues"]:
+        assert f"{real:.5g} {'+' if imaginary > 0 else '−'} {abs(imaginary):.5g} i" in words
+    error = report["frequency_response_error"][0]
+    assert f"road_velocity head_acceleration {100 * error['max_relative_error']:.3g} %" in words
+    # What the SSP holds, and every FMU with its SHA-256.
+    with zipfile.ZipFile(tmp_path / "out" / report["bundle"]["ssp"]) as archive:
+        for name in archive.namelist():
+            assert name in words
+    spec_fmus = report["provenance"]["fmus"]
+    assert len(spec_fmus) == 11
+    for fmu in spec_fmus:
+        path = (project / "workflows" / fmu["fmu"]).resolve()
+        assert fmu["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+        assert f"{fmu['fmu']} {fmu['sha256']}" in words
+    workflow = (project / "workflows" / "quarter_car_head_acceleration.yaml").read_text()
+    assert report["provenance"]["workflow_sha256"] == hashlib.sha256(workflow.encode()).hexdigest()
+    assert " ".join(workflow.split()) in words
+    assert f"fmu-moda {report['tool']['version']}" in words
+    # Without figures the page says so, and has no image.
+    assert "Figures were not drawn" in words and not page.all("img")
+
+
+def test_the_page_is_self_contained_and_escapes_what_it_shows(project, tmp_path):
+    report, _ = _bundle(project, tmp_path, "quarter_car_tire_deflection.yaml")
+    hostile = json.loads(json.dumps(report))
+    hostile["system"] = '<script>alert("x")</script> & <img src="http://example.org/a.png">'
+    image = "data:image/png;base64,iVBORw0KGgo="
+    html = render_page(hostile, {"progression": image, "epsilon": None, "bode": {}, "pole_zero": {}}, [],
+                       "system: <b>bold</b>\n")
+    page = _Page(html)
+    assert not page.all("script") and "<script" not in html
+    assert [attributes["src"] for attributes in page.all("img")] == [image]
+    assert not any("href" in attributes for _, attributes in page.tags)
+    assert not any(attributes.get("rel") == "stylesheet" for _, attributes in page.tags)
+    assert '<script>alert("x")</script> & <img src="http://example.org/a.png">' in page.words
+    assert "system: <b>bold</b>" in page.words
+
+
+def test_the_epsilon_search_is_a_table_with_the_chosen_row_marked(project, tmp_path):
+    report, html = _bundle(project, tmp_path, "quarter_car_tire_deflection.yaml",
+                           **{"criteria.epsilon": "auto", "criteria.max_frf_error": 0.1})
+    search = report["epsilon_search"]
+    page = _Page(html)
+    assert search["met"] and "no ε meets it" not in page.words
+    assert "Target: a frequency-response error of at most 10 %: met" in page.words
+    marked = html.split('<tr class="chosen">')
+    row = search["rows"][search["chosen"]]
+    assert f"{100 * row['frf_error']:.3g} %" in marked[1].split("</tr>")[0]
+    chosen_candidates = sum(candidate["chosen"] for iteration in report["trace"]
+                            for candidate in iteration["candidates"])
+    assert len(marked) - 1 == 1 + chosen_candidates  # the search's row first, then the iterations' 
+
+
+# --------------------------------------------------------------------------- in the browser
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    executable = shutil.which("chromium") or shutil.which("chromium-browser")
+    if executable is None:
+        pytest.fail("the browser test needs Chromium: install Debian's package (apt-get install chromium); "
+                    ".ci/run installs it when missing")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_FLAGS)
+        yield browser
+        browser.close()
+
+
+def _nonblank(png: bytes) -> tuple[float, int]:
+    """The share of pixels that are not the page's white, and the number of colours."""
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    colours = image.getcolors(maxcolors=1 << 20) or []
+    white = next((count for count, colour in colours if colour == (255, 255, 255)), 0)
+    return 1 - white / (image.width * image.height), len(colours)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workflow", SHIPPED_WORKFLOWS)
+def test_every_shipped_workflows_page_renders_in_chromium(project, tmp_path, chromium, workflow):
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", str(project / "workflows" /
+                           workflow), "-o", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    report = json.loads((out / "deduction.json").read_text())
+    figures = report["bundle"]["figures"]
+    expected_images = (1 + ("epsilon" in figures) + len(figures["bode"]) + len(figures["pole_zero"]))
+
+    context = chromium.new_context(viewport={"width": 1200, "height": 900})
+    page = context.new_page()
+    problems, requests = [], []
+    page.on("console", lambda message: message.type in ("error", "warning") and problems.append(message.text))
+    page.on("pageerror", lambda error: problems.append(str(error)))
+    page.on("requestfailed", lambda request: problems.append(f"failed: {request.url}"))
+    page.on("request", lambda request: requests.append(request.url))
+    url = (out / PAGE_FILE).as_uri()
+    page.goto(url, wait_until="load")
+    images = page.evaluate("""async () => {
+        const images = Array.from(document.images);
+        const decoded = await Promise.all(images.map(image => image.decode().then(() => true, () => false)));
+        return images.map((image, i) => [decoded[i], image.naturalWidth, image.naturalHeight]);
+    }""")
+    screenshot = page.screenshot(full_page=True)
+    context.close()
+    (tmp_path / f"{Path(workflow).stem}.png").write_bytes(screenshot)  # to look at after a failure
+
+    assert problems == []
+    assert requests == [url]  # the page itself, nothing else: no network, no external asset
+    assert len(images) == expected_images
+    assert all(decoded and width >= 600 and height >= 300 for decoded, width, height in images), images
+    inked, colours = _nonblank(screenshot)
+    assert inked > 0.05 and colours > 100, (inked, colours)
