@@ -41,8 +41,8 @@ import numpy as np
 from . import __version__
 from .errors import UserError
 from .fmu import archive
-from .workflow import (WorkflowSpec, _closest, _key_line, _kind, _settable, _short, _Validator, load_workflow,
-                       parse_yaml, read_workflow_text)
+from .workflow import WorkflowSpec, _settable, load_workflow
+from .yaml_source import Validator, closest, key_line, kind, parse_yaml, read_yaml_text, short
 
 STUDY_KEYS = ("study", "description", "workflows", "workflow", "vary", "sampling")
 RANGE_KEYS = ("from", "to", "num", "scale")
@@ -168,17 +168,17 @@ def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
     """
     path = Path(path)
     label = os.fspath(path)
-    data = parse_yaml(read_workflow_text(path, label), label)
-    check = _Validator(label, path.parent)
+    data = parse_yaml(read_yaml_text(path, label), label)
+    check = Validator(label, path.parent)
     if not isinstance(data, dict) or not any(key in STUDY_KEYS for key in data):
         raise UserError(f"{label}: is not a study file (a mapping with 'study' and either 'workflows', or "
                         "'workflow' and 'vary'); see workflows/ for an example")
     check.keys(data, STUDY_KEYS, "", required=("study",))
-    at = lambda key: _key_line(data, key)
+    at = lambda key: key_line(data, key)
     name = check.text(data["study"], at("study"), "study", "the study's name")
     description = data.get("description") or ""
     if not isinstance(description, str):
-        raise check.error(at("description"), "description", f"must be a text, not {_kind(description)}")
+        raise check.error(at("description"), "description", f"must be a text, not {kind(description)}")
     if ("workflows" in data) == ("workflow" in data):
         raise check.error(None, "study", "give either 'workflows' (a list of workflow files) or 'workflow' "
                                          "(one base workflow, with 'vary'), not both or neither")
@@ -191,7 +191,7 @@ def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
         return Study(label, name, description, (), "workflows", tuple(cases))
     workflow_path = check.base / check.text(data["workflow"], at("workflow"), "workflow",
                                             "the path of the base workflow, relative to the study file")
-    base_text = read_workflow_text(workflow_path, os.fspath(workflow_path))
+    base_text = read_yaml_text(workflow_path, os.fspath(workflow_path))
     base_data = parse_yaml(base_text, os.fspath(workflow_path))
     base_spec = load_workflow(workflow_path, build=build)
     if "vary" not in data:
@@ -208,7 +208,7 @@ def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
     return Study(label, name, description, tuple(quantities), sampling, tuple(cases))
 
 
-def _listed_cases(check: _Validator, value, line, build: bool) -> list[Case]:
+def _listed_cases(check: Validator, value, line, build: bool) -> list[Case]:
     items = check.sequence(value, line, "workflows", "a list of workflow files")
     if not items:
         raise check.error(line, "workflows", "the list is empty; list the workflow files to deduce")
@@ -216,7 +216,7 @@ def _listed_cases(check: _Validator, value, line, build: bool) -> list[Case]:
     for number, item in enumerate(items):
         written = check.text(item, line, f"workflows[{number}]", "the path of a workflow file")
         path = check.base / written
-        data = parse_yaml(read_workflow_text(path, os.fspath(path)), os.fspath(path))
+        data = parse_yaml(read_yaml_text(path, os.fspath(path)), os.fspath(path))
         cases.append(_case(number, {}, _plain(data), path.parent, os.fspath(path), build))
     return cases
 
@@ -244,18 +244,18 @@ def _describe(values: tuple) -> str:
 
 # --------------------------------------------------------------------------- what is varied
 
-def _target(check: _Validator, key: str, line, spec: WorkflowSpec) -> tuple[str, str | None, int | None, str]:
+def _target(check: Validator, key: str, line, spec: WorkflowSpec) -> tuple[str, str | None, int | None, str]:
     """(kind, component, rank, name) of a varied key; kind is "criteria" or "parameter"."""
     if not isinstance(key, str):
-        raise check.error(line, "vary", f"{_kind(key)} is not a quantity; write Component.parameter, "
+        raise check.error(line, "vary", f"{kind(key)} is not a quantity; write Component.parameter, "
                                         "Component[rank].parameter or criteria.name")
     head, dot, name = key.rpartition(".")
     if not dot or not head or not name:
-        raise check.error(line, f"vary.{_short(key)}", "is not a quantity; write Component.parameter, "
+        raise check.error(line, f"vary.{short(key)}", "is not a quantity; write Component.parameter, "
                                                        "Component[rank].parameter or criteria.name")
     if head == "criteria":
         if name not in CRITERIA:
-            raise check.error(line, f"vary.{_short(key)}", f"unknown criterion{_closest(name, CRITERIA)}; the "
+            raise check.error(line, f"vary.{short(key)}", f"unknown criterion{closest(name, CRITERIA)}; the "
                                                            f"criteria are {', '.join(CRITERIA)}")
         return "criteria", None, None, name
     rank = None
@@ -263,37 +263,37 @@ def _target(check: _Validator, key: str, line, spec: WorkflowSpec) -> tuple[str,
     if head.endswith("]") and "[" in head:
         component_name, _, written_rank = head[:-1].partition("[")
         if not written_rank.isdigit():
-            raise check.error(line, f"vary.{_short(key)}", f"'{_short(written_rank)}' is not a rank; write "
+            raise check.error(line, f"vary.{short(key)}", f"'{short(written_rank)}' is not a rank; write "
                                                            f"{component_name}[1].{name} for rank 1")
         rank = int(written_rank)
     names = [c.name for c in spec.components]
     if component_name not in names:
-        raise check.error(line, f"vary.{_short(key)}", f"names no component of {spec.source}"
-                                                       f"{_closest(component_name, names)}; its components are "
+        raise check.error(line, f"vary.{short(key)}", f"names no component of {spec.source}"
+                                                       f"{closest(component_name, names)}; its components are "
                                                        f"{', '.join(names)}")
     component = spec.component(component_name)
     if rank is not None and rank > component.max_rank:
-        raise check.error(line, f"vary.{_short(key)}", f"{component_name} has ranks 0 to {component.max_rank}; "
+        raise check.error(line, f"vary.{short(key)}", f"{component_name} has ranks 0 to {component.max_rank}; "
                                                        "give one of them")
     variants = component.variants if rank is None else (component.variants[rank],)
     settable = sorted({p for v in variants for p in _settable(v.interface)})
     if name not in settable:
         where = f"{component_name}" + ("" if rank is None else f" rank {rank}")
-        raise check.error(line, f"vary.{_short(key)}", f"{where} has no parameter '{_short(name)}'"
-                                                       f"{_closest(name, settable)}; its parameters are "
+        raise check.error(line, f"vary.{short(key)}", f"{where} has no parameter '{short(name)}'"
+                                                       f"{closest(name, settable)}; its parameters are "
                                                        f"{', '.join(settable) or 'none'}")
     return "parameter", component_name, rank, name
 
 
-def _quantities(check: _Validator, value, line, spec: WorkflowSpec) -> list[Quantity]:
+def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[Quantity]:
     mapping = check.mapping(value, line, "vary", "a mapping of quantities to their values")
     if not mapping:
         raise check.error(line, "vary", "is empty; give at least one quantity and its values")
     quantities = []
     for key, item in mapping.items():
-        item_line = _key_line(mapping, key) or line
+        item_line = key_line(mapping, key) or line
         _target(check, key, item_line, spec)
-        where = f"vary.{_short(key)}"
+        where = f"vary.{short(key)}"
         if isinstance(item, list):
             if not item:
                 raise check.error(item_line, where, "the list of values is empty; give at least one")
@@ -302,18 +302,18 @@ def _quantities(check: _Validator, value, line, spec: WorkflowSpec) -> list[Quan
             continue
         if not isinstance(item, dict):
             raise check.error(item_line, where, f"must be a list of values or a range "
-                                                f"{{from: A, to: B, num: N}}, not {_kind(item)}")
+                                                f"{{from: A, to: B, num: N}}, not {kind(item)}")
         check.keys(item, RANGE_KEYS, where, required=("from", "to", "num"), line=item_line)
-        low = check.number(item["from"], _key_line(item, "from") or item_line, f"{where}.from")
-        high = check.number(item["to"], _key_line(item, "to") or item_line, f"{where}.to")
+        low = check.number(item["from"], key_line(item, "from") or item_line, f"{where}.from")
+        high = check.number(item["to"], key_line(item, "to") or item_line, f"{where}.to")
         num = item["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise check.error(_key_line(item, "num") or item_line, f"{where}.num",
-                              f"must be a whole number of values, at least 1, not {_kind(num)}")
+            raise check.error(key_line(item, "num") or item_line, f"{where}.num",
+                              f"must be a whole number of values, at least 1, not {kind(num)}")
         scale = item.get("scale", "linear")
         if scale not in SCALES:
-            raise check.error(_key_line(item, "scale") or item_line, f"{where}.scale",
-                              f"{_kind(scale)} is not a scale{_closest(scale, SCALES)}; use linear or log")
+            raise check.error(key_line(item, "scale") or item_line, f"{where}.scale",
+                              f"{kind(scale)} is not a scale{closest(scale, SCALES)}; use linear or log")
         if scale == "log" and not (low > 0 and high > 0):
             raise check.error(item_line, where, f"a log scale needs positive ends, not {low:g} to {high:g}; "
                                                 "use scale: linear or positive values")
@@ -322,31 +322,31 @@ def _quantities(check: _Validator, value, line, spec: WorkflowSpec) -> list[Quan
     return quantities
 
 
-def _sampling(check: _Validator, value, line, quantities: list[Quantity]) -> tuple[str, list[tuple]]:
+def _sampling(check: Validator, value, line, quantities: list[Quantity]) -> tuple[str, list[tuple]]:
     """The method and the cases' values, one tuple per case."""
     if value is None or value == "grid":
         method, samples, seed = "grid", None, None
     elif isinstance(value, str):
-        raise check.error(line, "sampling", f"{_kind(value)} is not a sampling{_closest(value, SAMPLING_METHODS)}; "
+        raise check.error(line, "sampling", f"{kind(value)} is not a sampling{closest(value, SAMPLING_METHODS)}; "
                                             "use grid or {method: latin-hypercube, samples: N, seed: S}")
     else:
         mapping = check.mapping(value, line, "sampling", "grid or {method: latin-hypercube, samples: N, seed: S}")
         check.keys(mapping, SAMPLING_KEYS, "sampling", required=("method",), line=line)
         method = mapping["method"]
         if method not in SAMPLING_METHODS:
-            raise check.error(_key_line(mapping, "method") or line, "sampling.method",
-                              f"{_kind(method)} is not a sampling method{_closest(method, SAMPLING_METHODS)}; "
+            raise check.error(key_line(mapping, "method") or line, "sampling.method",
+                              f"{kind(method)} is not a sampling method{closest(method, SAMPLING_METHODS)}; "
                               f"use {' or '.join(SAMPLING_METHODS)}")
         samples, seed = mapping.get("samples"), mapping.get("seed", 0)
         if method == "latin-hypercube":
             if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-                raise check.error(_key_line(mapping, "samples") or line, "sampling.samples",
-                                  f"must be a whole number of cases, at least 1, not {_kind(samples)}")
+                raise check.error(key_line(mapping, "samples") or line, "sampling.samples",
+                                  f"must be a whole number of cases, at least 1, not {kind(samples)}")
             if isinstance(seed, bool) or not isinstance(seed, int):
-                raise check.error(_key_line(mapping, "seed") or line, "sampling.seed",
-                                  f"must be a whole number, not {_kind(seed)}")
+                raise check.error(key_line(mapping, "seed") or line, "sampling.seed",
+                                  f"must be a whole number, not {kind(seed)}")
         elif samples is not None:
-            raise check.error(_key_line(mapping, "samples") or line, "sampling.samples",
+            raise check.error(key_line(mapping, "samples") or line, "sampling.samples",
                               "applies to latin-hypercube; the grid takes every combination")
     if method == "grid":
         count = math.prod(len(q.values) for q in quantities)

@@ -43,23 +43,22 @@ error.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import os
 import re
-import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
-import yaml
 
 from . import controllability, engine
 from .assembly import Interconnection
 from .engine import ComponentVariants, Criteria, Options
 from .errors import UserError
 from .fmu import FmuInterface, read_interface
+from .yaml_source import (MAX_QUOTE, MAX_WORKFLOW_BYTES, Validator, closest, item_line, key_line,  # noqa: F401
+                          kind, quote, parse_yaml, read_yaml_text, short)
 
 ALGORITHMS = ("io-moda", "extended-moda")
 FROI_UNITS = {"rad/s": 1.0, "hz": 2.0 * math.pi}
@@ -77,14 +76,7 @@ OPTION_CHOICES = {"order": engine.ORDERS, "sigma": controllability.SIGMA_READING
                   "redundancy": controllability.REDUNDANCY_TESTS, "cse_change": engine.CSE_CHANGES,
                   "cse_matching": engine.CSE_MATCHINGS, "unstable": controllability.UNSTABLE_TREATMENTS}
 
-#: Bounds on what a workflow file may be, checked before and while it is parsed.
-MAX_WORKFLOW_BYTES = 2**20
-MAX_NESTING = 40
-#: Values in the file, counting each use of an alias (``*name``) as a copy.
-MAX_VALUES = 100_000
 MAX_COMPONENTS = 1_000
-#: Longest fragment of the file quoted in a message.
-MAX_QUOTE = 60
 
 #: Component names: no dots (they separate component and variable) and no spaces.
 COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
@@ -253,286 +245,6 @@ class WorkflowSpec:
 
 # --------------------------------------------------------------------------- YAML with lines
 
-class _Mapping(dict):
-    """A YAML mapping that remembers its own line and the line of each key."""
-
-    line: int | None = None
-    key_lines: dict
-
-
-class _Sequence(list):
-    """A YAML sequence that remembers its own line and the line of each item."""
-
-    line: int | None = None
-    item_lines: list
-
-
-class _DuplicateKey(Exception):
-    def __init__(self, key, line):
-        self.key, self.line = key, line
-
-
-class _TooLarge(Exception):
-    def __init__(self, line, message):
-        self.line, self.message = line, message
-
-
-class _LineLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, building :class:`_Mapping` and :class:`_Sequence`
-    with the line numbers (1-based) of their nodes, refusing duplicate keys,
-    and bounding the nesting depth and the values that aliases expand to."""
-
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            target = self.anchors.get(event.anchor)
-            if target is not None and not hasattr(target, "expanded_size"):
-                raise _TooLarge(event.start_mark.line + 1, f"the alias *{_short(event.anchor)} is used inside "
-                                                           "the collection it names; a workflow cannot contain itself")
-            return super().compose_node(parent, index)
-        line = self.peek_event().start_mark.line + 1
-        self._depth += 1
-        if self._depth > MAX_NESTING:
-            raise _TooLarge(line, f"the YAML is nested more than {MAX_NESTING} levels deep here; a workflow "
-                                  "needs a few levels")
-        try:
-            node = super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-        # Each node's size counts what its aliases stand for, so a few lines of
-        # aliases of aliases cannot stand for billions of values.
-        children = (node.value if isinstance(node, yaml.SequenceNode) else
-                    [item for pair in node.value for item in pair] if isinstance(node, yaml.MappingNode) else [])
-        node.expanded_size = 1 + sum(child.expanded_size for child in children)
-        if node.expanded_size > MAX_VALUES:
-            raise _TooLarge(line, f"the YAML here stands for more than {MAX_VALUES:,} values (counting what its "
-                                  "aliases repeat); a workflow needs far fewer")
-        return node
-
-
-# YAML 1.2 numbers: PyYAML resolves YAML 1.1, where 1e2 and 2e5 (without a
-# dot) are texts. Added after the YAML 1.1 resolvers, it only decides what
-# they leave as text.
-_LineLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."))
-
-
-def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode):
-    data = _Mapping()
-    data.line, data.key_lines = node.start_mark.line + 1, {}
-    yield data
-    loader.flatten_mapping(node)  # merge keys (<<)
-    for key_node, value_node in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        line = key_node.start_mark.line + 1
-        try:
-            hash(key)
-        except TypeError:
-            raise _DuplicateKey(None, line) from None
-        if key in data:
-            raise _DuplicateKey(key, line)
-        data[key] = loader.construct_object(value_node, deep=True)
-        data.key_lines[key] = line
-
-
-def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode):
-    data = _Sequence()
-    data.line = node.start_mark.line + 1
-    data.item_lines = [child.start_mark.line + 1 for child in node.value]
-    yield data
-    data.extend(loader.construct_object(child, deep=True) for child in node.value)
-
-
-_LineLoader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
-_LineLoader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
-
-
-def parse_yaml(text: str, source: str):
-    """Parse YAML text safely into mappings and lists that know their lines.
-
-    Raises
-    ------
-    UserError
-        For a syntax error or a duplicate key, with the line.
-    """
-    try:
-        return yaml.load(text, Loader=_LineLoader)  # a SafeLoader: no arbitrary objects
-    except _TooLarge as too_large:
-        raise UserError(f"{source}:{too_large.line}: {too_large.message}") from None
-    except _DuplicateKey as duplicate:
-        if duplicate.key is None:
-            raise UserError(f"{source}:{duplicate.line}: a mapping key must be a plain value (a name), "
-                            "not a list or mapping") from None
-        raise UserError(f"{source}:{duplicate.line}: key {_quote(duplicate.key)} appears twice in the same "
-                        "mapping; keep one of them") from None
-    except yaml.MarkedYAMLError as error:
-        mark = error.problem_mark or error.context_mark
-        line = f":{mark.line + 1}" if mark is not None else ""
-        what = _short(error.problem or type(error).__name__, 2 * MAX_QUOTE)
-        if error.context and error.context_mark is not None:
-            what += f" ({error.context} that starts at line {error.context_mark.line + 1})"
-        raise UserError(f"{source}{line}: YAML syntax error: {what}; fix the YAML there (mind the "
-                        "indentation, the ':' after each key and closing brackets and quotes)") from None
-    except yaml.YAMLError as error:
-        raise UserError(f"{source}: YAML error: {_short(error, 2 * MAX_QUOTE)}; fix the YAML") from None
-
-
-def read_workflow_text(path: str | os.PathLike, label: str) -> str:
-    """The text of a workflow file, read within :data:`MAX_WORKFLOW_BYTES`.
-
-    Only a regular file is read (never a device, a pipe or a folder), and
-    nothing of a file that is not text is ever quoted.
-
-    Raises
-    ------
-    UserError
-        For a missing, unreadable, oversized or binary file.
-    """
-    try:
-        # O_NONBLOCK: opening a named pipe must not wait for a writer.
-        descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise UserError(f"{label}: no such workflow file; check the path") from None
-    except PermissionError:
-        raise UserError(f"{label}: permission denied; fmu-moda cannot read this workflow") from None
-    except OSError as problem:
-        raise UserError(f"{label}: cannot open the workflow ({problem.strerror})") from None
-    mode = os.fstat(descriptor).st_mode
-    if not stat.S_ISREG(mode):
-        os.close(descriptor)
-        if stat.S_ISDIR(mode):
-            raise UserError(f"{label}: is a folder; give the workflow .yaml file in it")
-        raise UserError(f"{label}: is not a regular file (a device, pipe or socket); give a workflow .yaml file")
-    with os.fdopen(descriptor, "rb") as stream:
-        try:
-            data = stream.read(MAX_WORKFLOW_BYTES + 1)
-        except OSError as problem:
-            raise UserError(f"{label}: cannot read the workflow ({problem.strerror})") from None
-    if len(data) > MAX_WORKFLOW_BYTES:
-        raise UserError(f"{label}: is larger than {MAX_WORKFLOW_BYTES:,} bytes, the limit of a workflow file; "
-                        "a workflow names its FMUs and their wiring in a few kilobytes")
-    if b"\0" in data:
-        raise UserError(f"{label}: is not a YAML workflow (it holds binary data); give a workflow .yaml file")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise UserError(f"{label}: is not a YAML workflow (it is not UTF-8 text); give a workflow .yaml file") from None
-
-
-# --------------------------------------------------------------------------- validation helpers
-
-def _short(text, limit: int = MAX_QUOTE) -> str:
-    """A fragment of the file fit to quote: printable, and at most ``limit`` characters."""
-    text = str(text) if not isinstance(text, str) else text
-    text = text[:limit + 1]
-    printable = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
-    return printable if len(printable) <= limit else printable[:limit] + "…"
-
-
-def _quote(text) -> str:
-    """``text`` in quotes, as :func:`_short` makes it."""
-    return f"'{_short(text)}'"
-
-
-def _closest(word, choices) -> str:
-    """" (did you mean A or B?)" for a name close to some of ``choices``."""
-    if not isinstance(word, str) or len(word) > 2 * MAX_QUOTE:
-        return ""  # kept cheap: difflib is quadratic in the length
-    names = [str(c) for c in list(choices)[:MAX_COMPONENTS] if len(str(c)) <= 2 * MAX_QUOTE]
-    close = difflib.get_close_matches(word, names, n=3, cutoff=0.5)
-    return f" (did you mean {' or '.join(close)}?)" if close else ""
-
-
-class _Validator:
-    """Validation of one workflow: where things are, and the errors."""
-
-    def __init__(self, source: str, base: Path):
-        self.source, self.base = source, base
-        self.warnings: list[str] = []
-
-    def where(self, line: int | None) -> str:
-        return f"{self.source}:{line}" if line else self.source
-
-    def error(self, line: int | None, key: str, message: str) -> UserError:
-        return UserError(f"{self.where(line)}: {key}: {message}")
-
-    def warn(self, line: int | None, key: str, message: str) -> None:
-        self.warnings.append(" ".join(f"{self.where(line)}: {key}: {message}".split()))
-
-    # -- reading typed values, each at its line
-
-    def mapping(self, value, line, key, what="a mapping of names to values") -> Mapping:
-        if not isinstance(value, dict):
-            raise self.error(line, key, f"must be {what}, not {_kind(value)}")
-        return value
-
-    def sequence(self, value, line, key, what="a list") -> list:
-        if not isinstance(value, list):
-            raise self.error(line, key, f"must be {what} (one '- item' per line), not {_kind(value)}")
-        return value
-
-    def text(self, value, line, key, what="a text") -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.error(line, key, f"must be {what}, not {_kind(value)}")
-        return value.strip()
-
-    def number(self, value, line, key) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(line, key, f"must be a number, not {_kind(value)}")
-        if not math.isfinite(value):
-            raise self.error(line, key, f"must be a finite number, not {value!r}")
-        return float(value)
-
-    def keys(self, mapping, allowed, key, required=(), line=None) -> None:
-        """Refuse unknown keys (at their line) and missing ones (at ``line``,
-        by default the mapping's own)."""
-        for name in mapping:
-            if name not in allowed:
-                raise self.error(_key_line(mapping, name), f"{key}.{_short(name)}" if key else _short(name),
-                                 f"unknown key{_closest(name, allowed)}; the keys here are "
-                                 f"{', '.join(allowed)}")
-        for name in required:
-            if name not in mapping:
-                raise self.error(line or _line(mapping), key or "workflow",
-                                 f"the key '{name}' is missing; add it")
-
-
-def _kind(value) -> str:
-    if value is None:
-        return "empty"
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, (int, float)):
-        return f"the number {_short(repr(value))}"
-    if isinstance(value, str):
-        return f"the text {_quote(value)}"
-    if isinstance(value, dict):
-        return "a mapping"
-    if isinstance(value, list):
-        return "a list"
-    return type(value).__name__
-
-
-def _line(node) -> int | None:
-    return getattr(node, "line", None)
-
-
-def _key_line(mapping, key) -> int | None:
-    lines = getattr(mapping, "key_lines", None)
-    return lines.get(key) if lines else None
-
-
-def _item_line(sequence, index) -> int | None:
-    lines = getattr(sequence, "item_lines", None)
-    return lines[index] if lines and index < len(lines) else _line(sequence)
-
-
 # --------------------------------------------------------------------------- the parts of a workflow
 
 @dataclass
@@ -558,24 +270,24 @@ class _ComponentDraft:
     line: int | None
 
 
-def _parameters(check: _Validator, value, line, key) -> tuple[dict, dict]:
+def _parameters(check: Validator, value, line, key) -> tuple[dict, dict]:
     """A mapping of parameter names to scalar values, and the line of each."""
     if value is None:
         return {}, {}
     mapping = check.mapping(value, line, key, "a mapping of parameter names to values")
     values, lines = {}, {}
     for name, item in mapping.items():
-        item_line = _key_line(mapping, name) or line
+        entry_line = key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, key, f"parameter name {_short(repr(name))} must be a text")
+            raise check.error(entry_line, key, f"parameter name {short(repr(name))} must be a text")
         if isinstance(item, list):  # an array parameter: plain nested lists
             item = _plain_list(item)
         elif isinstance(item, dict) or item is None:
-            raise check.error(item_line, f"{key}.{name}", f"must be a number, boolean, text or list (for an "
-                                                          f"array), not {_kind(item)}")
+            raise check.error(entry_line, f"{key}.{name}", f"must be a number, boolean, text or list (for an "
+                                                          f"array), not {kind(item)}")
         if isinstance(item, float) and not math.isfinite(item):
-            raise check.error(item_line, f"{key}.{name}", f"must be a finite number, not {item!r}")
-        values[name], lines[name] = item, item_line
+            raise check.error(entry_line, f"{key}.{name}", f"must be a finite number, not {item!r}")
+        values[name], lines[name] = item, entry_line
     return values, lines
 
 
@@ -583,7 +295,7 @@ def _plain_list(items: list) -> list:
     return [_plain_list(item) if isinstance(item, list) else item for item in items]
 
 
-def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
+def _components(check: Validator, value, line) -> list[_ComponentDraft]:
     items = check.sequence(value, line, "components", "a list of components, each with a name and its variants")
     if not items:
         raise check.error(line, "components", "the list is empty; list every component with its variants")
@@ -592,176 +304,176 @@ def _components(check: _Validator, value, line) -> list[_ComponentDraft]:
                                               "fmu-moda deduces among; split the system")
     drafts, seen = [], {}
     for i, item in enumerate(items):
-        key, item_line = f"components[{i}]", _item_line(items, i)
-        item = check.mapping(item, item_line, key, "a mapping with 'name' and 'variants'")
+        key, entry_line = f"components[{i}]", item_line(items, i)
+        item = check.mapping(item, entry_line, key, "a mapping with 'name' and 'variants'")
         check.keys(item, COMPONENT_KEYS, key, required=("name", "variants"))
-        name = check.text(item["name"], _key_line(item, "name"), f"{key}.name", "a component name")
+        name = check.text(item["name"], key_line(item, "name"), f"{key}.name", "a component name")
         if not COMPONENT_NAME.match(name):
-            raise check.error(_key_line(item, "name"), f"{key}.name",
-                              f"{_quote(name)} is not a usable component name; use letters, digits, '_' and '-' "
+            raise check.error(key_line(item, "name"), f"{key}.name",
+                              f"{quote(name)} is not a usable component name; use letters, digits, '_' and '-' "
                               "only (no dots or spaces), starting with a letter")
         if name in seen:
-            raise check.error(_key_line(item, "name"), f"{key}.name",
+            raise check.error(key_line(item, "name"), f"{key}.name",
                               f"component '{name}' is already defined at line {seen[name]}; give each "
                               "component a name of its own")
-        seen[name] = _key_line(item, "name")
+        seen[name] = key_line(item, "name")
         key = f"components[{i}] ({name})"
-        parameters, parameter_lines = _parameters(check, item.get("parameters"), _key_line(item, "parameters"),
+        parameters, parameter_lines = _parameters(check, item.get("parameters"), key_line(item, "parameters"),
                                                   f"{key}.parameters")
-        variant_items = check.sequence(item["variants"], _key_line(item, "variants"), f"{key}.variants",
+        variant_items = check.sequence(item["variants"], key_line(item, "variants"), f"{key}.variants",
                                        "a list of variants, rank 0 first, each with its fmu")
         if not variant_items:
-            raise check.error(_key_line(item, "variants"), f"{key}.variants",
+            raise check.error(key_line(item, "variants"), f"{key}.variants",
                               "the list is empty; give at least the rank 0 variant")
         variants = []
         for rank, variant in enumerate(variant_items):
-            variant_key, variant_line = f"{key}.variants[{rank}]", _item_line(variant_items, rank)
+            variant_key, variant_line = f"{key}.variants[{rank}]", item_line(variant_items, rank)
             if isinstance(variant, str):  # shorthand: the FMU path alone
                 variant = {"fmu": variant}
             variant = check.mapping(variant, variant_line, variant_key, "a mapping with 'fmu' (and 'parameters')")
             check.keys(variant, VARIANT_KEYS, variant_key, required=("fmu",))
-            fmu_line = _key_line(variant, "fmu") or variant_line
+            fmu_line = key_line(variant, "fmu") or variant_line
             written = check.text(variant["fmu"], fmu_line, f"{variant_key}.fmu",
                                  "the path of an .fmu, relative to the workflow file")
             own, own_lines = _parameters(check, variant.get("parameters"),
-                                         _key_line(variant, "parameters") or variant_line,
+                                         key_line(variant, "parameters") or variant_line,
                                          f"{variant_key}.parameters")
             resolved = Path(os.path.normpath(check.base / written))
             identify = variant.get("identify", False)
             if not isinstance(identify, bool):
-                raise check.error(_key_line(variant, "identify") or variant_line, f"{variant_key}.identify",
-                                  f"must be true or false, not {_kind(identify)}")
+                raise check.error(key_line(variant, "identify") or variant_line, f"{variant_key}.identify",
+                                  f"must be true or false, not {kind(identify)}")
             step = variant.get("step")
             if step is not None:
                 if not identify:
-                    raise check.error(_key_line(variant, "step"), f"{variant_key}.step",
+                    raise check.error(key_line(variant, "step"), f"{variant_key}.step",
                                       "is the communication step of an identification; add 'identify: true' or "
                                       "remove it")
-                step = check.number(step, _key_line(variant, "step"), f"{variant_key}.step")
+                step = check.number(step, key_line(variant, "step"), f"{variant_key}.step")
                 if not step > 0:
-                    raise check.error(_key_line(variant, "step"), f"{variant_key}.step",
+                    raise check.error(key_line(variant, "step"), f"{variant_key}.step",
                                       f"{step:g} must be more than 0 seconds")
             variants.append(_VariantDraft(rank, resolved, written, own, own_lines, variant_key, variant_line,
                                           identify, step))
-        drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, item_line))
+        drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, entry_line))
     return drafts
 
 
-def _reference(check: _Validator, text, line, key, components: Mapping[str, _ComponentDraft]) -> tuple[str, str]:
+def _reference(check: Validator, text, line, key, components: Mapping[str, _ComponentDraft]) -> tuple[str, str]:
     """Split ``component.variable``, checking that the component exists."""
     text = check.text(text, line, key, "'component.variable'")
     component, dot, variable = text.partition(".")
     component, variable = component.strip(), variable.strip()
     if not dot or not component or not variable:
-        raise check.error(line, key, f"{_quote(text)} must be 'component.variable', e.g. "
+        raise check.error(line, key, f"{quote(text)} must be 'component.variable', e.g. "
                                      f"'{next(iter(components))}.v'")
     if component not in components:
-        raise check.error(line, key, f"{_quote(text)} names no component {_quote(component)}"
-                                     f"{_closest(component, components)}; the components are "
-                                     f"{_short(', '.join(components), 4 * MAX_QUOTE)}")
+        raise check.error(line, key, f"{quote(text)} names no component {quote(component)}"
+                                     f"{closest(component, components)}; the components are "
+                                     f"{short(', '.join(components), 4 * MAX_QUOTE)}")
     return component, variable
 
 
-def _connections(check: _Validator, value, line, components) -> list[tuple[tuple, tuple, int | None, str]]:
+def _connections(check: Validator, value, line, components) -> list[tuple[tuple, tuple, int | None, str]]:
     if value is None:
         return []
     items = check.sequence(value, line, "connections", "a list of 'A.output -> B.input' connections")
     connections = []
     for i, item in enumerate(items):
-        key, item_line = f"connections[{i}]", _item_line(items, i)
+        key, entry_line = f"connections[{i}]", item_line(items, i)
         if isinstance(item, str):
             source, arrow, target = item.partition(ARROW)
             if not arrow or ARROW in target:
-                raise check.error(item_line, key, f"{_quote(item)} must read 'component.output -> component.input'")
+                raise check.error(entry_line, key, f"{quote(item)} must read 'component.output -> component.input'")
         elif isinstance(item, dict):
             check.keys(item, ("from", "to"), key, required=("from", "to"))
             source, target = item["from"], item["to"]
-            item_line = _key_line(item, "from") or item_line
+            entry_line = key_line(item, "from") or entry_line
         else:
-            raise check.error(item_line, key, f"must be 'A.output -> B.input' or a mapping with 'from' and "
-                                              f"'to', not {_kind(item)}")
-        connections.append((_reference(check, source, item_line, key, components),
-                            _reference(check, target, item_line, key, components), item_line, key))
+            raise check.error(entry_line, key, f"must be 'A.output -> B.input' or a mapping with 'from' and "
+                                              f"'to', not {kind(item)}")
+        connections.append((_reference(check, source, entry_line, key, components),
+                            _reference(check, target, entry_line, key, components), entry_line, key))
     return connections
 
 
-def _inputs(check: _Validator, value, line, components) -> dict:
+def _inputs(check: Validator, value, line, components) -> dict:
     mapping = check.mapping(value, line, "inputs", "a mapping of system input names to the component inputs "
                                                    "they drive")
     if not mapping:
         raise check.error(line, "inputs", "no system input; name at least one and the component input it drives")
     inputs = {}
     for name, targets in mapping.items():
-        key, item_line = f"inputs.{name}", _key_line(mapping, name) or line
+        key, entry_line = f"inputs.{name}", key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, "inputs", f"the input name {_short(repr(name))} must be a text")
+            raise check.error(entry_line, "inputs", f"the input name {short(repr(name))} must be a text")
         listed = targets if isinstance(targets, list) else [targets]
         if not listed:
-            raise check.error(item_line, key, "drives nothing; name the component input(s) it drives")
-        inputs[name] = [(_reference(check, target, _item_line(targets, k) if isinstance(targets, list)
-                                    else item_line, key, components),
-                         _item_line(targets, k) if isinstance(targets, list) else item_line)
+            raise check.error(entry_line, key, "drives nothing; name the component input(s) it drives")
+        inputs[name] = [(_reference(check, target, item_line(targets, k) if isinstance(targets, list)
+                                    else entry_line, key, components),
+                         item_line(targets, k) if isinstance(targets, list) else entry_line)
                         for k, target in enumerate(listed)]
     return inputs
 
 
-def _outputs(check: _Validator, value, line, components) -> dict:
+def _outputs(check: Validator, value, line, components) -> dict:
     mapping = check.mapping(value, line, "outputs", "a mapping of system output names to component outputs")
     if not mapping:
         raise check.error(line, "outputs", "no system output; name at least one and the component output it is")
     outputs = {}
     for name, source in mapping.items():
-        key, item_line = f"outputs.{name}", _key_line(mapping, name) or line
+        key, entry_line = f"outputs.{name}", key_line(mapping, name) or line
         if not isinstance(name, str):
-            raise check.error(item_line, "outputs", f"the output name {_short(repr(name))} must be a text")
+            raise check.error(entry_line, "outputs", f"the output name {short(repr(name))} must be a text")
         if isinstance(source, list):
-            raise check.error(item_line, key, "must be one 'component.output'; a system output is one signal")
-        outputs[name] = (_reference(check, source, item_line, key, components), item_line)
+            raise check.error(entry_line, key, "must be one 'component.output'; a system output is one signal")
+        outputs[name] = (_reference(check, source, entry_line, key, components), entry_line)
     return outputs
 
 
-def _hold(check: _Validator, value, line, components) -> list:
+def _hold(check: Validator, value, line, components) -> list:
     if value is None:
         return []
     items = check.sequence(value, line, "hold", "a list of component inputs held at their operating point")
-    return [(_reference(check, item, _item_line(items, i), f"hold[{i}]", components), _item_line(items, i))
+    return [(_reference(check, item, item_line(items, i), f"hold[{i}]", components), item_line(items, i))
             for i, item in enumerate(items)]
 
 
-def _criteria(check: _Validator, value, line) -> tuple[Criteria, tuple]:
+def _criteria(check: Validator, value, line) -> tuple[Criteria, tuple]:
     mapping = check.mapping(value, line, "criteria", "a mapping with froi, alpha and epsilon")
     check.keys(mapping, CRITERIA_KEYS, "criteria", required=REQUIRED_CRITERIA, line=line)
-    froi_line = _key_line(mapping, "froi")
+    froi_line = key_line(mapping, "froi")
     froi = mapping["froi"]
     unit = "rad/s"
     if isinstance(froi, dict):
         check.keys(froi, ("value", "unit"), "criteria.froi", required=("value",), line=froi_line)
         if "unit" in froi:
-            unit = check.text(froi["unit"], _key_line(froi, "unit"), "criteria.froi.unit", "rad/s or Hz")
+            unit = check.text(froi["unit"], key_line(froi, "unit"), "criteria.froi.unit", "rad/s or Hz")
             if unit.lower() not in FROI_UNITS:
-                raise check.error(_key_line(froi, "unit"), "criteria.froi.unit",
+                raise check.error(key_line(froi, "unit"), "criteria.froi.unit",
                                   f"unknown unit '{unit}'; write rad/s or Hz")
             unit = "Hz" if unit.lower() == "hz" else "rad/s"
-        froi_line = _key_line(froi, "value") or froi_line
+        froi_line = key_line(froi, "value") or froi_line
         froi = froi["value"]
     froi = check.number(froi, froi_line, "criteria.froi")
     if froi <= 0:
         raise check.error(froi_line, "criteria.froi", f"{froi:g} must be greater than 0; the frequency range "
                                                       "of interest runs from 0 to this value")
-    alpha = check.number(mapping["alpha"], _key_line(mapping, "alpha"), "criteria.alpha")
+    alpha = check.number(mapping["alpha"], key_line(mapping, "alpha"), "criteria.alpha")
     if alpha <= 0:
-        raise check.error(_key_line(mapping, "alpha"), "criteria.alpha",
+        raise check.error(key_line(mapping, "alpha"), "criteria.alpha",
                           f"{alpha:g} must be greater than 0 (the largest relative change of the critical "
                           "eigenvalues still taken as converged, e.g. 0.1)")
     target = None
     if "max_frf_error" in mapping:
-        target_line = _key_line(mapping, "max_frf_error")
+        target_line = key_line(mapping, "max_frf_error")
         target = check.number(mapping["max_frf_error"], target_line, "criteria.max_frf_error")
         if target < 0:
             raise check.error(target_line, "criteria.max_frf_error",
                               f"{target:g} must be at least 0 (a relative error of the frequency response, "
                               "e.g. 0.05)")
-    epsilon_line = _key_line(mapping, "epsilon")
+    epsilon_line = key_line(mapping, "epsilon")
     if mapping["epsilon"] == "auto":
         if target is None:
             raise check.error(epsilon_line, "criteria.epsilon",
@@ -775,35 +487,35 @@ def _criteria(check: _Validator, value, line) -> tuple[Criteria, tuple]:
     return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon, target), (froi, unit)
 
 
-def _options(check: _Validator, value, line, algorithm: str) -> Options:
+def _options(check: Validator, value, line, algorithm: str) -> Options:
     defaults = Options()
     known = [f.name for f in dataclasses.fields(Options) if f.name != "co_check"]
     chosen = {}
     if value is not None:
         mapping = check.mapping(value, line, "options", "a mapping of option names to values")
         for name, item in mapping.items():
-            key, item_line = f"options.{_short(name)}", _key_line(mapping, name) or line
+            key, entry_line = f"options.{short(name)}", key_line(mapping, name) or line
             if name == "co_check":
-                raise check.error(item_line, key, "is set by the algorithm; write 'algorithm: extended-moda' "
+                raise check.error(entry_line, key, "is set by the algorithm; write 'algorithm: extended-moda' "
                                                   "for no c/o check")
             if name not in known:
-                raise check.error(item_line, key, f"unknown option{_closest(name, known)}; the options are "
+                raise check.error(entry_line, key, f"unknown option{closest(name, known)}; the options are "
                                                   f"{', '.join(known)}")
             default = getattr(defaults, name)
             if isinstance(default, bool):
                 if not isinstance(item, bool):
-                    raise check.error(item_line, key, f"must be true or false, not {_kind(item)}")
+                    raise check.error(entry_line, key, f"must be true or false, not {kind(item)}")
             elif isinstance(default, float):
-                item = check.number(item, item_line, key)
+                item = check.number(item, entry_line, key)
                 if item < 0:
-                    raise check.error(item_line, key, f"{item:g} must be at least 0")
+                    raise check.error(entry_line, key, f"{item:g} must be at least 0")
             elif isinstance(default, str):
                 choices = OPTION_CHOICES.get(name, ())
                 if not isinstance(item, str):
-                    raise check.error(item_line, key, f"must be a text, not {_kind(item)}")
+                    raise check.error(entry_line, key, f"must be a text, not {kind(item)}")
                 if choices and item not in choices:
-                    raise check.error(item_line, key, f"{_quote(item)} is not one of {', '.join(choices)}"
-                                                      f"{_closest(item, choices)}")
+                    raise check.error(entry_line, key, f"{quote(item)} is not one of {', '.join(choices)}"
+                                                      f"{closest(item, choices)}")
             chosen[name] = item
     try:
         return Options(co_check=algorithm == "io-moda", **chosen)
@@ -813,7 +525,7 @@ def _options(check: _Validator, value, line, algorithm: str) -> Options:
 
 # --------------------------------------------------------------------------- FMU interfaces
 
-def _signals(check: _Validator, interface: FmuInterface, values: Mapping, variant) -> tuple[tuple, tuple]:
+def _signals(check: Validator, interface: FmuInterface, values: Mapping, variant) -> tuple[tuple, tuple]:
     """The inputs and outputs that a linearisation has: continuous reals, an
     array element by element (``u[1]``), sized by the structural parameters
     among ``values``."""
@@ -830,7 +542,7 @@ def _settable(interface: FmuInterface) -> dict:
             if v.causality != "input" and v.settable_before_initialization}
 
 
-def _check_value(check: _Validator, interface: FmuInterface, variable, value, values: Mapping, line,
+def _check_value(check: Validator, interface: FmuInterface, variable, value, values: Mapping, line,
                  key) -> None:
     """``value`` fits ``variable``: its type, and for an array its size at
     the structural parameters' ``values``."""
@@ -838,7 +550,7 @@ def _check_value(check: _Validator, interface: FmuInterface, variable, value, va
         elements = _array_elements(value)
         if elements is None:
             raise check.error(line, key, f"is an array parameter of the FMU; give a list of its elements (a list "
-                                         f"of rows for a matrix), not {_kind(value)}")
+                                         f"of rows for a matrix), not {kind(value)}")
         try:
             shape = interface.shape(variable, values)
         except UserError as problem:
@@ -850,19 +562,19 @@ def _check_value(check: _Validator, interface: FmuInterface, variable, value, va
             _check_value(check, interface, dataclasses.replace(variable, dimensions=(), shape=()), element,
                          values, line, key)
         return
-    kind = variable.type
-    if kind in ("Real", "Float64", "Float32"):
+    type_name = variable.type
+    if type_name in ("Real", "Float64", "Float32"):
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         wanted = "a number"
-    elif kind == "Boolean":
+    elif type_name == "Boolean":
         ok, wanted = isinstance(value, bool), "true or false"
-    elif kind == "String":
+    elif type_name == "String":
         ok, wanted = isinstance(value, str), "a text"
     else:  # the integer types and enumerations
         ok = isinstance(value, int) and not isinstance(value, bool)
         wanted = "an integer"
     if not ok:
-        raise check.error(line, key, f"is a {kind} parameter of the FMU; give {wanted}, not {_kind(value)}")
+        raise check.error(line, key, f"is a {type_name} parameter of the FMU; give {wanted}, not {kind(value)}")
 
 
 def _array_elements(value) -> list | None:
@@ -875,7 +587,7 @@ def _array_elements(value) -> list | None:
     return elements
 
 
-def _build_examples(check: _Validator, variants: list, progress: Callable[[str], None] | None) -> None:
+def _build_examples(check: Validator, variants: list, progress: Callable[[str], None] | None) -> None:
     """Build, in one counted batch, the example FMUs (those with a Modelica
     source beside them) that are missing or out of date."""
     from .modelica import library  # the exporter loads only when an example needs it
@@ -889,7 +601,7 @@ def _build_examples(check: _Validator, variants: list, progress: Callable[[str],
                                                               f"Modelica source failed: {problem}") from None
 
 
-def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
+def _interfaces(check: Validator, drafts: list[_ComponentDraft], build: bool,
                 progress: Callable[[str], None] | None) -> dict[Path, FmuInterface]:
     """Read each distinct FMU's interface once (building example FMUs first)."""
     interfaces: dict[Path, FmuInterface] = {}
@@ -903,7 +615,7 @@ def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
         fmu_line, key = variant.line, f"{variant.key}.fmu"
         if not path.exists():
             beside = sorted(p.name for p in path.parent.glob("*.fmu")) if path.parent.is_dir() else []
-            hint = (_closest(path.name, beside) if beside else
+            hint = (closest(path.name, beside) if beside else
                     f" (no folder {path.parent})" if not path.parent.is_dir() else "")
             raise check.error(fmu_line, key, f"no FMU at {variant.fmu_as_written} (resolved to {path})"
                                              f"{hint}; the path is relative to the workflow file: "
@@ -915,14 +627,14 @@ def _interfaces(check: _Validator, drafts: list[_ComponentDraft], build: bool,
     return interfaces
 
 
-def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) -> Component:
+def _resolve_component(check: Validator, draft: _ComponentDraft, interfaces) -> Component:
     """Check the variants' parameters and interfaces; merge the parameters."""
     settable = {variant.rank: _settable(interfaces[variant.fmu]) for variant in draft.variants}
     for name, line in draft.parameter_lines.items():
         if not any(name in names for names in settable.values()):
             known = sorted({p.name for v in draft.variants for p in interfaces[v.fmu].parameters})
             raise check.error(line, f"{draft.key}.parameters.{name}",
-                              f"no variant of {draft.name} has a parameter '{name}'{_closest(name, known)}; "
+                              f"no variant of {draft.name} has a parameter '{name}'{closest(name, known)}; "
                               f"its parameters are {', '.join(known) or 'none'}")
     variants = []
     for variant in draft.variants:
@@ -931,7 +643,7 @@ def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) ->
             if name not in names:
                 known = [p.name for p in interfaces[variant.fmu].parameters]
                 raise check.error(line, f"{variant.key}.parameters.{name}",
-                                  f"{variant.fmu_as_written} has no parameter '{name}'{_closest(name, known)}; "
+                                  f"{variant.fmu_as_written} has no parameter '{name}'{closest(name, known)}; "
                                   f"its parameters are {', '.join(known) or 'none'}")
         values = {name: value for name, value in draft.parameters.items() if name in names}
         values.update(variant.parameters)
@@ -956,16 +668,16 @@ def _resolve_component(check: _Validator, draft: _ComponentDraft, interfaces) ->
     inputs, outputs = _signals(check, interfaces[first.fmu], variants[0].parameters, first)
     for variant, resolved in zip(draft.variants[1:], variants[1:]):
         other_inputs, other_outputs = _signals(check, interfaces[variant.fmu], resolved.parameters, variant)
-        for kind, mine, theirs in (("input", inputs, other_inputs), ("output", outputs, other_outputs)):
+        for direction, mine, theirs in (("input", inputs, other_inputs), ("output", outputs, other_outputs)):
             if set(mine) != set(theirs):
                 missing = [name for name in mine if name not in theirs]
                 extra = [name for name in theirs if name not in mine]
                 differences = "; ".join(
-                    part for part in (f"it lacks the {kind}s {', '.join(missing)}" if missing else "",
-                                      f"it has the {kind}s {', '.join(extra)} that rank 0 has not" if extra else "")
+                    part for part in (f"it lacks the {direction}s {', '.join(missing)}" if missing else "",
+                                      f"it has the {direction}s {', '.join(extra)} that rank 0 has not" if extra else "")
                     if part)
                 raise check.error(variant.line, variant.key,
-                                  f"{variant.fmu_as_written} has other {kind}s than rank 0 "
+                                  f"{variant.fmu_as_written} has other {direction}s than rank 0 "
                                   f"({first.fmu_as_written}): {differences}; every variant of a component "
                                   f"must have the same inputs and outputs, so that one wiring fits every rank")
     return Component(draft.name, tuple(variants), inputs, outputs, draft.line)
@@ -978,7 +690,7 @@ _ADVICE = {"connection": "a connection runs from a component output to a compone
            "hold": "only component inputs are held"}
 
 
-def _signal(check: _Validator, reference: tuple[str, str], kind: str, components: Mapping[str, Component],
+def _signal(check: Validator, reference: tuple[str, str], kind: str, components: Mapping[str, Component],
             line, key, role: str) -> str:
     """``component.variable`` after checking that it is an ``kind`` ("input"
     or "output") of the component; ``role`` is a key of :data:`_ADVICE`."""
@@ -992,7 +704,7 @@ def _signal(check: _Validator, reference: tuple[str, str], kind: str, components
     if variable in other:
         opposite = "output" if kind == "input" else "input"
         raise check.error(line, key, f"{text} is an {opposite} of {name}, not an {kind}; {_ADVICE[role]}")
-    raise check.error(line, key, f"{name} has no {kind} '{variable}'{_closest(variable, mine)}; its {kind}s are "
+    raise check.error(line, key, f"{name} has no {kind} '{variable}'{closest(variable, mine)}; its {kind}s are "
                                  f"{', '.join(mine) or 'none'}")
 
 
@@ -1042,30 +754,30 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
         path = Path(workflow)
         label = source or os.fspath(workflow)
         folder = Path(base) if base is not None else path.parent
-        data = parse_yaml(read_workflow_text(path, label), label)
-    check = _Validator(label, folder)
+        data = parse_yaml(read_yaml_text(path, label), label)
+    check = Validator(label, folder)
     if data is None:
         raise check.error(None, "workflow", "the file is empty; write the system, components, inputs, "
                                             "outputs and criteria")
     if not isinstance(data, dict) or not any(key in TOP_LEVEL_KEYS for key in data):
         # Quote nothing: a file that is not a workflow may be anything (a
         # password file parses as one long YAML text, or as a mapping).
-        kind = ("a mapping without any of the workflow's keys" if isinstance(data, dict) else
+        top = ("a mapping without any of the workflow's keys" if isinstance(data, dict) else
                 "a list" if isinstance(data, list) else "a single value")
-        raise UserError(f"{label}: is not a YAML workflow (its top level is {kind}; a workflow is a mapping of "
+        raise UserError(f"{label}: is not a YAML workflow (its top level is {top}; a workflow is a mapping of "
                         f"the keys {', '.join(REQUIRED_KEYS)}); give a workflow file (see workflows/ for examples)")
 
     # 1. Everything the YAML says, without any FMU.
     check.keys(data, TOP_LEVEL_KEYS, "", required=REQUIRED_KEYS)
-    at = lambda key: _key_line(data, key)
+    at = lambda key: key_line(data, key)
     system = check.text(data["system"], at("system"), "system", "the system's name")
     description = data.get("description") or ""
     if not isinstance(description, str):
-        raise check.error(at("description"), "description", f"must be a text, not {_kind(description)}")
+        raise check.error(at("description"), "description", f"must be a text, not {kind(description)}")
     algorithm = data.get("algorithm", "io-moda")
     if algorithm not in ALGORITHMS:
         raise check.error(at("algorithm"), "algorithm",
-                          f"{_kind(algorithm)} is not an algorithm{_closest(algorithm, ALGORITHMS)}; "
+                          f"{kind(algorithm)} is not an algorithm{closest(algorithm, ALGORITHMS)}; "
                           f"use {' or '.join(ALGORITHMS)}")
     criteria, froi_as_written = _criteria(check, data["criteria"], at("criteria"))
     options = _options(check, data.get("options"), at("options"), algorithm)
