@@ -138,6 +138,15 @@ def _info(arguments) -> int:
     return EXIT_OK
 
 
+def _schema(arguments) -> int:
+    import json
+
+    from .workflow_schema import schema
+
+    print(json.dumps(schema(), indent=2, ensure_ascii=False))
+    return EXIT_OK
+
+
 def _deduce(arguments) -> int:
     import warnings
 
@@ -347,6 +356,12 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=_batch)
+
+    schema = commands.add_parser("schema", help="print the JSON Schema of workflow files (for editors)",
+                                 description="Print the JSON Schema (draft 2020-12) of workflow files, which "
+                                             "fmu-moda checks every workflow against; editors with a YAML "
+                                             "language server apply it as you type.")
+    schema.set_defaults(run=_schema)
 
     info = commands.add_parser("info", help="show an FMU's interfaces, variables and capabilities")
     info.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")

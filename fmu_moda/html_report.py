@@ -26,6 +26,7 @@ from pathlib import Path
 import jinja2
 
 from . import atomic
+from .fmu.cache import cache_root
 
 PAGE_FILE = "report.html"
 #: The σ ratios shown per candidate; the rest are counted.
@@ -81,12 +82,23 @@ def _ratios(candidate: dict) -> str:
     return shown + (f" … ({len(ratios)} in all)" if len(ratios) > SHOWN_RATIOS else "")
 
 
+def _bytecode_cache() -> jinja2.BytecodeCache | None:
+    """Compiled templates in fmu-moda's cache folder (compiling the page's
+    template costs about 0.1 s a run); None where that folder cannot be made."""
+    folder = cache_root() / "templates"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return jinja2.FileSystemBytecodeCache(str(folder))
+
+
 def _template() -> jinja2.Template:
     global _environment
     if _environment is None:
         _environment = jinja2.Environment(
             loader=jinja2.PackageLoader("fmu_moda", "templates"), autoescape=True, undefined=jinja2.StrictUndefined,
-            trim_blocks=True, lstrip_blocks=True)
+            trim_blocks=True, lstrip_blocks=True, bytecode_cache=_bytecode_cache())
         _environment.filters.update(number=_number, percent=_percent, eigenvalue=_eigenvalue, modulus=_modulus, ranks=_ranks,
                                     interval=_interval, verdict=_verdict, ratios=_ratios)
     return _environment.get_template("report.html.jinja")

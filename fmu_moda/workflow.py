@@ -45,41 +45,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
 
-from . import controllability, engine
 from .assembly import Interconnection
 from .engine import ComponentVariants, Criteria, Options
 from .errors import UserError
 from .fmu import FmuInterface, read_interface
+from .workflow_schema import ALGORITHMS, FROI_UNITS, MAX_COMPONENTS, check_structure, schema  # noqa: F401
 from .yaml_source import (MAX_QUOTE, MAX_WORKFLOW_BYTES, Validator, closest, item_line, key_line,  # noqa: F401
                           kind, quote, parse_yaml, read_yaml_text, short)
 
-ALGORITHMS = ("io-moda", "extended-moda")
-FROI_UNITS = {"rad/s": 1.0, "hz": 2.0 * math.pi}
-
-TOP_LEVEL_KEYS = ("system", "description", "algorithm", "criteria", "options", "components",
-                  "connections", "inputs", "outputs", "hold")
-REQUIRED_KEYS = ("system", "criteria", "components", "inputs", "outputs")
-COMPONENT_KEYS = ("name", "parameters", "variants")
-VARIANT_KEYS = ("fmu", "parameters", "identify", "step")
-CRITERIA_KEYS = ("froi", "alpha", "epsilon", "max_frf_error")
-REQUIRED_CRITERIA = ("froi", "alpha", "epsilon")
-
-#: The allowed values of the engine's text options.
-OPTION_CHOICES = {"order": engine.ORDERS, "sigma": controllability.SIGMA_READINGS,
-                  "redundancy": controllability.REDUNDANCY_TESTS, "cse_change": engine.CSE_CHANGES,
-                  "cse_matching": engine.CSE_MATCHINGS, "unstable": controllability.UNSTABLE_TREATMENTS}
-
-MAX_COMPONENTS = 1_000
-
-#: Component names: no dots (they separate component and variable) and no spaces.
-COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
 ARROW = "->"
 
 
@@ -270,24 +249,18 @@ class _ComponentDraft:
     line: int | None
 
 
+# The functions below read what the schema has checked (workflow_schema):
+# keys, types, required keys and allowed values are known to be right.
+
 def _parameters(check: Validator, value, line, key) -> tuple[dict, dict]:
-    """A mapping of parameter names to scalar values, and the line of each."""
-    if value is None:
-        return {}, {}
-    mapping = check.mapping(value, line, key, "a mapping of parameter names to values")
+    """A mapping of parameter names to values, and the line of each."""
     values, lines = {}, {}
-    for name, item in mapping.items():
-        entry_line = key_line(mapping, name) or line
-        if not isinstance(name, str):
-            raise check.error(entry_line, key, f"parameter name {short(repr(name))} must be a text")
-        if isinstance(item, list):  # an array parameter: plain nested lists
-            item = _plain_list(item)
-        elif isinstance(item, dict) or item is None:
-            raise check.error(entry_line, f"{key}.{name}", f"must be a number, boolean, text or list (for an "
-                                                          f"array), not {kind(item)}")
+    for name, item in (value or {}).items():
+        entry_line = key_line(value, name) or line
         if isinstance(item, float) and not math.isfinite(item):
             raise check.error(entry_line, f"{key}.{name}", f"must be a finite number, not {item!r}")
-        values[name], lines[name] = item, entry_line
+        values[name] = _plain_list(item) if isinstance(item, list) else item
+        lines[name] = entry_line
     return values, lines
 
 
@@ -295,67 +268,37 @@ def _plain_list(items: list) -> list:
     return [_plain_list(item) if isinstance(item, list) else item for item in items]
 
 
-def _components(check: Validator, value, line) -> list[_ComponentDraft]:
-    items = check.sequence(value, line, "components", "a list of components, each with a name and its variants")
-    if not items:
-        raise check.error(line, "components", "the list is empty; list every component with its variants")
-    if len(items) > MAX_COMPONENTS:
-        raise check.error(line, "components", f"{len(items):,} components, more than the {MAX_COMPONENTS:,} "
-                                              "fmu-moda deduces among; split the system")
+def _components(check: Validator, items, line) -> list[_ComponentDraft]:
     drafts, seen = [], {}
     for i, item in enumerate(items):
-        key, entry_line = f"components[{i}]", item_line(items, i)
-        item = check.mapping(item, entry_line, key, "a mapping with 'name' and 'variants'")
-        check.keys(item, COMPONENT_KEYS, key, required=("name", "variants"))
-        name = check.text(item["name"], key_line(item, "name"), f"{key}.name", "a component name")
-        if not COMPONENT_NAME.match(name):
-            raise check.error(key_line(item, "name"), f"{key}.name",
-                              f"{quote(name)} is not a usable component name; use letters, digits, '_' and '-' "
-                              "only (no dots or spaces), starting with a letter")
+        name, name_line = item["name"].strip(), key_line(item, "name")
         if name in seen:
-            raise check.error(key_line(item, "name"), f"{key}.name",
+            raise check.error(name_line, f"components[{i}].name",
                               f"component '{name}' is already defined at line {seen[name]}; give each "
                               "component a name of its own")
-        seen[name] = key_line(item, "name")
+        seen[name] = name_line
         key = f"components[{i}] ({name})"
         parameters, parameter_lines = _parameters(check, item.get("parameters"), key_line(item, "parameters"),
                                                   f"{key}.parameters")
-        variant_items = check.sequence(item["variants"], key_line(item, "variants"), f"{key}.variants",
-                                       "a list of variants, rank 0 first, each with its fmu")
-        if not variant_items:
-            raise check.error(key_line(item, "variants"), f"{key}.variants",
-                              "the list is empty; give at least the rank 0 variant")
+        variant_items = item["variants"]
         variants = []
         for rank, variant in enumerate(variant_items):
             variant_key, variant_line = f"{key}.variants[{rank}]", item_line(variant_items, rank)
             if isinstance(variant, str):  # shorthand: the FMU path alone
                 variant = {"fmu": variant}
-            variant = check.mapping(variant, variant_line, variant_key, "a mapping with 'fmu' (and 'parameters')")
-            check.keys(variant, VARIANT_KEYS, variant_key, required=("fmu",))
-            fmu_line = key_line(variant, "fmu") or variant_line
-            written = check.text(variant["fmu"], fmu_line, f"{variant_key}.fmu",
-                                 "the path of an .fmu, relative to the workflow file")
+            written = variant["fmu"].strip()
             own, own_lines = _parameters(check, variant.get("parameters"),
-                                         key_line(variant, "parameters") or variant_line,
-                                         f"{variant_key}.parameters")
-            resolved = Path(os.path.normpath(check.base / written))
-            identify = variant.get("identify", False)
-            if not isinstance(identify, bool):
-                raise check.error(key_line(variant, "identify") or variant_line, f"{variant_key}.identify",
-                                  f"must be true or false, not {kind(identify)}")
-            step = variant.get("step")
+                                         key_line(variant, "parameters") or variant_line, f"{variant_key}.parameters")
+            identify, step = variant.get("identify", False), variant.get("step")
             if step is not None:
                 if not identify:
                     raise check.error(key_line(variant, "step"), f"{variant_key}.step",
                                       "is the communication step of an identification; add 'identify: true' or "
                                       "remove it")
                 step = check.number(step, key_line(variant, "step"), f"{variant_key}.step")
-                if not step > 0:
-                    raise check.error(key_line(variant, "step"), f"{variant_key}.step",
-                                      f"{step:g} must be more than 0 seconds")
-            variants.append(_VariantDraft(rank, resolved, written, own, own_lines, variant_key, variant_line,
-                                          identify, step))
-        drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, entry_line))
+            variants.append(_VariantDraft(rank, Path(os.path.normpath(check.base / written)), written, own,
+                                          own_lines, variant_key, variant_line, identify, step))
+        drafts.append(_ComponentDraft(name, parameters, parameter_lines, variants, key, item_line(items, i)))
     return drafts
 
 
@@ -374,152 +317,70 @@ def _reference(check: Validator, text, line, key, components: Mapping[str, _Comp
     return component, variable
 
 
-def _connections(check: Validator, value, line, components) -> list[tuple[tuple, tuple, int | None, str]]:
-    if value is None:
-        return []
-    items = check.sequence(value, line, "connections", "a list of 'A.output -> B.input' connections")
+def _connections(check: Validator, items, components) -> list[tuple[tuple, tuple, int | None, str]]:
     connections = []
-    for i, item in enumerate(items):
+    for i, item in enumerate(items or []):
         key, entry_line = f"connections[{i}]", item_line(items, i)
         if isinstance(item, str):
             source, arrow, target = item.partition(ARROW)
             if not arrow or ARROW in target:
                 raise check.error(entry_line, key, f"{quote(item)} must read 'component.output -> component.input'")
-        elif isinstance(item, dict):
-            check.keys(item, ("from", "to"), key, required=("from", "to"))
+        else:
             source, target = item["from"], item["to"]
             entry_line = key_line(item, "from") or entry_line
-        else:
-            raise check.error(entry_line, key, f"must be 'A.output -> B.input' or a mapping with 'from' and "
-                                              f"'to', not {kind(item)}")
         connections.append((_reference(check, source, entry_line, key, components),
                             _reference(check, target, entry_line, key, components), entry_line, key))
     return connections
 
 
-def _inputs(check: Validator, value, line, components) -> dict:
-    mapping = check.mapping(value, line, "inputs", "a mapping of system input names to the component inputs "
-                                                   "they drive")
-    if not mapping:
-        raise check.error(line, "inputs", "no system input; name at least one and the component input it drives")
+def _inputs(check: Validator, mapping, components) -> dict:
     inputs = {}
     for name, targets in mapping.items():
-        key, entry_line = f"inputs.{name}", key_line(mapping, name) or line
-        if not isinstance(name, str):
-            raise check.error(entry_line, "inputs", f"the input name {short(repr(name))} must be a text")
+        key, entry_line = f"inputs.{name}", key_line(mapping, name)
         listed = targets if isinstance(targets, list) else [targets]
-        if not listed:
-            raise check.error(entry_line, key, "drives nothing; name the component input(s) it drives")
-        inputs[name] = [(_reference(check, target, item_line(targets, k) if isinstance(targets, list)
-                                    else entry_line, key, components),
-                         item_line(targets, k) if isinstance(targets, list) else entry_line)
-                        for k, target in enumerate(listed)]
+        lines = [item_line(targets, k) if isinstance(targets, list) else entry_line for k in range(len(listed))]
+        inputs[name] = [(_reference(check, target, at, key, components), at) for target, at in zip(listed, lines)]
     return inputs
 
 
-def _outputs(check: Validator, value, line, components) -> dict:
-    mapping = check.mapping(value, line, "outputs", "a mapping of system output names to component outputs")
-    if not mapping:
-        raise check.error(line, "outputs", "no system output; name at least one and the component output it is")
-    outputs = {}
-    for name, source in mapping.items():
-        key, entry_line = f"outputs.{name}", key_line(mapping, name) or line
-        if not isinstance(name, str):
-            raise check.error(entry_line, "outputs", f"the output name {short(repr(name))} must be a text")
-        if isinstance(source, list):
-            raise check.error(entry_line, key, "must be one 'component.output'; a system output is one signal")
-        outputs[name] = (_reference(check, source, entry_line, key, components), entry_line)
-    return outputs
+def _outputs(check: Validator, mapping, components) -> dict:
+    return {name: (_reference(check, source, key_line(mapping, name), f"outputs.{name}", components),
+                   key_line(mapping, name)) for name, source in mapping.items()}
 
 
-def _hold(check: Validator, value, line, components) -> list:
-    if value is None:
-        return []
-    items = check.sequence(value, line, "hold", "a list of component inputs held at their operating point")
+def _hold(check: Validator, items, components) -> list:
     return [(_reference(check, item, item_line(items, i), f"hold[{i}]", components), item_line(items, i))
-            for i, item in enumerate(items)]
+            for i, item in enumerate(items or [])]
 
 
-def _criteria(check: Validator, value, line) -> tuple[Criteria, tuple]:
-    mapping = check.mapping(value, line, "criteria", "a mapping with froi, alpha and epsilon")
-    check.keys(mapping, CRITERIA_KEYS, "criteria", required=REQUIRED_CRITERIA, line=line)
-    froi_line = key_line(mapping, "froi")
-    froi = mapping["froi"]
-    unit = "rad/s"
+def _criteria(check: Validator, mapping, line) -> tuple[Criteria, tuple]:
+    froi, froi_line, unit = mapping["froi"], key_line(mapping, "froi"), "rad/s"
     if isinstance(froi, dict):
-        check.keys(froi, ("value", "unit"), "criteria.froi", required=("value",), line=froi_line)
-        if "unit" in froi:
-            unit = check.text(froi["unit"], key_line(froi, "unit"), "criteria.froi.unit", "rad/s or Hz")
-            if unit.lower() not in FROI_UNITS:
-                raise check.error(key_line(froi, "unit"), "criteria.froi.unit",
-                                  f"unknown unit '{unit}'; write rad/s or Hz")
-            unit = "Hz" if unit.lower() == "hz" else "rad/s"
-        froi_line = key_line(froi, "value") or froi_line
-        froi = froi["value"]
+        unit = "Hz" if froi.get("unit", unit).lower() == "hz" else "rad/s"
+        froi_line, froi = key_line(froi, "value") or froi_line, froi["value"]
     froi = check.number(froi, froi_line, "criteria.froi")
-    if froi <= 0:
-        raise check.error(froi_line, "criteria.froi", f"{froi:g} must be greater than 0; the frequency range "
-                                                      "of interest runs from 0 to this value")
     alpha = check.number(mapping["alpha"], key_line(mapping, "alpha"), "criteria.alpha")
-    if alpha <= 0:
-        raise check.error(key_line(mapping, "alpha"), "criteria.alpha",
-                          f"{alpha:g} must be greater than 0 (the largest relative change of the critical "
-                          "eigenvalues still taken as converged, e.g. 0.1)")
     target = None
     if "max_frf_error" in mapping:
-        target_line = key_line(mapping, "max_frf_error")
-        target = check.number(mapping["max_frf_error"], target_line, "criteria.max_frf_error")
-        if target < 0:
-            raise check.error(target_line, "criteria.max_frf_error",
-                              f"{target:g} must be at least 0 (a relative error of the frequency response, "
-                              "e.g. 0.05)")
-    epsilon_line = key_line(mapping, "epsilon")
-    if mapping["epsilon"] == "auto":
-        if target is None:
-            raise check.error(epsilon_line, "criteria.epsilon",
-                              "auto needs the accuracy to meet: add max_frf_error, e.g. max_frf_error: 0.05")
-        return Criteria(froi * FROI_UNITS[unit.lower()], alpha, "auto", target), (froi, unit)
-    epsilon = check.number(mapping["epsilon"], epsilon_line, "criteria.epsilon")
-    if not 0 < epsilon <= 1:
-        raise check.error(epsilon_line, "criteria.epsilon",
-                          f"{epsilon:g} must be in (0, 1]: a candidate is eliminated when a ratio of its "
-                          "sigma values exceeds 1/epsilon (e.g. 0.12), or auto")
+        target = check.number(mapping["max_frf_error"], key_line(mapping, "max_frf_error"), "criteria.max_frf_error")
+    epsilon = mapping["epsilon"]
+    if epsilon == "auto" and target is None:
+        raise check.error(key_line(mapping, "epsilon"), "criteria.epsilon",
+                          "auto needs the accuracy to meet: add max_frf_error, e.g. max_frf_error: 0.05")
+    if epsilon != "auto":
+        epsilon = check.number(epsilon, key_line(mapping, "epsilon"), "criteria.epsilon")
     return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon, target), (froi, unit)
 
 
-def _options(check: Validator, value, line, algorithm: str) -> Options:
-    defaults = Options()
-    known = [f.name for f in dataclasses.fields(Options) if f.name != "co_check"]
+def _options(check: Validator, mapping, line, algorithm: str) -> Options:
     chosen = {}
-    if value is not None:
-        mapping = check.mapping(value, line, "options", "a mapping of option names to values")
-        for name, item in mapping.items():
-            key, entry_line = f"options.{short(name)}", key_line(mapping, name) or line
-            if name == "co_check":
-                raise check.error(entry_line, key, "is set by the algorithm; write 'algorithm: extended-moda' "
-                                                  "for no c/o check")
-            if name not in known:
-                raise check.error(entry_line, key, f"unknown option{closest(name, known)}; the options are "
-                                                  f"{', '.join(known)}")
-            default = getattr(defaults, name)
-            if isinstance(default, bool):
-                if not isinstance(item, bool):
-                    raise check.error(entry_line, key, f"must be true or false, not {kind(item)}")
-            elif isinstance(default, float):
-                item = check.number(item, entry_line, key)
-                if item < 0:
-                    raise check.error(entry_line, key, f"{item:g} must be at least 0")
-            elif isinstance(default, str):
-                choices = OPTION_CHOICES.get(name, ())
-                if not isinstance(item, str):
-                    raise check.error(entry_line, key, f"must be a text, not {kind(item)}")
-                if choices and item not in choices:
-                    raise check.error(entry_line, key, f"{quote(item)} is not one of {', '.join(choices)}"
-                                                      f"{closest(item, choices)}")
-            chosen[name] = item
+    for name, item in (mapping or {}).items():
+        if isinstance(item, float):
+            item = check.number(item, key_line(mapping, name) or line, f"options.{name}")
+        chosen[name] = item
     try:
         return Options(co_check=algorithm == "io-moda", **chosen)
-    except UserError as problem:  # a check the engine has and this file does not
+    except UserError as problem:  # a check that joins two options (the engine's)
         raise check.error(line, "options", str(problem)) from None
 
 
@@ -759,34 +620,28 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
     if data is None:
         raise check.error(None, "workflow", "the file is empty; write the system, components, inputs, "
                                             "outputs and criteria")
-    if not isinstance(data, dict) or not any(key in TOP_LEVEL_KEYS for key in data):
+    if not isinstance(data, dict) or not any(key in schema()["properties"] for key in data):
         # Quote nothing: a file that is not a workflow may be anything (a
         # password file parses as one long YAML text, or as a mapping).
         top = ("a mapping without any of the workflow's keys" if isinstance(data, dict) else
-                "a list" if isinstance(data, list) else "a single value")
+               "a list" if isinstance(data, list) else "a single value")
         raise UserError(f"{label}: is not a YAML workflow (its top level is {top}; a workflow is a mapping of "
-                        f"the keys {', '.join(REQUIRED_KEYS)}); give a workflow file (see workflows/ for examples)")
+                        f"the keys {', '.join(schema()['required'])}); give a workflow file (see workflows/ for "
+                        "examples)")
 
-    # 1. Everything the YAML says, without any FMU.
-    check.keys(data, TOP_LEVEL_KEYS, "", required=REQUIRED_KEYS)
+    # 1. Everything the YAML says, without any FMU: the schema, then what it cannot say.
+    check_structure(data, label)
     at = lambda key: key_line(data, key)
-    system = check.text(data["system"], at("system"), "system", "the system's name")
-    description = data.get("description") or ""
-    if not isinstance(description, str):
-        raise check.error(at("description"), "description", f"must be a text, not {kind(description)}")
+    system, description = data["system"].strip(), (data.get("description") or "").strip()
     algorithm = data.get("algorithm", "io-moda")
-    if algorithm not in ALGORITHMS:
-        raise check.error(at("algorithm"), "algorithm",
-                          f"{kind(algorithm)} is not an algorithm{closest(algorithm, ALGORITHMS)}; "
-                          f"use {' or '.join(ALGORITHMS)}")
     criteria, froi_as_written = _criteria(check, data["criteria"], at("criteria"))
     options = _options(check, data.get("options"), at("options"), algorithm)
     drafts = _components(check, data["components"], at("components"))
     by_name = {draft.name: draft for draft in drafts}
-    connections = _connections(check, data.get("connections"), at("connections"), by_name)
-    inputs = _inputs(check, data["inputs"], at("inputs"), by_name)
-    outputs = _outputs(check, data["outputs"], at("outputs"), by_name)
-    hold = _hold(check, data.get("hold"), at("hold"), by_name)
+    connections = _connections(check, data.get("connections"), by_name)
+    inputs = _inputs(check, data["inputs"], by_name)
+    outputs = _outputs(check, data["outputs"], by_name)
+    hold = _hold(check, data.get("hold"), by_name)
 
     # 2. The FMUs' interfaces, read from their model descriptions.
     interfaces = _interfaces(check, drafts, build, progress)
@@ -842,7 +697,7 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
     for message in check.warnings:
         warnings.warn(message, WorkflowWarning, stacklevel=2)
 
-    return WorkflowSpec(source=label, system=system, description=description.strip(),
+    return WorkflowSpec(source=label, system=system, description=description,
                         components=tuple(components.values()), connections=tuple(resolved_connections),
                         inputs=resolved_inputs, outputs=resolved_outputs, hold=tuple(held),
                         undriven=tuple(undriven), criteria=criteria, froi_as_written=froi_as_written,

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=workflow.schema.json
 # IO-MODA of the multiple spring-mass system of Fig. 1, without its ground spring
 #
 # Walker, Stein & Ulsoy (2000), Section 2, with K_s taken away: the support

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=workflow.schema.json
 # IO-MODA of the multiple spring-mass system of Fig. 1, coupling rigid
 #
 # Walker, Stein & Ulsoy (2000), Section 2: the support mass m2 sits on the

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=workflow.schema.json
 # IO-MODA of the quarter car with driver for tire deflection and head acceleration
 #
 # Walker, Stein & Ulsoy (2000), Section 4.2. The paper deduces ranks 1 1 1 1 1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=workflow.schema.json
 # Extended MODA of the quarter car with driver
 #
 # Extended MODA has no controllability/observability check, so the outputs do

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=workflow.schema.json
 # IO-MODA of the quarter car with driver for the tire deflection
 #
 # Walker, Stein & Ulsoy (2000), Section 4.2.1. The paper deduces ranks
