@@ -25,6 +25,7 @@ from .engine import DeductionResult, deduce, search_epsilon
 from .frequency_response import largest_error
 from .fmu import LinearizationStats, archive, identify, isolation, linearize
 from .linear_model import LinearModel
+from .operating_point import Trim, component_inputs
 from .workflow import WorkflowSpec, load_workflow
 
 ALGORITHM_NAMES = {"io-moda": "IO-MODA", "extended-moda": "Extended MODA"}
@@ -81,6 +82,9 @@ class Deduction:
         Each distinct linearisation, in the order they were done.
     seconds_linearizing, seconds_deducing : float
         Wall time of the linearisations and of the engine (assembly included).
+    operating_point : dict
+        Where the deduced model's components are linearised
+        (:meth:`fmu_moda.operating_point.Trim.report`).
     """
 
     spec: WorkflowSpec
@@ -91,6 +95,7 @@ class Deduction:
     linearizations: tuple[Linearization, ...]
     seconds_linearizing: float
     seconds_deducing: float
+    operating_point: dict = dataclasses.field(default_factory=dict)
 
     @property
     def ranks(self) -> dict:
@@ -114,18 +119,20 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def linearization_identity(variant) -> tuple:
+def linearization_identity(variant, inputs: Mapping | None = None) -> tuple:
     """What makes two variants the same linearisation wherever they are: the
     FMU's content (its SHA-256), the values set, and how it is linearised.
     A batch computes each once, on any machine (:mod:`fmu_moda.batch`)."""
-    return (archive.content_digest(variant.fmu), _linearization_key(variant)[1:])
+    return (archive.content_digest(variant.fmu), _linearization_key(variant, inputs)[1:])
 
 
-def _linearization_key(variant) -> tuple:
-    """What makes two variants the same linearisation: the FMU file and the values set."""
-    return (Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
-                                                           for name, value in variant.parameters.items())),
-            variant.identify, variant.step)
+def _linearization_key(variant, inputs: Mapping | None = None) -> tuple:
+    """What makes two variants the same linearisation: the FMU file, the
+    values set and the input values of the operating point."""
+    key = (Path(os.path.abspath(variant.fmu)), tuple(sorted((name, _hashable(value))
+                                                          for name, value in variant.parameters.items())),
+           variant.identify, variant.step)
+    return key + (tuple(sorted(inputs.items())),) if inputs else key
 
 
 def _hashable(value):
@@ -154,19 +161,22 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
     """
     report = progress or _stderr
     served: dict[tuple, list] = {}
+    inputs = {component.name: component_inputs(spec, component.name) for component in spec.components}
     for component in spec.components:
         for variant in component.variants:
-            served.setdefault(_linearization_key(variant), []).append((component.name, variant))
+            served.setdefault(_linearization_key(variant, inputs[component.name]), []).append((component.name,
+                                                                                              variant))
     done: dict[tuple, Linearization] = {}
     for number, (key, users) in enumerate(served.items(), start=1):
         path, parameters = users[0][1].fmu, {name: _plain(value) for name, value in key[1]}
-        given = known.get(linearization_identity(users[0][1])) if known else None
+        values = inputs[users[0][0]]
+        given = known.get(linearization_identity(users[0][1], values)) if known else None
         if given is not None:
             model, stats = given
         elif users[0][1].identify:
-            model, stats = identify(path, parameters, step=users[0][1].step, timeout=fmu_timeout)
+            model, stats = identify(path, parameters, values, step=users[0][1].step, timeout=fmu_timeout)
         else:
-            model, stats = linearize(path, parameters, timeout=fmu_timeout)
+            model, stats = linearize(path, parameters, values, timeout=fmu_timeout)
         done[key] = Linearization(path, users[0][1].fmu_as_written, parameters, model, stats,
                                   tuple((name, variant.rank) for name, variant in users))
         names = ", ".join(f"{name} rank {variant.rank}" for name, variant in users)
@@ -174,20 +184,22 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
                else f"{stats.seconds:.2f} s")
         report(f"[{number}/{len(served)}] linearised {path.name} for {names}: {len(model.states)} states, "
                f"{stats.method}, {how}")
-    models = {component.name: tuple(done[_linearization_key(v)].model for v in component.variants)
-              for component in spec.components}
+    models = {component.name: tuple(done[_linearization_key(v, inputs[component.name])].model
+                                    for v in component.variants) for component in spec.components}
     return models, tuple(done.values())
 
 
-def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple]):
-    """``assemble(ranks) -> LinearModel`` for the engine, memoised by ranks."""
+def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple], trim: Trim | None = None):
+    """``assemble(ranks) -> LinearModel`` for the engine, memoised by ranks;
+    with ``trim``, each candidate's components at its operating point."""
     interconnection = spec.interconnection()
     assembled: dict[tuple, LinearModel] = {}
 
     def assemble(ranks: Mapping[str, int]) -> LinearModel:
         key = tuple(ranks[c.name] for c in spec.components)
         if key not in assembled:
-            parts = {c.name: component_models[c.name][ranks[c.name]] for c in spec.components}
+            parts = (trim.models(ranks) if trim is not None else
+                     {c.name: component_models[c.name][ranks[c.name]] for c in spec.components})
             assembled[key] = connect(parts, interconnection,
                                      name=f"{spec.system} ranks {' '.join(map(str, key))}")
         return assembled[key]
@@ -246,7 +258,8 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     component_models, linearizations = linearize_components(spec, report, fmu_timeout, known)
     seconds_linearizing = time.perf_counter() - start
 
-    assemble = candidate_assembler(spec, component_models)
+    trim = Trim(spec, component_models, linearizations, fmu_timeout, report)
+    assemble = candidate_assembler(spec, component_models, trim)
     report(f"deducing with {ALGORITHM_NAMES[spec.algorithm]} ({spec.options.order} order): "
            f"{len(spec.components)} components, FROI {spec.criteria.froi:g} rad/s, "
            f"alpha {spec.criteria.alpha:g}, epsilon {spec.criteria.epsilon}")
@@ -269,4 +282,5 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
            f"realizations, in {seconds_deducing:.2f} s")
     return Deduction(spec=spec, result=result, model=result.model, full_model=full_model,
                      component_models=component_models, linearizations=linearizations,
-                     seconds_linearizing=seconds_linearizing, seconds_deducing=seconds_deducing)
+                     seconds_linearizing=seconds_linearizing, seconds_deducing=seconds_deducing,
+                     operating_point=trim.report(result.ranks))

@@ -312,8 +312,9 @@ def _newton(evaluated, z0: np.ndarray) -> np.ndarray | None:
         step = scipy.linalg.lu_solve(factor, residual)
         if not np.all(np.isfinite(step)):
             return None
-        if scale is None:
-            scale = np.maximum(np.abs(z0), np.abs(step)) + 1e-300
+        if scale is None:  # each unknown's size: where it starts or how far the first step moves it
+            scale = np.maximum(np.abs(z0), np.abs(step))
+            scale = np.maximum(scale, 1e-9 * scale.max(initial=0)) + 1e-300
         size = np.linalg.norm(step / scale)
         if np.all(np.abs(step) <= STEP_TOLERANCE * np.maximum(np.abs(z), scale)):
             return z - step  # the last step, tiny, still halves the error's digits

@@ -72,6 +72,13 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     fmpy's SSP master can simulate the SSP and why.
 ``gates``
     Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``.
+``operating_point``
+    Where the deduced model's components are linearised: ``trim``
+    (``"start"`` or ``"equilibrium"``), the ``values`` set, the
+    ``nonlinear`` variants (whose linearisation depends on the point), the
+    ``untrimmable`` ones (that cannot be linearised away from their start,
+    and why), the FMU evaluations of the equilibria, and per component its ``states``,
+    ``inputs`` and ``outputs`` by name there.
 ``provenance``
     ``created`` (UTC, ISO 8601), the ``workflow_sha256`` of the workflow
     file, and ``fmus``: every variant's ``component``, ``rank``, ``fmu``
@@ -199,6 +206,7 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
                            for item in deduction.linearizations],
         "bundle": bundle,
         "gates": gates,
+        "operating_point": deduction.operating_point,
         "provenance": provenance(deduction),
     }
 

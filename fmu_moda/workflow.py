@@ -136,6 +136,24 @@ class Connection:
 
 
 @dataclass(frozen=True)
+class OperatingPoint:
+    """Where the system is linearised.
+
+    Attributes
+    ----------
+    trim : {"equilibrium", "start"} or None
+        None: the default, equilibrium where a component is nonlinear.
+    values : dict of str to float
+        System inputs by name, held component inputs as ``component.input``.
+    line : int or None
+    """
+
+    trim: str | None = None
+    values: dict = field(default_factory=dict)
+    line: int | None = None
+
+
+@dataclass(frozen=True)
 class WorkflowSpec:
     """A validated workflow.
 
@@ -167,6 +185,7 @@ class WorkflowSpec:
         The engine's options; ``co_check`` follows from ``algorithm``.
     warnings : tuple of str
         The warnings of the validation, one line each.
+    operating_point : OperatingPoint
     """
 
     source: str
@@ -183,6 +202,7 @@ class WorkflowSpec:
     algorithm: str
     options: Options
     warnings: tuple[str, ...] = ()
+    operating_point: OperatingPoint = field(default_factory=OperatingPoint)
 
     def component(self, name: str) -> Component:
         """The component called ``name``."""
@@ -218,11 +238,10 @@ class WorkflowSpec:
             "connections": [{"from": c.source, "to": c.target} for c in self.connections],
             "inputs": {name: list(targets) for name, targets in self.inputs.items()},
             "outputs": dict(self.outputs), "hold": list(self.hold), "undriven": list(self.undriven),
+            "operating_point": {"trim": self.operating_point.trim, "values": dict(self.operating_point.values)},
             "warnings": list(self.warnings),
         }
 
-
-# --------------------------------------------------------------------------- YAML with lines
 
 # --------------------------------------------------------------------------- the parts of a workflow
 
@@ -382,6 +401,24 @@ def _options(check: Validator, mapping, line, algorithm: str) -> Options:
         return Options(co_check=algorithm == "io-moda", **chosen)
     except UserError as problem:  # a check that joins two options (the engine's)
         raise check.error(line, "options", str(problem)) from None
+
+
+def _operating_point(check: Validator, mapping, line, inputs: Mapping, undriven: list, driven: Mapping) -> OperatingPoint:
+    """The operating point: each value sets a system input or an input nothing drives."""
+    mapping = mapping or {}
+    values, given = {}, mapping.get("values") or {}
+    for name, value in given.items():
+        key, entry_line = f"operating_point.values.{short(name)}", key_line(given, name) or line
+        value = check.number(value, entry_line, key)
+        if name not in inputs and name not in undriven:
+            if name in driven:
+                raise check.error(entry_line, key, f"{name} is driven by {driven[name]}; set that instead, or "
+                                                   "nothing: a connected input takes its source's value")
+            known = list(inputs) + list(undriven)
+            raise check.error(entry_line, key, f"is neither a system input nor an input nothing drives"
+                                               f"{closest(name, known)}; these are {short(', '.join(known), 240)}")
+        values[name] = value
+    return OperatingPoint(mapping.get("trim"), values, line)
 
 
 # --------------------------------------------------------------------------- FMU interfaces
@@ -694,6 +731,8 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
                 check.warn(component.line, draft.key,
                            f"input {signal} is driven by nothing, so it is held at its operating point "
                            "(zero perturbation); connect it, or list it under 'hold' if that is meant")
+    operating_point = _operating_point(check, data.get("operating_point"), at("operating_point"), resolved_inputs,
+                                       undriven, driven)
     for message in check.warnings:
         warnings.warn(message, WorkflowWarning, stacklevel=2)
 
@@ -701,4 +740,5 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
                         components=tuple(components.values()), connections=tuple(resolved_connections),
                         inputs=resolved_inputs, outputs=resolved_outputs, hold=tuple(held),
                         undriven=tuple(undriven), criteria=criteria, froi_as_written=froi_as_written,
-                        algorithm=algorithm, options=options, warnings=tuple(check.warnings))
+                        algorithm=algorithm, options=options, warnings=tuple(check.warnings),
+                        operating_point=operating_point)

@@ -28,6 +28,7 @@ from .errors import UserError
 from .yaml_source import closest, item_line, key_line, kind, node_line, quote, short
 
 ALGORITHMS = ("io-moda", "extended-moda")
+TRIMS = ("equilibrium", "start")
 FROI_UNITS = {"rad/s": 1.0, "hz": 2.0 * math.pi}
 MAX_COMPONENTS = 1_000
 #: Component names: no dots (they separate component and variable) and no spaces.
@@ -178,6 +179,22 @@ def schema() -> dict:
                         "additionalProperties": {**_SIGNAL, "title": "one 'component.output'; a system output is "
                                                                      "one signal"},
                         "description": "Each system output and the component output it is."},
+            "operating_point": {
+                "type": ["object", "null"], "title": "a mapping with trim and values", "additionalProperties": False,
+                "description": "Where the assembled system is linearised: the values of the system inputs and "
+                               "of the held inputs, and whether each component is linearised at the connected "
+                               "system's equilibrium.",
+                "properties": {
+                    "trim": {"enum": list(TRIMS), "title": "a trim",
+                             "description": "equilibrium: each candidate's components at the rest of the "
+                                            "connected system (the default where a component is nonlinear); "
+                                            "start: each component at its own start values (the default where "
+                                            "every component is linear)."},
+                    "values": {"type": ["object", "null"], "title": "a mapping of inputs to their values",
+                               "propertyNames": {"type": "string"},
+                               "additionalProperties": {"type": "number", "title": "a number"},
+                               "description": "System inputs by name and held component inputs "
+                                              "('component.input'): gravity, a preload, a steady speed."}}},
             "hold": {"type": ["array", "null"], "items": _SIGNAL,
                      "title": "a list of component inputs held at their operating point",
                      "description": "Component inputs undriven on purpose."},

@@ -28,7 +28,7 @@ def test_export_one_model(tmp_path, capsys):
     output = tmp_path / "out" / "Tire.fmu"
     code, out, err = run(capsys, "export", REPOSITORY / "fmus/quarter_car/Tire.mo", "--model", "TireR1", "-o", output)
     assert code == 0 and err == ""
-    assert out.strip() == f"{output}: FMI 2.0 ME+CS, 2 states, 3 inputs, 4 outputs, 3 parameters"
+    assert out.strip() == f"{output}: FMI 2.0 ME+CS, 2 states, 3 inputs, 4 outputs, 4 parameters"  # k_t c_t m_us g
     assert "modelDescription.xml" in zipfile.ZipFile(output).namelist()
 
 

@@ -224,7 +224,7 @@ def test_model_structure_declares_true_dependencies(example_fmus):
 def test_parameters_are_tunable_with_units_and_descriptions(example_fmus):
     description = fmpy.read_model_description(str(example_fmus["SuspensionR2"]))
     parameters = {v.name: v for v in description.modelVariables if v.causality == "parameter"}
-    assert set(parameters) == {"k_s", "k_a", "c_a", "k_b", "c_b", "m_a", "m_s"}
+    assert set(parameters) == {"k_s", "k_a", "c_a", "k_b", "c_b", "m_a", "m_s", "p_s", "x0_s", "g"}
     assert parameters["k_b"].variability == "tunable"
     assert float(parameters["k_b"].start) == 800000.0
     assert parameters["k_b"].unit == "N/m"

@@ -25,12 +25,14 @@ def test_suspension_rank_2_solves_to_the_hand_derived_equations():
     s = {v.name: v.symbol for v in explicit.states + explicit.inputs + explicit.parameters}
     F_a = s["k_a"] * s["delta_a"] + s["c_a"] * (s["v_base"] - s["v_a"])
     F_b = s["k_b"] * (s["delta_s"] - s["delta_a"]) + s["c_b"] * (s["v_a"] - s["v"])
-    expected = [s["v_base"] - s["v"], s["v_base"] - s["v_a"], (F_a - F_b) / s["m_a"],
-                (s["k_s"] * s["delta_s"] + F_b - s["F_top"]) / s["m_s"]]
+    # The main spring, progressive for p_s > 0; each mass under its weight.
+    F_s = s["k_s"] * (s["delta_s"] + s["p_s"] * s["delta_s"] ** 3 / s["x0_s"] ** 2)
+    expected = [s["v_base"] - s["v"], s["v_base"] - s["v_a"], (F_a - F_b - s["m_a"] * s["g"]) / s["m_a"],
+                (F_s + F_b - s["F_top"] - s["m_s"] * s["g"]) / s["m_s"]]
     assert [v.name for v in explicit.states] == ["delta_s", "delta_a", "v_a", "v"]
     for got, want in zip(explicit.derivatives, expected):
         assert sympy.simplify(got - want) == 0
-    assert sympy.simplify(explicit.values["F_base"] - (s["k_s"] * s["delta_s"] + F_a)) == 0
+    assert sympy.simplify(explicit.values["F_base"] - (F_s + F_a)) == 0
     assert sympy.simplify(explicit.values["a"] - expected[3]) == 0
 
 

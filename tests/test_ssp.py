@@ -8,6 +8,7 @@ python-control, and hand-computed loop gains.
 import itertools
 import json
 import math
+import re
 import zipfile
 
 import control
@@ -407,8 +408,10 @@ def test_fmu_with_a_broken_model_structure_is_a_user_error(example_fmus, tmp_pat
     with zipfile.ZipFile(example_fmus["TireR1"]) as source, zipfile.ZipFile(broken, "w") as target:
         for info in source.infolist():
             data = source.read(info)
-            if info.filename == "modelDescription.xml":
-                data = data.replace(b'<Unknown index="13" dependencies="4"', b'<Unknown index="13" dependencies="99"')
+            if info.filename == "modelDescription.xml":  # an output that depends on a variable that is not there
+                data = re.sub(rb'(<ModelStructure>.*?<Unknown index="\d+" dependencies=")\d+', rb"\g<1>99", data,
+                              count=1, flags=re.S)
+                assert b'dependencies="99"' in data
             target.writestr(info, data)
     with pytest.raises(UserError, match="TireR1.fmu: .*export the FMU again"):
         algebraic_loops(SspSystem("S", [SspComponent("Tire", broken)]))
