@@ -62,14 +62,11 @@ class _Drawer:
             theirs.close()
         self.connection = Connection(ours.detach())
 
-    def draw(self, function: str, arguments: tuple, keywords: dict):
-        """Have the drawer call ``figures.function``; what it raises is raised
-        here, and OSError or EOFError if the drawer is gone."""
+    def draw(self, function: str, arguments: tuple, keywords: dict) -> tuple[str, object]:
+        """Have the drawer call ``figures.function``: ("ok", its value) or
+        ("error", what it raised). OSError or EOFError if the drawer is gone."""
         self.connection.send((function, arguments, keywords))
-        status, value = self.connection.recv()
-        if status == "error":
-            raise value
-        return value
+        return self.connection.recv()
 
     def close(self) -> None:
         try:
@@ -87,6 +84,8 @@ class _Drawer:
 
 
 _lock = threading.Lock()
+#: matplotlib is not thread-safe: figures drawn in this process, one at a time.
+_drawing_here = threading.Lock()
 _idle: queue.SimpleQueue | None = None   # drawers free to take a figure
 _drawers: list[_Drawer] = []
 
@@ -158,12 +157,16 @@ def _draw(idle: queue.SimpleQueue, job: tuple[str, tuple, dict]):
     if drawer.process.poll() is not None:  # it died after its last figure
         drawer = _replacement(drawer)
     try:
-        return drawer.draw(*job)
+        status, value = drawer.draw(*job)
     except (EOFError, OSError):  # the drawer died: this process draws
         drawer = _replacement(drawer)
-        return _call(job)
+        with _drawing_here:
+            return _call(job)
     finally:
         idle.put(drawer)  # also after the figure's own error
+    if status == "error":  # the figure's own error (a full disk, say): not the drawer's death
+        raise value
+    return value
 
 
 def _replacement(dead: _Drawer) -> _Drawer:
@@ -178,7 +181,8 @@ def _replacement(dead: _Drawer) -> _Drawer:
 def _here(job) -> Future:
     future: Future = Future()
     try:
-        future.set_result(_call(job))
+        with _drawing_here:
+            future.set_result(_call(job))
     except Exception as error:
         future.set_exception(error)
     return future

@@ -55,6 +55,20 @@ def test_an_error_of_a_figure_is_raised_by_wait(tmp_path):
 
 
 @needs_two_cores
+def test_a_figure_that_cannot_be_written_is_its_error_not_a_dead_drawer(tmp_path):
+    # A full disk or a missing folder raises OSError in the drawer: raised
+    # here as the figure's error, not taken for the drawer's death (which
+    # would draw it again here, and replace a drawer that is well).
+    drawing.start(jobs(tmp_path)).wait()  # the drawers are up
+    before = [drawer.process.pid for drawer in drawing._drawers]
+    (tmp_path / "a file").write_text("not a folder")
+    with pytest.raises(OSError):
+        drawing.start(jobs(tmp_path / "a file")).wait()
+    assert [drawer.process.pid for drawer in drawing._drawers] == before
+    assert all(drawer.process.poll() is None for drawer in drawing._drawers)
+
+
+@needs_two_cores
 def test_drawers_killed_between_bundles_are_replaced(tmp_path):
     drawing.prestart()
     for drawer in list(drawing._drawers):
