@@ -10,8 +10,6 @@ import hashlib
 import io
 import json
 import shutil
-import subprocess
-import sys
 import zipfile
 from html.parser import HTMLParser
 from pathlib import Path
@@ -20,6 +18,7 @@ import pytest
 import yaml
 
 from fmu_moda.bundle import write_bundle
+from fmu_moda.cli import main
 from fmu_moda.deduction import deduce_workflow
 from fmu_moda.html_report import PAGE_FILE, render_page
 from fmu_moda.report import Gates
@@ -182,9 +181,8 @@ def _nonblank(png: bytes) -> tuple[float, int]:
 @pytest.mark.parametrize("workflow", SHIPPED_WORKFLOWS)
 def test_every_shipped_workflows_page_renders_in_chromium(project, tmp_path, chromium, workflow):
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", str(project / "workflows" /
-                           workflow), "-o", str(out)], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    # In this process: the figures' drawer processes serve every workflow.
+    assert main(["deduce", "--quiet", str(project / "workflows" / workflow), "-o", str(out)]) == 0
     report = json.loads((out / "deduction.json").read_text())
     figures = report["bundle"]["figures"]
     expected_images = (1 + ("epsilon" in figures) + len(figures["bode"]) + len(figures["pole_zero"]))
