@@ -35,6 +35,7 @@ from .errors import UserError
 from .html_report import write_page
 from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
 from .ssp import SspComponent, SspSystem, fmpy_master_support, write_ssp
+from .verification import verify_gate
 
 REPORT_FILE = "deduction.json"
 MANIFEST_FILE = ".fmu-moda-bundle.json"
@@ -280,7 +281,8 @@ def _bode_jobs(jobs: list[tuple[str, tuple, dict]], errors: list[dict]) -> list[
 
 
 def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(), container: bool = False,
-                 progress: Callable[[str], None] | None = None, draw_figures: bool = True) -> Bundle:
+                 progress: Callable[[str], None] | None = None, draw_figures: bool = True,
+                 verification: dict | None = None) -> Bundle:
     """Write the bundle of ``deduction`` to ``outdir``, replacing it whole.
 
     Parameters
@@ -300,6 +302,9 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
     draw_figures : bool, optional
         Draw the PNG figures (default); without them the bundle has no
         ``figures/`` folder and the report's ``figures`` entry is empty.
+    verification : dict, optional
+        The cross-check of :func:`fmu_moda.verification.verify`; in the
+        report, and a gate.
 
     Returns
     -------
@@ -359,8 +364,8 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         if figure_jobs:
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
-                    + epsilon_search_gate(deduction.result.epsilon_search))
-        report = build_report(deduction, errors, files, outcomes)
+                    + epsilon_search_gate(deduction.result.epsilon_search) + verify_gate(verification))
+        report = build_report(deduction, errors, files, outcomes, verification)
         strict = _strict(report)
         atomic.write_text(folder / REPORT_FILE, json.dumps(strict, indent=2, allow_nan=False, default=_json))
         write_page(json.loads(json.dumps(strict, default=_json)), folder)

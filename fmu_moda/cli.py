@@ -189,9 +189,16 @@ def _deduce(arguments) -> int:
         for warning in dict.fromkeys(said):
             if not arguments.quiet:
                 print(f"fmu-moda: warning: {warning}", file=sys.stderr)
+        verification = None
+        if arguments.verify:
+            from .verification import verify
+
+            verification = verify(deduction, _timeout(arguments.fmu_timeout))
+            progress(f"verified against the connected FMUs: largest relative error "
+                     f"{100 * verification['max_relative_error']:.3g} % (limit {100 * verification['limit']:g} %)")
         bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
                               container=arguments.container, progress=progress,
-                              draw_figures=not arguments.no_figures)
+                              draw_figures=not arguments.no_figures, verification=verification)
     except Exception as error:
         if junit is not None:  # the CI's report says why, and no earlier result stays behind
             junit.write_junit(arguments.junit, [junit.error_suite(workflow.stem, str(error),
@@ -328,6 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
     deduce.add_argument("--no-figures", action="store_true", help="write no PNG figures (faster)")
     deduce.add_argument("--fmu-timeout", type=float, default=300.0, metavar="SECONDS",
                         help="stop an FMU that takes longer to be linearised (default 300)")
+    deduce.add_argument("--verify", action="store_true",
+                        help="simulate the chosen variants' FMUs connected and check the deduced model against them "
+                             "(fails, exit 1, above 1 %%)")
     deduce.add_argument("--junit", metavar="FILE", help="also write the gates as JUnit XML, for CI test reports")
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")

@@ -79,6 +79,11 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     ``untrimmable`` ones (that cannot be linearised away from their start,
     and why), the FMU evaluations of the equilibria, and per component its ``states``,
     ``inputs`` and ``outputs`` by name there.
+``verification``
+    With ``--verify``: the deduced model against its variants' FMUs
+    simulated connected (:mod:`fmu_moda.verification`): the ``limit``, the
+    ``sample_step`` and ``duration``, per pair the ``step`` and its
+    ``max_relative_error``, the largest, and ``passed``; else null.
 ``provenance``
     ``created`` (UTC, ISO 8601), the ``workflow_sha256`` of the workflow
     file, and ``fmus``: every variant's ``component``, ``rank``, ``fmu``
@@ -173,7 +178,8 @@ def provenance(deduction: Deduction) -> dict:
                      for component in deduction.spec.components for variant in component.variants]}
 
 
-def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict]) -> dict:
+def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict],
+                 verification: dict | None = None) -> dict:
     """The content of ``deduction.json`` (see the module's docstring)."""
     spec, result = deduction.spec, deduction.result
     engine = result.to_dict()
@@ -207,6 +213,7 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
         "bundle": bundle,
         "gates": gates,
         "operating_point": deduction.operating_point,
+        "verification": verification,
         "provenance": provenance(deduction),
     }
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_moda.modelica import export_fmu, library
+from fmu_moda.modelica import library
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 
@@ -74,15 +74,14 @@ def example_fmus(example_library) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def example_fmus_fmi3(request, tmp_path_factory) -> dict[str, Path]:
-    """The example models exported as FMI 3.0."""
-    models = [entry.model for entry in library.entries(REPOSITORY / "fmus")]
-
+    """The example models exported as FMI 3.0 (built in parallel, one job per core)."""
     def build(folder: Path) -> None:
-        for entry in library.entries(REPOSITORY / "fmus"):
-            export_fmu(entry.source, entry.model, folder / f"{entry.model}.fmu", "3.0")
+        shutil.copytree(REPOSITORY / "fmus", folder, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("*.fmu", library.STAMP_FILE))
+        library.build_folder(folder, "3.0", progress=lambda line: None)
 
     folder = _built_once(request, tmp_path_factory, "fmus3", build)
-    return {model: folder / f"{model}.fmu" for model in models}
+    return {entry.model: entry.fmu for entry in library.entries(folder)}
 
 
 @pytest.fixture()

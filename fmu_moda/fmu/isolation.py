@@ -40,7 +40,8 @@ from ..errors import UserError
 #: Seconds an FMU may take to answer one request (``--fmu-timeout``).
 DEFAULT_TIMEOUT = 300.0
 #: The functions the host may run, by ``module:function``.
-FUNCTIONS = ("fmu_moda.fmu.linearize:linearize_folder", "fmu_moda.fmu.identification:identify_folder")
+FUNCTIONS = ("fmu_moda.fmu.linearize:linearize_folder", "fmu_moda.fmu.identification:identify_folder",
+             "fmu_moda.fmu.simulation:simulate_folders")
 #: Bytes of the shared file that holds the current FMI call's name.
 _BOARD_BYTES = 128
 #: How often the host checks that its parent is alive, in seconds.
