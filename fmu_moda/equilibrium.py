@@ -96,6 +96,8 @@ class Equilibrium:
         Per component, at the equilibrium.
     evaluations : int
         Points at which the components were evaluated.
+    models : dict of str to LinearModel
+        Each component's linearisation at the equilibrium.
     """
 
     states: dict
@@ -103,6 +105,7 @@ class Equilibrium:
     outputs: dict
     derivatives: dict
     evaluations: int
+    models: dict
 
     def to_dict(self, starts: Mapping[str, Start]) -> dict:
         """JSON-ready: per component, its states and inputs by name."""
@@ -144,6 +147,7 @@ class _System:
                                 "equilibrium is its source's output: remove it from the operating point")
             self.inputs[component][index] = value
         self.n = self.n_states + len(self.links)
+        self.link_of_input = {target: k for k, (target, _) in enumerate(self.links)}
         self.evaluations = 0
 
     def _split(self, reference: str) -> tuple[str, int]:
@@ -174,7 +178,7 @@ class _System:
         self.evaluations += 1
         residual = np.zeros(self.n)
         jacobian = np.zeros((self.n, self.n))
-        link_of_input = {target: k for k, (target, _) in enumerate(self.links)}
+        link_of_input = self.link_of_input
         for name in self.names:
             rows, model = self.state_slices[name], done[name].model
             residual[rows] = done[name].derivatives
@@ -243,7 +247,7 @@ def solve_equilibrium(starts: Mapping[str, Start], evaluate: Callable[[str, np.n
         states, inputs = system.points(np.zeros(0))
         done = {name: evaluate(name, states[name], inputs[name]) for name in system.names}
         return Equilibrium(states, inputs, {n: d.outputs for n, d in done.items()},
-                           {n: d.derivatives for n, d in done.items()}, 1)
+                           {n: d.derivatives for n, d in done.items()}, 1, {n: d.model for n, d in done.items()})
     memo: dict = {}
 
     def evaluated(z):
@@ -286,7 +290,8 @@ def solve_equilibrium(starts: Mapping[str, Start], evaluate: Callable[[str, np.n
                         "values (a force no spring can carry has no rest), or use trim: start")
     states, inputs = system.points(z)
     return Equilibrium(states, inputs, {n: d.outputs for n, d in done.items()},
-                       {n: d.derivatives for n, d in done.items()}, system.evaluations)
+                       {n: d.derivatives for n, d in done.items()}, system.evaluations,
+                       {n: d.model for n, d in done.items()})
 
 
 def _newton(evaluated, z0: np.ndarray) -> np.ndarray | None:

@@ -185,9 +185,7 @@ class Trim:
         if self.trim == "start" or all(variant.linear for variant in chosen.values()):
             return {name: variant.model for name, variant in chosen.items()}
         found = self.equilibrium(ranks)
-        return {name: variant.model if variant.linear else
-                variant.evaluate(found.states[name], found.inputs[name], self.timeout).model
-                for name, variant in chosen.items()}
+        return {name: variant.model if variant.linear else found.models[name] for name, variant in chosen.items()}
 
     def report(self, ranks: Mapping[str, int]) -> dict:
         """The operating point of the candidate with ``ranks``, for ``deduction.json``."""

@@ -117,9 +117,9 @@ class _Connected:
             self.sizes.append((len(layout.states), layout.input_count))
         self.wiring = wiring
         self.offsets = np.cumsum([0] + [n for n, _ in self.sizes])
-        self.u = [fmu_inputs for fmu_inputs in (np.array(fmu.get_reals([v.value_reference for v in
-                                                                          scalars(i).inputs]), float)
-                                                for fmu, i in zip(instances, interfaces))]
+        # Each input at its value after initialisation; the connected ones are solved.
+        self.u = [fmu.get_reals(evaluation.inputs, evaluation.layout.input_count).astype(float)
+                  for fmu, evaluation in zip(instances, self.evaluations)]
         for member, index, system_input in wiring.feeds:
             self.u[member][index] = inputs[system_input]
         self.newton = None
