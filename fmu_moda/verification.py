@@ -32,6 +32,8 @@ STEP_FRACTION = 1e-3
 SAMPLES_PER_FASTEST = 12
 SLOWEST_TIME_CONSTANTS = 6.0
 MAX_SAMPLES = 4000
+#: At rest, no state derivative exceeds this fraction of the largest the step causes.
+REST_FRACTION = 1e-3
 
 
 def _times(A: np.ndarray) -> np.ndarray:
@@ -71,7 +73,10 @@ def verify(deduction, timeout: float | None = None) -> dict:
     dict
         For ``deduction.json``: the ``limit``, the ``sample_step`` and
         ``duration`` (s), and per input-output pair its ``step`` and
-        ``max_relative_error``; the largest, and whether it is within the limit.
+        ``max_relative_error``; the largest, whether it is within the limit,
+        and ``not_at_rest``: null, or why the FMUs were not simulated (their
+        derivatives at the operating point are not zero: the error is then
+        infinite).
     """
     spec, ranks, model = deduction.spec, deduction.ranks, deduction.model
     point = deduction.operating_point["components"]
@@ -98,17 +103,27 @@ def verify(deduction, timeout: float | None = None) -> dict:
     stacked = [f"{name}.{state}" for name in names for state in parts[name].states]
     jacobian = model.A if list(model.states) == stacked else None
     times = _times(model.A)
-    pairs = []
+    pairs, unrested = [], None
     for j, input_name in enumerate(system_inputs):
         size = STEP_FRACTION * max(1.0, abs(at_rest[j]))
         states, linear = _linear_step(model, j, size, times)
         scales = np.abs(states).max(axis=0, initial=0) if jacobian is not None else None
         if scales is not None:
             scales = np.maximum(scales, 1e-6 * scales.max(initial=0) + 1e-300)
+        # At rest, every derivative is far below what the step sets moving.
+        moving = np.abs(states @ model.A.T + model.B[:, j] * size).max(initial=0)
+        tolerance = np.full(len(stacked), REST_FRACTION * moving + 1e-300) if jacobian is not None else None
         stepped = at_rest.copy()
         stepped[j] += size
-        simulated = simulate(members, Wiring(links, feeds, reads), stepped, times, jacobian, scales,
-                             timeout) - outputs_at_rest
+        run = simulate(members, Wiring(links, feeds, reads), stepped, times, jacobian, scales, tolerance, timeout)
+        if run.outputs is None:
+            worst_state = int(np.argmax(np.abs(run.rest_derivatives)))
+            unrested = (f"the FMUs are not at rest at the operating point: der({stacked[worst_state]}) = "
+                        f"{run.rest_derivatives[worst_state]:.4g}")
+            pairs += [{"input": input_name, "output": name, "step": size, "peak": float("nan"),
+                       "max_relative_error": float("inf")} for name in system_outputs]
+            continue
+        simulated = run.outputs - outputs_at_rest
         for i, output_name in enumerate(system_outputs):
             peak = np.abs(linear[:, i]).max(initial=0)
             difference = np.abs(simulated[:, i] - linear[:, i]).max(initial=0)
@@ -119,7 +134,7 @@ def verify(deduction, timeout: float | None = None) -> dict:
     return {"limit": VERIFY_LIMIT, "method": "Model Exchange, algebraic loops solved, Radau",
             "sample_step": float(times[1] - times[0]) if len(times) > 1 else 0.0,
             "duration": float(times[-1]), "pairs": pairs, "max_relative_error": worst,
-            "passed": bool(worst <= VERIFY_LIMIT)}
+            "passed": bool(worst <= VERIFY_LIMIT), "not_at_rest": unrested}
 
 
 def verify_gate(verification: dict | None) -> list[dict]:

@@ -211,3 +211,21 @@ def test_every_shipped_workflows_page_renders_in_chromium(project, tmp_path, chr
     assert all(decoded and width >= 600 and height >= 300 for decoded, width, height in images), images
     inked, colours = _nonblank(screenshot)
     assert inked > 0.05 and colours > 100, (inked, colours)
+
+
+def test_the_cross_check_is_shown_with_its_verdicts(project, tmp_path):
+    report, _ = _bundle(project, tmp_path, "quarter_car_tire_deflection.yaml")
+    figures = {"progression": None, "epsilon": None, "bode": {}, "pole_zero": {}}
+    passed = {"limit": 0.01, "method": "Model Exchange", "sample_step": 0.008, "duration": 3.8,
+              "max_relative_error": 2.6e-7, "passed": True, "not_at_rest": None,
+              "pairs": [{"input": "road_velocity", "output": "tire_deflection", "step": 1e-3, "peak": 1e-5,
+                         "max_relative_error": 2.6e-7}]}
+    page = _Page(render_page({**report, "verification": passed}, figures, [], None))
+    assert "road_velocity tire_deflection 0.001 2.6e-05 %" in page.words
+    assert page.all("td", **{"class": "number verdict-passed"})
+    failed = {**passed, "passed": False, "max_relative_error": "inf",
+              "not_at_rest": "the FMUs are not at rest at the operating point: der(Tire.v) = -9.81",
+              "pairs": [{**passed["pairs"][0], "max_relative_error": "inf"}]}
+    page = _Page(render_page({**report, "verification": failed}, figures, [], None))
+    assert "Not simulated: the FMUs are not at rest at the operating point: der(Tire.v) = -9.81" in page.words
+    assert page.all("td", **{"class": "number verdict-failed"}) and "∞" in page.words

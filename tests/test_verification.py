@@ -59,7 +59,9 @@ def test_a_model_linearised_where_the_car_does_not_rest_fails_the_run(project, t
     err = capsys.readouterr().err
     assert code == 1 and "gate failed: verify" in err
     report = json.loads((tmp_path / "out" / "deduction.json").read_text())
-    assert report["verification"]["max_relative_error"] > 10 and not report["passed"]
+    assert report["verification"]["max_relative_error"] == "inf" and not report["passed"]
+    # At x = 0 under gravity every mass accelerates downwards: not a rest, said so.
+    assert report["verification"]["not_at_rest"].startswith("the FMUs are not at rest at the operating point: der(")
     assert 'name="verify"' in (tmp_path / "results.xml").read_text()
 
 
@@ -77,5 +79,5 @@ def test_one_fmu_stepped_from_rest_follows_its_analytic_response(example_fmus):
     member = Member(example_fmus["TireR1"], {}, {})
     # How far the states move sets the absolute tolerance: 1e-6 of it.
     simulated = simulate([member], Wiring([], [(0, 0, 0)], [(0, 3)]), np.array([u]), times,
-                         state_scales=np.array([2e-5, 2e-3]))[:, 0]
+                         state_scales=np.array([2e-5, 2e-3])).outputs[:, 0]
     assert np.abs(simulated - expected).max() <= 1e-4 * np.abs(expected).max()

@@ -64,11 +64,29 @@ class Wiring:
     reads: list
 
 
+@dataclass(frozen=True)
+class Simulation:
+    """What :func:`simulate` found.
+
+    Attributes
+    ----------
+    outputs : ndarray or None
+        (len(times), len(wiring.reads)); None if the system was not at rest.
+    rest_derivatives : ndarray
+        The state derivatives at the start, before the step, the states
+        stacked in the members' order.
+    """
+
+    outputs: np.ndarray | None
+    rest_derivatives: np.ndarray
+
+
 def simulate(members: list[Member], wiring: Wiring, inputs: np.ndarray, times: np.ndarray,
              jacobian: np.ndarray | None = None, state_scales: np.ndarray | None = None,
-             timeout: float | None = None) -> np.ndarray:
+             rest_tolerance: np.ndarray | None = None, timeout: float | None = None) -> Simulation:
     """The system outputs of connected FMUs at ``times``, the system inputs
-    held at ``inputs`` from the start time on.
+    held at ``inputs`` from the start time on (before it, at the values the
+    members set).
 
     Parameters
     ----------
@@ -84,13 +102,15 @@ def simulate(members: list[Member], wiring: Wiring, inputs: np.ndarray, times: n
     state_scales : ndarray, optional
         How far each state moves: the integration's absolute tolerance is
         :data:`RTOL` times this (default: times its start value, at least 1).
+    rest_tolerance : ndarray, optional
+        If a state derivative at the start, before the step, exceeds this,
+        the system is not at rest there and is not integrated.
     timeout : float, optional
         Seconds the host may take.
 
     Returns
     -------
-    ndarray
-        (len(times), len(wiring.reads)).
+    Simulation
     """
     parts = []
     for member in members:
@@ -101,14 +121,14 @@ def simulate(members: list[Member], wiring: Wiring, inputs: np.ndarray, times: n
         folder = cache.runnable_folder(member.path, interface, digest, names)
         parts.append((folder.resolve(), interface, values_to_set(interface, member.parameters, member.inputs)))
     return isolation.call("fmu_moda.fmu.simulation:simulate_folders", parts, wiring, np.asarray(inputs, float),
-                          np.asarray(times, float), jacobian, state_scales, source=", ".join(str(m.path.name) for m in members),
+                          np.asarray(times, float), jacobian, state_scales, rest_tolerance, source=", ".join(str(m.path.name) for m in members),
                           timeout=timeout)
 
 
 class _Connected:
     """The members as one system of ODEs (in the host)."""
 
-    def __init__(self, instances, interfaces, wiring: Wiring, inputs: np.ndarray):
+    def __init__(self, instances, interfaces, wiring: Wiring):
         self.evaluations = []
         self.sizes = []
         for fmu, interface in zip(instances, interfaces):
@@ -120,9 +140,12 @@ class _Connected:
         # Each input at its value after initialisation; the connected ones are solved.
         self.u = [fmu.get_reals(evaluation.inputs, evaluation.layout.input_count).astype(float)
                   for fmu, evaluation in zip(instances, self.evaluations)]
-        for member, index, system_input in wiring.feeds:
-            self.u[member][index] = inputs[system_input]
         self.newton = None
+
+    def feed(self, inputs: np.ndarray) -> None:
+        """Set the inputs that system inputs drive."""
+        for member, index, system_input in self.wiring.feeds:
+            self.u[member][index] = inputs[system_input]
 
     def _all(self, x: np.ndarray) -> list[np.ndarray]:
         return [evaluation(np.concatenate([x[self.offsets[k]:self.offsets[k + 1]], self.u[k]]))
@@ -181,7 +204,8 @@ class _Connected:
 
 
 def simulate_folders(parts: list, wiring: Wiring, inputs: np.ndarray, times: np.ndarray,
-                     jacobian: np.ndarray | None, state_scales: np.ndarray | None) -> np.ndarray:
+                     jacobian: np.ndarray | None, state_scales: np.ndarray | None,
+                     rest_tolerance: np.ndarray | None) -> Simulation:
     """:func:`simulate` in the FMU host: instantiate, initialise, integrate."""
     import contextlib
 
@@ -195,10 +219,14 @@ def simulate_folders(parts: list, wiring: Wiring, inputs: np.ndarray, times: np.
             fmu.initialize(interface.default_start_time, start_values)
             instances.append(fmu)
             interfaces.append(interface)
-        system = _Connected(instances, interfaces, wiring, inputs)
+        system = _Connected(instances, interfaces, wiring)
         x0 = np.concatenate([fmu.get_states() for fmu in instances])
+        rest = system.derivatives(x0)
+        if rest_tolerance is not None and np.any(np.abs(rest) > rest_tolerance):
+            return Simulation(None, rest)  # not at rest: a step response would mean nothing
+        system.feed(inputs)
         if x0.size == 0:
-            return np.array([system.outputs(x0) for _ in times])
+            return Simulation(np.array([system.outputs(x0) for _ in times]), rest)
         solution = scipy.integrate.solve_ivp(lambda t, x: system.derivatives(x), (times[0], times[-1]), x0,
                                              method="Radau", t_eval=times, rtol=RTOL,
                                              atol=RTOL * (np.maximum(np.abs(x0), 1.0) if state_scales is None
@@ -206,5 +234,5 @@ def simulate_folders(parts: list, wiring: Wiring, inputs: np.ndarray, times: np.
                                              jac=jacobian)
         if not solution.success:
             raise UserError(f"the simulation of the connected FMUs failed: {solution.message}")
-        return np.array([system.outputs(x) for x in solution.y.T])
+        return Simulation(np.array([system.outputs(x) for x in solution.y.T]), rest)
 
