@@ -33,7 +33,6 @@ from typing import Callable, Mapping
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from .assembly import Interconnection
 from .errors import UserError
@@ -260,8 +259,10 @@ def solve_equilibrium(starts: Mapping[str, Start], evaluate: Callable[[str, np.n
     z0 = system.start()
     z = _newton(evaluated, z0)
     if z is None:  # scipy's hybrid method, from the start, where Newton did not converge
-        z = scipy.optimize.root(lambda z: evaluated(z)[0], z0, jac=lambda z: evaluated(z)[1], method="hybr",
-                                options={"xtol": 1e-13, "maxfev": EVALUATIONS_PER_UNKNOWN * system.n}).x
+        from scipy.optimize import root  # here: its import costs a third of a second; Newton mostly converges
+
+        z = root(lambda z: evaluated(z)[0], z0, jac=lambda z: evaluated(z)[1], method="hybr",
+                 options={"xtol": 1e-13, "maxfev": EVALUATIONS_PER_UNKNOWN * system.n}).x
     residual, jacobian, done = evaluated(z)
     # One Newton step from the solution tells how far it is from the root,
     # in the unknowns' own units, whatever the residuals' scales.
