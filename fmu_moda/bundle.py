@@ -366,9 +366,9 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
                     + epsilon_search_gate(deduction.result.epsilon_search) + verify_gate(verification))
         report = build_report(deduction, errors, files, outcomes, verification)
-        strict = _strict(report)
-        atomic.write_text(folder / REPORT_FILE, json.dumps(strict, indent=2, allow_nan=False, default=_json))
-        write_page(json.loads(json.dumps(strict, default=_json)), folder)
+        text = json.dumps(_strict(report), indent=2, allow_nan=False, default=_json)
+        atomic.write_text(folder / REPORT_FILE, text)
+        write_page(json.loads(text), folder)  # the page shows deduction.json as written
         # Last: it marks the bundle as complete, and as fmu-moda's to replace.
         write_manifest(folder)
     return Bundle(outdir, report, summary(report, outdir))

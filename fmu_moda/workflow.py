@@ -287,7 +287,7 @@ def _plain_list(items: list) -> list:
     return [_plain_list(item) if isinstance(item, list) else item for item in items]
 
 
-def _components(check: Validator, items, line) -> list[_ComponentDraft]:
+def _components(check: Validator, items) -> list[_ComponentDraft]:
     drafts, seen = [], {}
     for i, item in enumerate(items):
         name, name_line = item["name"].strip(), key_line(item, "name")
@@ -372,7 +372,7 @@ def _hold(check: Validator, items, components) -> list:
             for i, item in enumerate(items or [])]
 
 
-def _criteria(check: Validator, mapping, line) -> tuple[Criteria, tuple]:
+def _criteria(check: Validator, mapping) -> tuple[Criteria, tuple]:
     froi, froi_line, unit = mapping["froi"], key_line(mapping, "froi"), "rad/s"
     if isinstance(froi, dict):
         unit = "Hz" if froi.get("unit", unit).lower() == "hz" else "rad/s"
@@ -671,9 +671,9 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
     at = lambda key: key_line(data, key)
     system, description = data["system"].strip(), (data.get("description") or "").strip()
     algorithm = data.get("algorithm", "io-moda")
-    criteria, froi_as_written = _criteria(check, data["criteria"], at("criteria"))
+    criteria, froi_as_written = _criteria(check, data["criteria"])
     options = _options(check, data.get("options"), at("options"), algorithm)
-    drafts = _components(check, data["components"], at("components"))
+    drafts = _components(check, data["components"])
     by_name = {draft.name: draft for draft in drafts}
     connections = _connections(check, data.get("connections"), by_name)
     inputs = _inputs(check, data["inputs"], by_name)

@@ -248,8 +248,8 @@ _JSON_TYPES = {"object": "a mapping", "array": "a list", "string": "a text", "nu
 
 
 def _place(data, path: list) -> tuple[str, int | None, object]:
-    """The key (as messages write it), the line and the parent of the value at ``path``."""
-    key, line, parent, node = "", node_line(data), None, data
+    """The key (as messages write it), the line and the value at ``path``."""
+    key, line, node = "", node_line(data), data
     for depth, step in enumerate(path):
         parent = node
         if isinstance(step, int):
@@ -264,13 +264,13 @@ def _place(data, path: list) -> tuple[str, int | None, object]:
             key = f"{key}.{short(step)}" if key else short(step)
             line = key_line(parent, step) or line
         node = node[step]
-    return key, line, parent
+    return key, line, node
 
 
 def _message(error, data) -> tuple[str, int | None, str]:
     """(key, line, message) of one jsonschema error."""
     path = list(error.absolute_path)
-    key, line, _ = _place(data, path)
+    key, line, at_path = _place(data, path)
     pointer = "/" + "/".join(str(step) for step in list(error.absolute_schema_path)[:-1])
     keyword, node, value = error.validator, error.schema, error.instance
     if isinstance(value, float) and not math.isfinite(value):
@@ -286,8 +286,7 @@ def _message(error, data) -> tuple[str, int | None, str]:
         missing = next(name for name in node["required"] if name not in value)
         return key or "workflow", line, f"the key '{missing}' is missing; add it"
     if "propertyNames" in error.absolute_schema_path:  # a key of the mapping at ``path``, not a value
-        mapping = functools.reduce(lambda node, step: node[step], path, data)
-        return key, key_line(mapping, value) or line, f"the name {short(repr(value))} must be a text"
+        return key, key_line(at_path, value) or line, f"the name {short(repr(value))} must be a text"
     if words is not None:
         return _KEY_OF.get(key, key), line, words.format(value=value, quoted=quote(value), count=len(value)
                                                           if isinstance(value, (list, dict)) else 0,
