@@ -2,8 +2,9 @@
 
 Shared by the engine benchmarks. The engine's own counters time whole
 checks; this measures the solver calls alone (the Schur form, the SB03OD
-Lyapunov solves and the SVD of the balanced realization; the
-eigendecompositions), by wrapping them for the duration of a ``with`` block.
+Lyapunov solves and the SVD of the balanced realization; the balancing and
+eigendecompositions of the spectra), by wrapping them for the duration of a
+``with`` block.
 """
 
 from __future__ import annotations
@@ -41,7 +42,10 @@ class SolverClock:
         self._wrap(controllability, "sb03od", "lyapunov")
         self._wrap(scipy.linalg, "schur", "lyapunov")
         self._wrap(scipy.linalg, "svdvals", "lyapunov")
+        # The spectrum: LAPACK's balancing (gebal) and eigenvectors (geev).
         self._wrap(np.linalg, "eigvals", "eigenvalues")
+        self._wrap(scipy.linalg, "matrix_balance", "eigenvalues")
+        self._wrap(scipy.linalg, "eig", "eigenvalues")
         return self
 
     def __exit__(self, *exc):

@@ -18,10 +18,16 @@ other algebraically. They are solved exactly, all at once, from
 
 and a singular loop (one with no unique solution) is reported with the
 signals in it.
+
+:func:`connect` assembles a system from scratch. An :class:`Assembler`
+assembles IO-MODA's candidates as updates of their baseline: a candidate
+changes one component, and so a few rows of the loop and a few blocks of
+A, B and C.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import weakref
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
@@ -88,6 +94,7 @@ class _Wiring:
     source_of_driven: np.ndarray    # driven position -> used position of its source, or -1
     input_of_driven: np.ndarray     # driven position -> system input, or -1
     system_output_rows: np.ndarray  # used position of each system output
+    link_of_driven: np.ndarray      # driven position -> its connection's index in ``linked``, or -1
     output_names: tuple[str, ...]   # "component.output" of each used position
     input_units: tuple
     output_units: tuple
@@ -164,6 +171,8 @@ def _build_wiring(interconnection: Interconnection, interfaces: Mapping[str, tup
     flat_output_units = [unit for (_, _, _, units) in interfaces.values() for unit in units]
     input_units = tuple(flat_input_units[input_index(interconnection.inputs[name][0], "")]
                         if interconnection.inputs[name] else None for name in system_inputs)
+    link_of_driven = np.full(len(driven), -1)
+    link_of_driven[[driven_of_input[i] for _, i in links]] = np.arange(len(links))
     return _Wiring(
         output_offsets=as_array([output_offset[name] for name in interfaces]),
         input_offsets=as_array([input_offset[name] for name in interfaces]),
@@ -172,7 +181,7 @@ def _build_wiring(interconnection: Interconnection, interfaces: Mapping[str, tup
         linked_source=as_array([used_of_output[j] for j, _ in links]),
         fed=as_array([driven_of_input[i] for _, i in feeds]), fed_by=as_array([k for k, _ in feeds]),
         source_of_driven=source_of_driven, input_of_driven=input_of_driven,
-        system_output_rows=as_array([used_of_output[j] for j in reads]),
+        system_output_rows=as_array([used_of_output[j] for j in reads]), link_of_driven=link_of_driven,
         output_names=tuple(flat_outputs[j] for j in used), input_units=input_units,
         output_units=tuple(flat_output_units[j] for j in reads))
 
@@ -220,8 +229,9 @@ def _singular_loop_error(K: np.ndarray, names: Sequence[str]) -> UserError:
                      "make a component in it compliant or check the masses and signs of its rigid variants")
 
 
-def _solve_loop(K: scipy.sparse.csc_matrix, right: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Solve K Y = right by sparse LU; a singular K is a singular algebraic loop."""
+def _solve_loop(K: scipy.sparse.csc_matrix, right: np.ndarray, names: Sequence[str]):
+    """Solve K Y = right by sparse LU; a singular K is a singular algebraic
+    loop. Returns Y and the factorization."""
     try:
         factor = scipy.sparse.linalg.splu(K)
     except RuntimeError:  # exactly singular
@@ -231,7 +241,32 @@ def _solve_loop(K: scipy.sparse.csc_matrix, right: np.ndarray, names: Sequence[s
     # to working precision (rigid masses that cancel, gains of exactly one).
     if pivots.min() <= K.shape[0] * np.finfo(float).eps * pivots.max():
         raise _singular_loop_error(K.toarray(), names)
-    return factor.solve(right)
+    return factor.solve(right), factor
+
+
+def _wiring(components: Mapping[str, LinearModel], interconnection: Interconnection) -> _Wiring:
+    """The interconnection's index maps for these component interfaces, built once per set of interfaces."""
+    interfaces = {component: (model.inputs, model.outputs, model.input_units, model.output_units)
+                  for component, model in components.items()}
+    key = tuple((component, *signature[:2]) for component, signature in interfaces.items())
+    wiring = interconnection._wirings.get(key)
+    if wiring is None:
+        wiring = interconnection._wirings[key] = _build_wiring(interconnection, interfaces)
+    return wiring
+
+
+@dataclass(frozen=True, eq=False)
+class _Solved:
+    """A system assembled from scratch, with what an update from it needs
+    (:class:`Assembler`)."""
+
+    model: LinearModel
+    wiring: _Wiring
+    components: tuple[LinearModel, ...]
+    state_offsets: np.ndarray   # first state of each component, and the number of states
+    solution: np.ndarray        # Y = (I - D_c M)^-1 [C_c  D_c E]: a row per used output
+    factor: object              # the sparse LU of I - D_c M; None without used outputs
+    linked_input: np.ndarray    # B_c at the inputs driven by connections: states x links
 
 
 def connect(components: Mapping[str, LinearModel], interconnection: Interconnection,
@@ -260,14 +295,17 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
     UserError
         If a reference names no component or signal, an input is driven
         twice, or an algebraic loop is singular.
-    """
-    interfaces = {component: (model.inputs, model.outputs, model.input_units, model.output_units)
-                  for component, model in components.items()}
-    key = tuple((component, *signature[:2]) for component, signature in interfaces.items())
-    wiring = interconnection._wirings.get(key)
-    if wiring is None:
-        wiring = interconnection._wirings[key] = _build_wiring(interconnection, interfaces)
 
+    See Also
+    --------
+    Assembler : the same systems, updated from one another where they
+        differ in a few components.
+    """
+    return _from_scratch(components, interconnection, name).model
+
+
+def _from_scratch(components: Mapping[str, LinearModel], interconnection: Interconnection, name: str) -> _Solved:
+    wiring = _wiring(components, interconnection)
     models = list(components.values())
     m, n_used = len(interconnection.inputs), wiring.used
     state_offsets = np.cumsum([0] + [model.A.shape[0] for model in models])
@@ -298,7 +336,7 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
             right[piece.used_rows, x0:x0 + n] = model.C[piece.read]
             B_c[x0:x0 + n, piece.driven_columns] = model.B[:, piece.driving]
 
-    Y = _solve_loop(K, right, wiring.output_names) if n_used else right
+    Y, factor = _solve_loop(K, right, wiring.output_names) if n_used else (right, None)
     Y_x, Y_u = Y[:, :nx], Y[:, nx:]
     B_linked = B_c[:, wiring.linked]
     A += B_linked @ Y_x[wiring.linked_source]
@@ -307,6 +345,229 @@ def connect(components: Mapping[str, LinearModel], interconnection: Interconnect
     C, D = Y_x[wiring.system_output_rows], Y_u[wiring.system_output_rows]
     states = [f"{component}.{state}" for component, model in components.items() for state in model.states]
     state_units = [unit for model in models for unit in model.state_units]
-    return LinearModel(A, B, C, D, states, list(interconnection.inputs), list(interconnection.outputs),
-                       state_units=state_units, input_units=wiring.input_units,
-                       output_units=wiring.output_units, name=name)
+    model = LinearModel(A, B, C, D, states, list(interconnection.inputs), list(interconnection.outputs),
+                        state_units=state_units, input_units=wiring.input_units,
+                        output_units=wiring.output_units, name=name)
+    return _Solved(model, wiring, tuple(models), state_offsets, Y, factor, B_linked)
+
+
+class Assembler:
+    """Assemble systems that each differ from a nearby one in a few components.
+
+    IO-MODA's candidates each raise one component of their baseline by one
+    rank. Assembled from scratch, every candidate builds the whole system
+    again; here a candidate is an update of its baseline instead. Only the
+    changed component's rows of the loop matrix K = I - D_c M change, by
+    ΔK, so with W = K⁻¹ E (E selecting those rows) and S = I + ΔK W,
+
+        K'⁻¹ E = W S⁻¹,    Y' = Y - W S⁻¹ ΔK Y  (other components' columns),
+
+    and A, B, C and D change by products of rank at most the changed
+    component's number of outputs. A baseline is always assembled from
+    scratch, so no error accumulates over a chain of updates.
+    (python-control and scipy assemble from scratch; no library updates an
+    interconnection in place, hence this code.)
+
+    Parameters
+    ----------
+    interconnection : Interconnection
+        The wiring of every system this assembler connects.
+    baselines : int, optional
+        How many baselines' solutions to keep (each is the size of the
+        system's C and D matrices over its used outputs).
+
+    Examples
+    --------
+    >>> assembler = Assembler(wiring)                        # doctest: +SKIP
+    >>> rigid = assembler.connect({"Tire": tire[0], "Body": body[0]})  # doctest: +SKIP
+    >>> assembler.connect({"Tire": tire[1], "Body": body[0]},
+    ...                   baseline={"Tire": tire[0], "Body": body[0]})  # doctest: +SKIP
+    """
+
+    def __init__(self, interconnection: Interconnection, baselines: int = 4):
+        self.interconnection = interconnection
+        self.capacity = baselines
+        self._baselines: dict[tuple, _Baseline] = {}  # by the ids of their component models, oldest first
+        self.updates = 0        # systems updated from a baseline
+        self.from_scratch = 0   # systems (and baselines) assembled from scratch
+
+    def connect(self, components: Mapping[str, LinearModel], name: str = "",
+                baseline: Mapping[str, LinearModel] | None = None) -> LinearModel:
+        """The system model of ``components``, as :func:`connect` returns it.
+
+        Parameters
+        ----------
+        components : mapping of str to LinearModel
+            Component name -> its model.
+        name : str, optional
+            Name of the system model.
+        baseline : mapping of str to LinearModel, optional
+            The components of a system that differs from this one in a few
+            components (same names, same order); the system is then updated
+            from that one's solution, assembled once from scratch.
+
+        Returns
+        -------
+        LinearModel
+            Equal to ``connect(components, interconnection, name)`` to
+            rounding (the tests hold it to 1e-12 relative).
+        """
+        if baseline is None or list(baseline) != list(components):
+            return self._scratch(components, name).model
+        try:
+            known = self._baseline(baseline)
+        except UserError:  # e.g. the baseline's loop is singular: this system may not be
+            return self._scratch(components, name).model
+        solved, models = known.solved, tuple(components.values())
+        changed = [j for j, (old, new) in enumerate(zip(solved.components, models)) if old is not new]
+        if any(models[j].inputs != solved.components[j].inputs or models[j].outputs != solved.components[j].outputs
+               for j in changed):  # other signals: another wiring
+            return self._scratch(components, name).model
+        if not changed:
+            return dataclasses.replace(solved.model, name=name)
+        if len(changed) > max(3, len(models) // 3):  # an update would cost as much as a new assembly
+            return self._scratch(components, name).model
+        model = _update(known, components, changed, self.interconnection, name)
+        if model is None:  # the new loop is (nearly) singular: let the assembly from scratch say so
+            return self._scratch(components, name).model
+        self.updates += 1
+        return model
+
+    def _scratch(self, components: Mapping[str, LinearModel], name: str) -> _Solved:
+        self.from_scratch += 1
+        return _from_scratch(components, self.interconnection, name)
+
+    def _baseline(self, components: Mapping[str, LinearModel]) -> _Baseline:
+        key = tuple(map(id, components.values()))  # ids are safe: a kept baseline holds its models
+        known = self._baselines.pop(key, None)
+        if known is None:
+            solved = self._scratch(components, "baseline")
+            inverse = (solved.factor.solve(np.eye(solved.wiring.used)) if solved.factor is not None
+                       else np.zeros((0, 0)))
+            coupling = scipy.sparse.csr_matrix(solved.linked_input) @ inverse[solved.wiring.linked_source]
+            known = _Baseline(solved, inverse, coupling)
+            if len(self._baselines) >= self.capacity:
+                del self._baselines[next(iter(self._baselines))]
+        self._baselines[key] = known  # the most recently used last
+        return known
+
+
+@dataclass(frozen=True, eq=False)
+class _Baseline:
+    """A baseline's assembly with the inverse of its loop matrix, computed
+    once for the many candidates updated from it."""
+
+    solved: _Solved
+    inverse: np.ndarray   # K^-1 = (I - D_c M)^-1
+    coupling: np.ndarray  # B_linked K^-1[links]: how a change of each used output reaches the states
+
+
+def _runs(offsets: np.ndarray, changed: Sequence[int]) -> list[slice]:
+    """The state ranges between the changed components' blocks."""
+    bounds = [0] + [int(b) for j in changed for b in (offsets[j], offsets[j + 1])] + [int(offsets[-1])]
+    return [slice(bounds[k], bounds[k + 1]) for k in range(0, len(bounds), 2)]
+
+
+def _update(baseline: _Baseline, components: Mapping[str, LinearModel], changed: Sequence[int],
+            interconnection: Interconnection, name: str) -> LinearModel | None:
+    """The system of ``components``: the baseline with the components at
+    positions ``changed`` replaced; None if the new loop is near singular."""
+    solved = baseline.solved
+    wiring, base = solved.wiring, solved.model
+    models = list(components.values())
+    old = [_pieces(solved.components[j], wiring, j) for j in changed]
+    new = [_pieces(models[j], wiring, j) for j in changed]
+    nx_old, m, n_used = base.A.shape[0], len(interconnection.inputs), wiring.used
+
+    # The loop's rows that change: the used outputs of the changed components.
+    rows = np.concatenate([pieces.used_rows for pieces in new]).astype(int)
+    p = len(rows)
+    local = np.full(n_used, -1)
+    local[rows] = np.arange(p)
+    delta_K, delta_R = np.zeros((p, n_used)), np.zeros((p, m))  # ΔK and Δ(D_c E) on those rows
+    for pieces_list, sign in ((new, 1.0), (old, -1.0)):
+        for pieces in pieces_list:
+            r, c, v = pieces.feedthrough
+            source, fed_by = wiring.source_of_driven[c], wiring.input_of_driven[c]
+            loop, fed = source >= 0, fed_by >= 0
+            np.add.at(delta_K, (local[r[loop]], source[loop]), -sign * v[loop])
+            np.add.at(delta_R, (local[r[fed]], fed_by[fed]), sign * v[fed])
+
+    # W = K^-1 E (E selects the changed rows) and G = B_linked W[links];
+    # with S = I + ΔK W, K'^-1 E = W S^-1 (push-through identity), so both
+    # are multiplied by S^-1 from the right, in one LU solve of S^T.
+    W, G = baseline.inverse[:, rows], baseline.coupling[:, rows]
+    if p:
+        S = np.eye(p) + delta_K @ W
+        lu, pivots, info = scipy.linalg.lapack.dgetrf(S)
+        if info != 0 or scipy.linalg.lapack.dgecon(lu, np.abs(S).sum(axis=0).max())[0] < 1e-8:
+            return None
+        solved_rows, info = scipy.linalg.lapack.dgetrs(lu, pivots, np.hstack([W.T, G.T]), trans=1)
+        W, G = solved_rows[:, :n_used].T, solved_rows[:, n_used:].T
+    sources = np.flatnonzero(delta_K.any(axis=0))  # ΔK is zero but where the changed components' inputs come from
+    T = delta_K[:, sources] @ solved.solution[sources]  # ΔK Y: Y' = Y - W' T outside the changed components' states
+    T_x, U = T[:, :nx_old], delta_R - T[:, nx_old:]  # and Y'_u = Y_u + W' U
+
+    # The new state layout: the changed components' blocks resized.
+    sizes = np.diff(solved.state_offsets)
+    sizes[changed] = [models[j].A.shape[0] for j in changed]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    nx = int(offsets[-1])
+    old_runs, new_runs = _runs(solved.state_offsets, changed), _runs(offsets, changed)
+    blocks = [slice(int(offsets[j]), int(offsets[j + 1])) for j in changed]
+    # Y' in a changed component's new state columns is W' times its C at its rows.
+    C_blocks = []
+    for j, pieces in zip(changed, new):
+        C_block = np.zeros((p, models[j].A.shape[0]))
+        C_block[local[pieces.used_rows]] = models[j].C[pieces.read]
+        C_blocks.append(C_block)
+
+    def moved(old_matrix: np.ndarray, shape: tuple, rows: bool, columns: bool = True) -> np.ndarray:
+        """``old_matrix`` with its state rows and/or columns in the new
+        layout; zero in the changed components' blocks."""
+        whole = [(slice(None), slice(None))]
+        result = np.zeros(shape)
+        for old_rows, new_rows in (zip(old_runs, new_runs) if rows else whole):
+            for old_columns, new_columns in (zip(old_runs, new_runs) if columns else whole):
+                result[new_rows, new_columns] = old_matrix[old_rows, old_columns]
+        return result
+
+    def with_blocks(matrix: np.ndarray, factor: np.ndarray) -> np.ndarray:
+        """``matrix`` plus ``factor`` W'-like times the changed components' C, in their columns."""
+        for block, C_block in zip(blocks, C_blocks):
+            matrix[:, block] += factor @ C_block
+        return matrix
+
+    def solution_x(at: np.ndarray) -> np.ndarray:
+        """Y'_x at the used rows ``at``, in the new layout."""
+        return with_blocks(moved(solved.solution[at, :nx_old] - W[at] @ T_x, (len(at), nx), False), W[at])
+
+    linked, outputs = wiring.linked_source, wiring.system_output_rows
+    A = moved(base.A, (nx, nx), True)
+    A -= moved(G, (nx, p), True, columns=False) @ moved(T_x, (p, nx), False)
+    with_blocks(A, moved(G, (nx, p), True, columns=False))
+    B = moved(base.B + G @ U, (nx, m), True, columns=False)
+    # The changed components' own rows: their A, and B_c over the new solution.
+    for j, pieces, block in zip(changed, new, blocks):
+        model = models[j]
+        A[block, block] += model.A
+        links = wiring.link_of_driven[pieces.driven_columns]
+        via_link = links >= 0
+        B_j = model.B[:, pieces.driving[via_link]]
+        drivers = linked[links[via_link]]  # the used outputs that drive this component
+        A[block] += B_j @ solution_x(drivers)
+        B[block] += B_j @ (solved.solution[drivers, nx_old:] + W[drivers] @ U)
+        fed_by = wiring.input_of_driven[pieces.driven_columns]
+        fed = fed_by >= 0
+        np.add.at(B[block].T, fed_by[fed], model.B[:, pieces.driving[fed]].T)  # a view: adds into B
+    C = solution_x(outputs)
+    D = base.D + W[outputs] @ U
+
+    states, state_units = list(base.states), list(base.state_units)
+    names = list(components)
+    for j in reversed(changed):  # from the last, so that earlier offsets still hold
+        old_block = slice(int(solved.state_offsets[j]), int(solved.state_offsets[j + 1]))
+        states[old_block] = [f"{names[j]}.{state}" for state in models[j].states]
+        state_units[old_block] = list(models[j].state_units)
+    return LinearModel(A, B, C, D, states, base.inputs, base.outputs, state_units=state_units,
+                       input_units=base.input_units, output_units=base.output_units, name=name)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
 
-from .assembly import connect
+from .assembly import Assembler
 from .engine import DeductionResult, deduce, search_epsilon
 from .frequency_response import largest_error
 from .fmu import LinearizationStats, archive, identify, isolation, linearize
@@ -190,20 +190,33 @@ def linearize_components(spec: WorkflowSpec, progress: Callable[[str], None] | N
 
 
 def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple], trim: Trim | None = None):
-    """``assemble(ranks) -> LinearModel`` for the engine, memoised by ranks;
-    with ``trim``, each candidate's components at its operating point."""
-    interconnection = spec.interconnection()
-    assembled: dict[tuple, LinearModel] = {}
+    """``assemble(ranks, baseline=None) -> LinearModel`` for the engine,
+    memoised by ranks; with ``trim``, each candidate's components at its
+    operating point. A candidate is an update of its baseline's assembly
+    (:class:`~fmu_moda.assembly.Assembler`)."""
+    assembler = Assembler(spec.interconnection())
+    assembled: dict[tuple, tuple[LinearModel, dict]] = {}  # ranks -> the system and its components
 
-    def assemble(ranks: Mapping[str, int]) -> LinearModel:
+    def parts(ranks: Mapping[str, int]) -> dict:
+        return (trim.models(ranks) if trim is not None else
+                {c.name: component_models[c.name][ranks[c.name]] for c in spec.components})
+
+    def assemble(ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None) -> LinearModel:
         key = tuple(ranks[c.name] for c in spec.components)
         if key not in assembled:
-            parts = (trim.models(ranks) if trim is not None else
-                     {c.name: component_models[c.name][ranks[c.name]] for c in spec.components})
-            assembled[key] = connect(parts, interconnection,
-                                     name=f"{spec.system} ranks {' '.join(map(str, key))}")
-        return assembled[key]
+            near = None
+            if baseline is not None:
+                known = assembled.get(tuple(baseline[c.name] for c in spec.components))
+                # A baseline not yet assembled whose variants need trimming
+                # would cost an equilibrium of its own: assemble from scratch.
+                near = (known[1] if known is not None else
+                        parts(baseline) if trim is None or not trim.needs_equilibrium(baseline) else None)
+            components = parts(ranks)
+            assembled[key] = (assembler.connect(components, name=f"{spec.system} ranks {' '.join(map(str, key))}",
+                                                baseline=near), components)
+        return assembled[key][0]
 
+    assemble.assembler = assembler  # its counters, for the benchmarks
     return assemble
 
 

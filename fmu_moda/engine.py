@@ -24,6 +24,7 @@ reading; the defaults are the readings that reproduce the paper's example.
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Mapping, Sequence
@@ -585,15 +586,21 @@ class _Candidates:
         self.spectra: dict[tuple, object] = {}
         self.checks: dict[tuple, COCheck] = {}
         self.cse_changes: dict[tuple, tuple[float, np.ndarray]] = {}
+        self.incremental = _takes_baseline(assemble)
 
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
 
-    def model(self, ranks: Mapping[str, int]) -> LinearModel:
+    def model(self, ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None) -> LinearModel:
+        """The model of a candidate; ``baseline``, the ranks it grew from,
+        goes to an assembler that can update that system's assembly."""
         key = tuple(ranks.values())
         if key not in self.models:
             start = time.perf_counter()
-            model = self.assemble(dict(ranks))
+            if self.incremental and baseline is not None:
+                model = self.assemble(dict(ranks), baseline=dict(baseline))
+            else:
+                model = self.assemble(dict(ranks))
             self.counters.seconds_assembling += time.perf_counter() - start
             self.counters.candidates_assembled += 1
             if not isinstance(model, LinearModel):
@@ -601,10 +608,10 @@ class _Candidates:
             self.models[key] = model
         return self.models[key]
 
-    def spectrum(self, ranks: Mapping[str, int]):
+    def spectrum(self, ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None):
         key = tuple(ranks.values())
         if key not in self.spectra:
-            A = self.model(ranks).A
+            A = self.model(ranks, baseline).A
             start = time.perf_counter()
             values = spectrum(A)
             self.counters.seconds_eigenvalues += time.perf_counter() - start
@@ -618,7 +625,7 @@ class _Candidates:
         """Run the c/o check (Eq. 3-9) on a candidate and record it."""
         key = tuple(candidate.ranks.values())
         if key not in self.checks:
-            model, options = self.model(candidate.ranks), self.options
+            model, options = self.model(candidate.ranks, _baseline_of(candidate)), self.options
             values = self.spectrum(candidate.ranks)
             start = time.perf_counter()
             outcome = check_controllability_observability(
@@ -647,7 +654,7 @@ class _Candidates:
 
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
-        values = self.spectrum(candidate.ranks).eigenvalues
+        values = self.spectrum(candidate.ranks, _baseline_of(candidate)).eigenvalues
         candidate.eigenvalues = values
         candidate.rho = float(np.abs(values).max()) if values.size else 0.0
         return candidate.rho
@@ -658,6 +665,21 @@ class _Candidates:
         errors = ratio_errors(self.model(ranks), sigma=options.sigma, normalise=options.normalise,
                               unstable=options.unstable, unstable_margin=options.unstable_margin, froi=self.froi)
         return float(errors[int(np.argmax(check.ratios))])
+
+
+def _takes_baseline(assemble) -> bool:
+    """Whether ``assemble`` takes the keyword ``baseline``."""
+    try:
+        return "baseline" in inspect.signature(assemble).parameters
+    except (TypeError, ValueError):  # a callable without a signature
+        return False
+
+
+def _baseline_of(candidate: CandidateTrace) -> dict:
+    """The ranks a candidate grew from: its component one rank lower."""
+    ranks = dict(candidate.ranks)
+    ranks[candidate.component] -= 1
+    return ranks
 
 
 def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) -> list[CandidateTrace]:
@@ -712,6 +734,7 @@ class _Run:
     stage1_ranks: dict
     trace: list
     cses: np.ndarray
+    deciding: set = field(default_factory=set)  # ranks (as tuples) of each iteration's selection
 
 
 def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria) -> _Run:
@@ -721,6 +744,7 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
     trace: list[IterationTrace] = []
     baseline = {component.name: 0 for component in components}
     baseline_eigenvalues = np.zeros(0, dtype=complex)
+    deciding = set()  # the candidates whose verdict decided an iteration
 
     # Stage 1: find the critical system eigenvalues (Section 3.2.1, steps 1-9).
     start = time.perf_counter()
@@ -733,6 +757,8 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
             iteration.outcome = "every component is at its maximum rank: stage 1 ends"
             break
         selected = _stage1_select(iteration.candidates, engine, epsilon)
+        if selected is not None:
+            deciding.add(tuple(selected.ranks.values()))
         if selected is None:  # Eq. 12
             iteration.outcome = "no candidate passes the c/o check: stage 1 ends"
             break
@@ -772,6 +798,7 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
             engine.spectral_radius(candidate)
             candidate.delta_cse, matched[candidate.component] = engine.cse_change(cses, candidate, floor)
         best = max(candidates, key=lambda c: c.delta_cse)  # first of equal changes
+        deciding.add(tuple(best.ranks.values()))
         if best.delta_cse < criteria.alpha:  # Eq. 15
             iteration.outcome = (f"converged: largest change of the CSEs {best.delta_cse:.4g} < alpha "
                                  f"{criteria.alpha:g}")
@@ -783,24 +810,32 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
         iteration.outcome = (f"selected {best.component}: it changes the CSEs by {best.delta_cse:.4g} >= alpha "
                              f"{criteria.alpha:g}")
     counters.seconds_stage2 += time.perf_counter() - start
-    return _Run(dict(baseline), stage1_ranks, trace, cses)
+    return _Run(dict(baseline), stage1_ranks, trace, cses, deciding)
 
 
-def _epsilon_path(run: _Run, engine: _Candidates) -> tuple[Bound | None, Bound | None]:
+def _epsilon_path(run: _Run, engine: _Candidates, failing: frozenset = frozenset()) -> tuple[Bound | None, Bound | None]:
     """The interval of ε over which every c/o verdict of a run, and so its
     path, stays the same: a candidate passes for ε ≤ its breakpoint
-    1/ratio (Eq. 9) and fails above it."""
+    1/ratio (Eq. 9) and fails above it. Candidates in ``failing`` (ranks
+    as tuples) count as failed."""
     low = high = None  # the deciding candidates
     for iteration in run.trace:
         for candidate in iteration.candidates:
             if candidate.breakpoint is None:
                 continue
-            if candidate.passed and (high is None or candidate.breakpoint < high.breakpoint):
+            passed = candidate.passed and tuple(candidate.ranks.values()) not in failing
+            if passed and (high is None or candidate.breakpoint < high.breakpoint):
                 high = candidate
-            elif not candidate.passed and (low is None or candidate.breakpoint > low.breakpoint):
+            elif not passed and (low is None or candidate.breakpoint > low.breakpoint):
                 low = candidate
     return tuple(None if c is None else Bound(c.breakpoint, engine.label(c.ranks), float(np.max(c.ratios)),
                                               ranks=dict(c.ranks)) for c in (low, high))
+
+
+def _failing_at(run: _Run, epsilon: float) -> set:
+    """The candidates of ``run`` that pass there but fail the c/o check at ``epsilon`` (Eq. 9)."""
+    return {tuple(candidate.ranks.values()) for iteration in run.trace for candidate in iteration.candidates
+            if candidate.passed and candidate.breakpoint is not None and candidate.breakpoint < epsilon}
 
 
 #: A run just past a breakpoint steps this far, relatively, beyond it.
@@ -809,17 +844,32 @@ _STEP = 1e-9
 
 def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _Run) -> Window:
     """The interval of ε with the ranks of ``run``: its path interval,
-    widened by running again just past each end while the ranks stay."""
+    widened by running again just past each end while the ranks stay.
+
+    Upwards, a candidate that passed but decided no iteration (not the
+    smallest ρ of stage 1's passing candidates, nor stage 2's largest
+    ΔCSE) changes nothing when it fails: every iteration selects what it
+    selected, from the same candidates. Such steps need no run; the path
+    interval just extends to the next breakpoint.
+    """
     low, high = _epsilon_path(run, engine)
 
     def widen(edge: Bound | None, end: int, factor: float) -> Bound | None:
         # end 1: upwards, to at most ε = 1; end 0: downwards.
+        current, failing = run, frozenset()
         while edge is not None and (end == 0 or edge.value < 1.0):
-            beyond = _run(components, engine, replace(criteria, epsilon=min(edge.value * factor, 1.0)))
+            epsilon = min(edge.value * factor, 1.0)
+            if end == 1:
+                newly = _failing_at(current, epsilon) - failing
+                if not newly & current.deciding:
+                    failing = failing | newly
+                    edge = _epsilon_path(current, engine, failing)[end]
+                    continue
+            current, failing = _run(components, engine, replace(criteria, epsilon=epsilon)), frozenset()
             engine.counters.window_runs += 1
-            if beyond.ranks != run.ranks:
+            if current.ranks != run.ranks:
                 break
-            edge = _epsilon_path(beyond, engine)[end]
+            edge = _epsilon_path(current, engine)[end]
         return edge
 
     window = Window("epsilon", criteria.epsilon, widen(low, 0, 1 - _STEP), widen(high, 1, 1 + _STEP))
@@ -896,7 +946,10 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
     assemble : callable
         ``assemble(ranks) -> LinearModel``: the candidate system whose
         component ``name`` uses its variant of rank ``ranks[name]``. Called
-        once per distinct candidate; it may be expensive.
+        once per distinct candidate; it may be expensive. If it takes a
+        keyword ``baseline``, each candidate's call passes the ranks it grew
+        from, so that the assembly can be an update of that system's
+        (:class:`fmu_moda.assembly.Assembler`).
     criteria : Criteria
         FROI, α and ε (a number; for ``"auto"`` see :func:`search_epsilon`).
     options : Options, optional

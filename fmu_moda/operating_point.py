@@ -179,10 +179,15 @@ class Trim:
                                 f"{problem}") from None
         return self._equilibria[key]
 
+    def needs_equilibrium(self, ranks: Mapping[str, int]) -> bool:
+        """Whether the candidate with ``ranks`` has nonlinear variants to trim."""
+        return self.trim != "start" and not all(self.variants[c.name, ranks[c.name]].linear
+                                                for c in self.spec.components)
+
     def models(self, ranks: Mapping[str, int]) -> dict[str, LinearModel]:
         """Each component's model of the candidate with ``ranks``, at its operating point."""
         chosen = {c.name: self.variants[c.name, ranks[c.name]] for c in self.spec.components}
-        if self.trim == "start" or all(variant.linear for variant in chosen.values()):
+        if not self.needs_equilibrium(ranks):
             return {name: variant.model for name, variant in chosen.items()}
         found = self.equilibrium(ranks)
         return {name: variant.model if variant.linear else found.models[name] for name, variant in chosen.items()}

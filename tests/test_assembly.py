@@ -7,7 +7,8 @@ import control
 import numpy as np
 import pytest
 
-from fmu_moda.assembly import Interconnection, connect
+from fmu_moda.assembly import Assembler, Interconnection, connect
+from fmu_moda.engine import ComponentVariants, Criteria, deduce
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import (FIG1_COMPONENTS, QUARTER_CAR, QUARTER_CAR_VARIANTS, chain_interconnection,
@@ -174,3 +175,137 @@ def test_wiring_reused_across_variants_gives_the_same_systems():
     for r in (ranks(1, 0, 0, 0, 0), ranks(1, 1, 0, 1, 0), ranks(1, 0, 0, 0, 0), ranks(0, 2, 1, 0, 1)):
         reused, fresh = quarter_car(r, shared), quarter_car(r, quarter_car_interconnection())
         assert_same(reused, fresh.A, fresh.B, fresh.C, fresh.D)
+
+
+# --------------------------------------------------------------------------- updates from a baseline
+
+def assert_update_equals_from_scratch(model: LinearModel, parts: dict, wiring: Interconnection):
+    """An update agrees with the assembly from scratch to 1e-12 relative.
+
+    Relative to the larger of the system's matrix and its components' own:
+    where the system's matrix is exactly zero (a D that cancels), both
+    assemblies leave rounding noise of the size of the components' entries
+    times eps, different noise, and no relative error of it means anything.
+    """
+    fresh = connect(parts, wiring, model.name)
+    assert (model.states, model.inputs, model.outputs) == (fresh.states, fresh.inputs, fresh.outputs)
+    assert (model.state_units, model.input_units, model.output_units) == (
+        fresh.state_units, fresh.input_units, fresh.output_units)
+    for label in "ABCD":
+        ours, theirs = getattr(model, label), getattr(fresh, label)
+        scale = max(np.linalg.norm(theirs), *(np.linalg.norm(getattr(part, label)) for part in parts.values()))
+        assert np.linalg.norm(ours - theirs) <= 1e-12 * scale, (label, np.linalg.norm(ours - theirs), scale)
+
+
+def random_variant(rng, inputs, outputs, states: int, name: str, feedthrough: float) -> LinearModel:
+    """A stable component with ``states`` states and a random feedthrough."""
+    A = rng.normal(size=(states, states)) - 3.0 * states * np.eye(states)
+    D = feedthrough * rng.normal(size=(len(outputs), len(inputs))) * (rng.random((len(outputs), len(inputs))) < 0.6)
+    return LinearModel(A, rng.normal(size=(states, len(inputs))), rng.normal(size=(len(outputs), states)), D,
+                       [f"x{k}" for k in range(states)], inputs, outputs, name=name)
+
+
+def random_system(rng, components: int = 7, variants: int = 3):
+    """Components of 2 inputs and 2 outputs with variants of 0-4 states,
+    each input driven by a random output, a system input, or nothing (so
+    the loops through the feedthroughs are random too)."""
+    names = [f"K{k}" for k in range(components)]
+    library = {name: [random_variant(rng, ("u1", "u2"), ("y1", "y2"), int(rng.integers(0, 5)), name,
+                                     feedthrough=0.4) for _ in range(variants)] for name in names}
+    connections, inputs = [], {"r1": [], "r2": []}
+    for name in names:
+        for port in ("u1", "u2"):
+            draw = rng.random()
+            if draw < 0.7:
+                connections.append((f"{rng.choice(names)}.y{rng.integers(1, 3)}", f"{name}.{port}"))
+            elif draw < 0.9:
+                inputs[f"r{rng.integers(1, 3)}"].append(f"{name}.{port}")
+    outputs = {f"out{k}": f"{rng.choice(names)}.y{rng.integers(1, 3)}" for k in range(3)}
+    return library, Interconnection(connections, inputs, outputs)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_an_update_equals_the_assembly_from_scratch_on_random_systems(seed):
+    rng = np.random.default_rng(seed)
+    library, wiring = random_system(rng)
+    assembler = Assembler(wiring, baselines=2)
+    for _ in range(25):
+        baseline = {name: variants[rng.integers(len(variants))] for name, variants in library.items()}
+        parts = dict(baseline)
+        for name in rng.choice(list(library), size=int(rng.integers(1, 4)), replace=False):
+            parts[name] = library[name][rng.integers(len(library[name]))]
+        try:
+            fresh = connect(parts, wiring)
+            connect(baseline, wiring)
+        except UserError:  # a random loop may be singular; the fallback is tested below
+            continue
+        model = assembler.connect(parts, "updated", baseline=baseline)
+        assert_update_equals_from_scratch(model, parts, wiring)
+        assert fresh.A.shape == model.A.shape
+    assert assembler.updates >= 10  # the random loops are mostly regular, and each update is tested
+
+
+def test_a_baseline_is_assembled_once_for_its_candidates():
+    wiring = quarter_car_interconnection()
+    assembler = Assembler(wiring)
+    baseline = {name: variant(0) for name, variant in QUARTER_CAR_VARIANTS.items()}
+    for name in baseline:
+        parts = dict(baseline, **{name: QUARTER_CAR_VARIANTS[name](1)})
+        assert_update_equals_from_scratch(assembler.connect(parts, "candidate", baseline=baseline), parts, wiring)
+    assert (assembler.updates, assembler.from_scratch) == (5, 1)
+
+
+def test_an_update_into_a_singular_loop_says_what_connect_says():
+    # Q's gain of 1 closes P.y = Q.y = P.y: singular; the baseline's 0.5 is not.
+    wiring = Interconnection([("P.y", "Q.u"), ("Q.y", "P.u")], {}, {"out": "Q.y"})
+    baseline = {"P": gain("P"), "Q": gain("Q", 0.5)}
+    assembler = Assembler(wiring)
+    with pytest.raises(UserError, match=r"algebraic loop through P\.y, Q\.y"):
+        assembler.connect({"P": gain("P"), "Q": gain("Q")}, baseline=baseline)
+    assert assembler.updates == 0
+
+
+def test_a_variant_with_other_signals_is_assembled_from_scratch():
+    wiring = quarter_car_interconnection()
+    assembler = Assembler(wiring)
+    baseline = {name: variant(0) for name, variant in QUARTER_CAR_VARIANTS.items()}
+    baseline["Tire"] = rigid(p["m_us"], "Tire", deflection=False)  # no deflection output: another wiring
+    parts = {name: variant(0) for name, variant in QUARTER_CAR_VARIANTS.items()}
+    parts["Tire"] = tire_rank_1 = QUARTER_CAR_VARIANTS["Tire"](1)
+    with pytest.raises(UserError, match="no output 'deflection'"):
+        assembler.connect(baseline, "baseline")
+    model = assembler.connect(parts, "candidate", baseline=baseline)
+    assert assembler.updates == 0 and tire_rank_1.states[0] in model.states[0]
+    assert_update_equals_from_scratch(model, parts, wiring)
+
+
+def recording(assemble_parts, wiring: Interconnection, assembler: Assembler):
+    """An engine assembler that updates each candidate from its baseline and
+    records every candidate's parts and model."""
+    assembled = {}
+
+    def assemble(ranks, baseline=None):
+        key = tuple(ranks.values())
+        assembled[key] = (assemble_parts(ranks), assembler.connect(
+            assemble_parts(ranks), f"ranks {key}", baseline=None if baseline is None else assemble_parts(baseline)))
+        return assembled[key][1]
+
+    return assemble, assembled
+
+
+def test_every_candidate_of_a_random_chain_equals_its_assembly_from_scratch():
+    # 30 oscillators with natural frequencies over three decades, as the
+    # chain benchmark: rigid and compliant variants alternate along it.
+    rng = np.random.default_rng(3)
+    names = [f"C{k:02d}" for k in range(30)]
+    mass, omega, zeta = rng.uniform(1, 10, 30), np.exp(rng.uniform(np.log(3), np.log(3000), 30)), rng.uniform(0.05, 0.3, 30)
+    variants = {name: (rigid(m, name), compliant(w * w * m, 2 * z * w * m, m, name))
+                for name, m, w, z in zip(names, mass, omega, zeta)}
+    wiring = chain_interconnection(variants, "v_in", {"a": f"{names[-1]}.a"})
+    assembler = Assembler(wiring)
+    assemble, assembled = recording(lambda ranks: {n: variants[n][ranks[n]] for n in names}, wiring, assembler)
+    deduce([ComponentVariants(name, 1) for name in names], assemble, Criteria(froi=30.0, alpha=0.1, epsilon=0.12))
+    for parts, model in assembled.values():
+        assert_update_equals_from_scratch(model, parts, wiring)
+    # Every candidate but the first of each run is an update of its baseline.
+    assert len(assembled) > 100 and assembler.updates >= 0.9 * len(assembled)

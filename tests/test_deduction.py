@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import fmu_moda.deduction as deduction_module
+from fmu_moda.assembly import connect
 from fmu_moda.controllability import NotHurwitz
 from fmu_moda.deduction import deduce_workflow
 from fmu_moda.errors import UserError
@@ -140,6 +141,42 @@ def test_deduced_fmu_models_match_the_analytic_assembly(deduced, name):
 
 
 # --------------------------------------------------------------------------- the pipeline
+
+@pytest.mark.parametrize("name", PAPER)
+def test_every_candidate_equals_its_assembly_from_scratch(project, monkeypatch, name):
+    # Candidates are updates of their baselines' assemblies (assembly.Assembler);
+    # each must be what connect() assembles from scratch, to 1e-12 relative
+    # to the larger of the matrix and its components' (test_assembly.py says why).
+    recorded, assemblers = [], []
+    original = deduction_module.candidate_assembler
+
+    def recording(spec, component_models, trim=None):
+        assemble = original(spec, component_models, trim)
+        assemblers.append((assemble.assembler, spec, trim))
+
+        def recorded_assemble(ranks, baseline=None):
+            model = assemble(ranks, baseline=baseline)
+            recorded.append((dict(ranks), model))
+            return model
+        return recorded_assemble
+
+    monkeypatch.setattr(deduction_module, "candidate_assembler", recording)
+    deduction = deduce_workflow(project / "workflows" / name, progress=lambda line: None)
+    (assembler, spec, trim), = assemblers
+    interconnection = spec.interconnection()
+    for ranks, model in recorded:
+        parts = trim.models(ranks)
+        fresh = connect(parts, interconnection, model.name)
+        assert model.states == fresh.states
+        for label in "ABCD":
+            scale = max(np.linalg.norm(getattr(fresh, label)),
+                        *(np.linalg.norm(getattr(part, label)) for part in parts.values()))
+            assert np.linalg.norm(getattr(model, label) - getattr(fresh, label)) <= 1e-12 * scale, (ranks, label)
+    assert ranks_of(deduction) == PAPER[name]
+    # Each iteration's baseline is assembled from scratch once; with five
+    # components that is one system in every few.
+    assert len(recorded) >= 10 and assembler.updates >= len(recorded) // 2
+
 
 def test_each_distinct_fmu_and_parameters_is_linearised_once(project, monkeypatch):
     calls = []

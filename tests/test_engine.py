@@ -12,9 +12,9 @@ from fmu_moda.engine import (ComponentVariants, Criteria, Options, assignment, c
                              deduce)
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
-from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS,
+from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS, chain_interconnection,
                                 compliant, fig1_connected, fig1_interconnection, quarter_car,
-                                quarter_car_interconnection)
+                                quarter_car_interconnection, rigid)
 
 COMPONENTS = [ComponentVariants(name, max_rank) for name, max_rank in QUARTER_CAR_COMPONENTS]
 PAPER = Criteria(froi=100.0, alpha=0.1, epsilon=0.12)
@@ -48,6 +48,72 @@ def test_io_moda_reproduces_the_paper(case, order):
     assert ranks_of(result) == expected
     assert result.model.shape == (2 * sum(expected), 1, len(outputs))
     assert result.system_rank == sum(expected)
+
+
+@pytest.mark.parametrize("order", ["forward", "reverse"])
+def test_an_assembler_that_takes_a_baseline_gets_each_candidates_baseline(order):
+    wiring = quarter_car_interconnection(TIRE)
+    calls = []
+
+    def assemble(ranks, baseline=None):
+        calls.append((dict(ranks), baseline))
+        return quarter_car(ranks, wiring)
+
+    result = run(TIRE, order=order)
+    incremental = deduce(COMPONENTS, assemble, PAPER, Options(order=order))
+    assert incremental.to_dict()["trace"] == result.to_dict()["trace"]
+    grown = {tuple(c.ranks.values()): c.component for i in incremental.trace for c in i.candidates}
+    assert len(grown) >= 10
+    for ranks, baseline in calls:
+        if baseline is None:  # only the deduced model itself, asked for outside an iteration
+            assert ranks == incremental.ranks
+            continue
+        # The baseline is the candidate with the component it raises one
+        # rank lower (the window runs' candidates are not in the trace).
+        differing = [name for name in ranks if ranks[name] != baseline[name]]
+        assert len(differing) == 1 and ranks[differing[0]] == baseline[differing[0]] + 1
+        assert grown.get(tuple(ranks.values()), differing[0]) == differing[0]
+    assert sum(baseline is not None for _, baseline in calls) >= len(calls) - 1
+
+
+def random_chain(size: int, seed: int):
+    """Oscillators with natural frequencies over three decades, rigid and
+    compliant, stacked as in the chain benchmark."""
+    rng = np.random.default_rng(seed)
+    names = [f"C{k:02d}" for k in range(size)]
+    mass, omega = rng.uniform(1, 10, size), np.exp(rng.uniform(np.log(3), np.log(3000), size))
+    zeta = rng.uniform(0.05, 0.3, size)
+    variants = {name: (rigid(m, name), compliant(w * w * m, 2 * z * w * m, m, name))
+                for name, m, w, z in zip(names, mass, omega, zeta)}
+    wiring = chain_interconnection(variants, "v_in", {"a": f"{names[-1]}.a"})
+    components = [ComponentVariants(name, 1) for name in names]
+    return components, lambda ranks: connect({name: variants[name][ranks[name]] for name in names}, wiring)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("order", ["forward", "reverse"])
+def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed, order):
+    # Upwards, a step past a candidate that passed but decided nothing needs
+    # no run (engine._epsilon_window). The oracle runs at every step: each
+    # failing candidate counted as deciding.
+    import fmu_moda.engine as engine_module
+
+    components, assemble = random_chain(16, seed)
+    runs = {"skipping": 0, "every step": 0}
+    for epsilon in (0.02, 0.12, 0.5):
+        criteria = Criteria(froi=30.0, alpha=0.1, epsilon=epsilon)
+        skipping = deduce(components, assemble, criteria, Options(order=order))
+        original = engine_module._failing_at
+        with monkeypatch.context() as patch:
+            patch.setattr(engine_module, "_failing_at", lambda run, at: original(run, at) | run.deciding)
+            every_step = deduce(components, assemble, criteria, Options(order=order))
+        assert skipping.to_dict()["epsilon_window"] == every_step.to_dict()["epsilon_window"]
+        assert skipping.ranks == every_step.ranks
+        runs["skipping"] += skipping.counters.window_runs
+        runs["every step"] += every_step.counters.window_runs
+    assert runs["skipping"] <= runs["every step"]
+    if order == "forward":  # there the passing candidates that are not the smallest rho are skipped
+        assert runs["skipping"] < runs["every step"]
 
 
 @pytest.mark.parametrize("outputs", [TIRE, HEAD, BOTH])
