@@ -4,11 +4,12 @@ matplotlib takes about a second to import, and each figure most of a second
 to render, nearly all of it Python code that holds the interpreter's lock.
 Drawn by child processes (the *drawers*), the import overlaps the deduction
 and the figures overlap the SSP, the frequency-response errors and each
-other. Each drawer is a plain ``python -c`` subprocess (multiprocessing would
-import the parent's ``__main__``, which a user's script may not guard), one
-per core up to :data:`MAX_DRAWERS`, started on first need or ahead by
-:func:`prestart` and kept for the rest of the run. Requests and answers are
-pickled over socket pairs with multiprocessing's framing.
+other. One plain ``python -c`` subprocess (multiprocessing would import the
+parent's ``__main__``, which a user's script may not guard) imports
+matplotlib and then forks into :data:`MAX_DRAWERS` drawers, so the import is
+paid once. They start on first need or ahead by :func:`prestart` and are
+kept for the rest of the run. Requests and answers are pickled over socket
+pairs with multiprocessing's framing.
 
 A drawer ignores Ctrl-C (the parent handles it) and ends when its parent is
 gone. If one dies, its figure is drawn in this process instead. On a machine
@@ -35,36 +36,32 @@ import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from multiprocessing.connection import Connection
 
-#: The most drawer processes; more than the figures of a bundle would idle.
+#: The drawers: one per figure of a bundle of one input-output pair and ε search.
 MAX_DRAWERS = 4
 #: How often a drawer checks that its parent is alive, in seconds.
 _WATCH_SECONDS = 0.2
 
 
 def drawers_wanted() -> int:
-    """How many drawers this machine gets: one per core, at most
-    :data:`MAX_DRAWERS`; none with a single core."""
+    """How many drawers this machine gets: :data:`MAX_DRAWERS`, or none
+    with a single core. More drawers than cores pay: forked, they cost no
+    import of their own, and figures drawn side by side end when the cores'
+    work is done, not when the busiest drawer's queue is (measured on two
+    cores: 3 drawers 2.20 s, 2 drawers 2.55 s for the main job's 3 figures)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return 0 if cores < 2 else min(cores, MAX_DRAWERS)
+    return 0 if cores < 2 else MAX_DRAWERS
 
 
 class _Drawer:
     """The parent's handle on one drawer process."""
 
-    def __init__(self):
-        ours, theirs = socket.socketpair()
-        try:
-            self.process = subprocess.Popen(
-                [sys.executable, "-c", f"from {__name__} import serve; serve({theirs.fileno()}, {os.getpid()})"],
-                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                start_new_session=True)  # a Ctrl-C at the terminal is the parent's, even during start-up
-        finally:
-            theirs.close()
-        self.connection = Connection(ours.detach())
+    def __init__(self, connection: Connection, process):
+        self.connection, self.process = connection, process
 
     def draw(self, function: str, arguments: tuple, keywords: dict) -> tuple[str, object]:
         """Have the drawer call ``figures.function``: ("ok", its value) or
         ("error", what it raised). OSError or EOFError if the drawer is gone."""
+        self.process.introduced()
         self.connection.send((function, arguments, keywords))
         return self.connection.recv()
 
@@ -81,6 +78,77 @@ class _Drawer:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
+
+
+class _Process:
+    """A drawer's process as the parent sees it, known by the PID the
+    drawer sends first. The first drawer is the parent's child; the others
+    are forked from it once it has imported matplotlib, so that the import
+    (the larger part of a drawer's work) is paid once. The parent cannot
+    wait for those: their state is read from ``/proc`` (a zombie is gone)."""
+
+    def __init__(self, connection: Connection, child: subprocess.Popen | None):
+        self._connection, self._child, self._pid = connection, child, None
+
+    def introduced(self) -> None:
+        """Read the drawer's PID, once (OSError or EOFError if it died first)."""
+        if self._pid is None:
+            self._pid = self._connection.recv()
+
+    @property
+    def pid(self) -> int:
+        self.introduced()
+        return self._pid
+
+    def poll(self) -> int | None:
+        """None while the drawer runs, else a return code (-9 where unknown)."""
+        if self._child is not None:
+            return self._child.poll()
+        try:
+            self.introduced()
+            with open(f"/proc/{self._pid}/stat") as stat:
+                running = stat.read().rsplit(")", 1)[-1].split()[0] != "Z"
+        except (OSError, EOFError):
+            running = False
+        return None if running else -signal.SIGKILL
+
+    def kill(self) -> None:
+        if self._child is not None:
+            self._child.kill()
+            return
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except (OSError, EOFError):
+            pass  # gone already
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self._child is not None:
+            return self._child.wait(timeout)
+        import time
+
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired("drawer", timeout)
+            time.sleep(0.01)
+        return self.poll()
+
+
+def _start_drawers(count: int) -> list[_Drawer]:
+    """Start one drawer process that becomes ``count`` drawers."""
+    pairs = [socket.socketpair() for _ in range(count)]
+    theirs = [pair[1].fileno() for pair in pairs]
+    try:
+        child = subprocess.Popen(
+            [sys.executable, "-c", f"from {__name__} import serve; serve({theirs!r}, {os.getpid()})"],
+            pass_fds=theirs, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            start_new_session=True)  # a Ctrl-C at the terminal is the parent's, even during start-up
+    finally:
+        for _, end in pairs:
+            end.close()
+    connections = [Connection(ours.detach()) for ours, _ in pairs]
+    return [_Drawer(connection, _Process(connection, child if k == 0 else None))
+            for k, connection in enumerate(connections)]
 
 
 _lock = threading.Lock()
@@ -101,8 +169,7 @@ def _running_drawers() -> queue.SimpleQueue | None:
     with _lock:
         if _idle is None and drawers_wanted():
             _idle = queue.SimpleQueue()
-            for _ in range(drawers_wanted()):
-                drawer = _Drawer()
+            for drawer in _start_drawers(drawers_wanted()):
                 _drawers.append(drawer)
                 _idle.put(drawer)
         return _idle
@@ -172,7 +239,7 @@ def _draw(idle: queue.SimpleQueue, job: tuple[str, tuple, dict]):
 def _replacement(dead: _Drawer) -> _Drawer:
     with _lock:
         dead.close()
-        drawer = _Drawer()
+        drawer, = _start_drawers(1)
         if dead in _drawers:
             _drawers[_drawers.index(dead)] = drawer
         return drawer
@@ -203,13 +270,28 @@ def _watch(parent: int) -> None:
     os._exit(0)  # the parent is gone: nobody waits for a figure
 
 
-def serve(descriptor: int, parent: int) -> None:
-    """A drawer's loop: draw figures until the parent closes the socket."""
+def serve(descriptors: list[int], parent: int) -> None:
+    """The drawers' loop: import matplotlib, fork into one drawer per
+    socket, and draw figures until the parent closes the socket."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch, args=(parent,), daemon=True).start()
     from . import figures  # noqa: F401  matplotlib loads now, before the first request
 
-    connection = Connection(descriptor)
+    # The forked drawers are this process's children; the system reaps them.
+    signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+    mine = descriptors[0]
+    for descriptor in descriptors[1:]:
+        if os.fork() == 0:  # no thread runs yet: the fork is safe
+            mine, parent = descriptor, os.getppid()
+            break
+    for descriptor in descriptors:
+        if descriptor != mine:
+            os.close(descriptor)
+    threading.Thread(target=_watch, args=(parent,), daemon=True).start()
+    connection = Connection(mine)
+    try:
+        connection.send(os.getpid())
+    except (EOFError, OSError):
+        _end()
     while True:
         try:
             job = connection.recv()

@@ -71,12 +71,15 @@ def test_a_figure_that_cannot_be_written_is_its_error_not_a_dead_drawer(tmp_path
 @needs_two_cores
 def test_drawers_killed_between_bundles_are_replaced(tmp_path):
     drawing.prestart()
+    killed = {drawer.process.pid for drawer in drawing._drawers}
     for drawer in list(drawing._drawers):
         drawer.process.kill()
         drawer.process.wait()
     written = drawing.start(jobs(tmp_path)).wait()
     assert all(path.is_file() for path in written)
-    assert all(drawer.process.poll() is None for drawer in drawing._drawers)  # new drawers drew them
+    # New drawers drew them (a dead one is replaced when it is given a figure).
+    alive = {drawer.process.pid for drawer in drawing._drawers if drawer.process.poll() is None}
+    assert len(alive) >= len(written) and not alive & killed
 
 
 @needs_two_cores
@@ -101,7 +104,8 @@ def test_drawers_ignore_ctrl_c_and_end_with_their_parent(tmp_path):
                                "drawing.prestart(); print(*[d.process.pid for d in drawing._drawers], flush=True); "
                                "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
     pids = [int(word) for word in parent.stdout.readline().split()]
-    assert pids and all(os.getsid(pid) == pid for pid in pids)
+    # One session, not the parent's: the first drawer leads it, the others are forked from it.
+    assert len(pids) == drawing.drawers_wanted() and all(os.getsid(pid) == pids[0] != os.getsid(0) for pid in pids)
     deadline = time.monotonic() + 60
     while not all(_ignores_sigint(pid) for pid in pids) and time.monotonic() < deadline:
         time.sleep(0.05)  # until they have started and set SIGINT aside
