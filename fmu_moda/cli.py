@@ -150,13 +150,10 @@ def _schema(arguments) -> int:
 def _deduce(arguments) -> int:
     import warnings
 
-    from .fmu import isolation
-
-    isolation.prestart()  # the FMU host starts while the modules below load
     if not arguments.no_figures:
         from . import drawing
 
-        drawing.prestart()  # and the figures' processes import matplotlib meanwhile
+        drawing.prestart()  # the figures' processes import matplotlib while the modules below load
     from .bundle import check_outdir, write_bundle
     from .deduction import deduce_workflow
     from .fmu import FmuWarning

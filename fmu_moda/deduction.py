@@ -23,7 +23,7 @@ from typing import Callable, Mapping
 from .assembly import Assembler
 from .engine import DeductionResult, deduce, search_epsilon
 from .frequency_response import largest_error
-from .fmu import LinearizationStats, archive, identify, isolation, linearize
+from .fmu import LinearizationStats, archive, identify, linearize
 from .linear_model import LinearModel
 from .operating_point import Trim, component_inputs
 from .workflow import WorkflowSpec, load_workflow
@@ -259,7 +259,8 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
         candidate that is not Hurwitz (:class:`~fmu_moda.controllability.NotHurwitz`).
     """
     report = progress or _stderr
-    isolation.prestart()  # its start-up overlaps the validation
+    # The FMU host starts on its first call: a warm run (every linearisation
+    # cached) needs none, and its start-up would take a core from this one.
     spec = workflow if isinstance(workflow, WorkflowSpec) else load_workflow(workflow, base=base, progress=report)
     if epsilon is not None or max_frf_error is not None:
         criteria = dataclasses.replace(

@@ -178,6 +178,19 @@ def test_every_candidate_equals_its_assembly_from_scratch(project, monkeypatch, 
     assert len(recorded) >= 10 and assembler.updates >= len(recorded) // 2
 
 
+def test_a_warm_deduction_starts_no_fmu_host(project):
+    # Every linearisation cached: no vendor code runs, and the host's start
+    # would only take a core from the deduction and the figures.
+    from fmu_moda.fmu import isolation
+
+    workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    deduce_workflow(workflow, progress=lambda line: None)  # warms the cache
+    isolation.shutdown()
+    deduction = deduce_workflow(workflow, progress=lambda line: None)
+    assert isolation._host is None
+    assert ranks_of(deduction) == PAPER["quarter_car_tire_deflection.yaml"]
+
+
 def test_each_distinct_fmu_and_parameters_is_linearised_once(project, monkeypatch):
     calls = []
     real = deduction_module.linearize
