@@ -533,7 +533,8 @@ def _update(baseline: _Baseline, components: Mapping[str, LinearModel], changed:
         return result
 
     def with_blocks(matrix: np.ndarray, factor: np.ndarray) -> np.ndarray:
-        """``matrix`` plus ``factor`` W'-like times the changed components' C, in their columns."""
+        """Add ``factor`` (W' or G at some rows) times each changed component's
+        C, in that component's new state columns."""
         for block, C_block in zip(blocks, C_blocks):
             matrix[:, block] += factor @ C_block
         return matrix

@@ -106,10 +106,22 @@ class _Process:
             return self._child.poll()
         try:
             self.introduced()
-            with open(f"/proc/{self._pid}/stat") as stat:
-                running = stat.read().rsplit(")", 1)[-1].split()[0] != "Z"
         except (OSError, EOFError):
-            running = False
+            return -signal.SIGKILL
+        if os.path.isdir("/proc"):
+            try:
+                with open(f"/proc/{self._pid}/stat") as stat:
+                    running = stat.read().rsplit(")", 1)[-1].split()[0] != "Z"
+            except OSError:
+                running = False
+        else:  # no /proc (macOS): the first drawer reaps its forks, so no zombie remains
+            try:
+                os.kill(self._pid, 0)
+                running = True
+            except ProcessLookupError:
+                running = False
+            except PermissionError:
+                running = True
         return None if running else -signal.SIGKILL
 
     def kill(self) -> None:

@@ -142,7 +142,7 @@ def test_deduced_fmu_models_match_the_analytic_assembly(deduced, name):
 
 # --------------------------------------------------------------------------- the pipeline
 
-@pytest.mark.parametrize("name", PAPER)
+@pytest.mark.parametrize("name", [*PAPER, "quarter_car_progressive_spring.yaml"])
 def test_every_candidate_equals_its_assembly_from_scratch(project, monkeypatch, name):
     # Candidates are updates of their baselines' assemblies (assembly.Assembler);
     # each must be what connect() assembles from scratch, to 1e-12 relative
@@ -172,7 +172,10 @@ def test_every_candidate_equals_its_assembly_from_scratch(project, monkeypatch, 
             scale = max(np.linalg.norm(getattr(fresh, label)),
                         *(np.linalg.norm(getattr(part, label)) for part in parts.values()))
             assert np.linalg.norm(getattr(model, label) - getattr(fresh, label)) <= 1e-12 * scale, (ranks, label)
-    assert ranks_of(deduction) == PAPER[name]
+    # The progressive spring is trimmed: its suspension's linearisation
+    # changes with every candidate's equilibrium, so an update changes two
+    # components (or the candidate is assembled from scratch).
+    assert ranks_of(deduction) == PAPER.get(name, [1, 1, 1, 1, 0])
     # Each iteration's baseline is assembled from scratch once; with five
     # components that is one system in every few.
     assert len(recorded) >= 10 and assembler.updates >= len(recorded) // 2
