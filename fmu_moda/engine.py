@@ -813,7 +813,8 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
     return _Run(dict(baseline), stage1_ranks, trace, cses, deciding)
 
 
-def _epsilon_path(run: _Run, engine: _Candidates, failing: frozenset = frozenset()) -> tuple[Bound | None, Bound | None]:
+def _epsilon_path(run: _Run, engine: _Candidates,
+                  failing: frozenset = frozenset()) -> tuple[Bound | None, Bound | None]:
     """The interval of ε over which every c/o verdict of a run, and so its
     path, stays the same: a candidate passes for ε ≤ its breakpoint
     1/ratio (Eq. 9) and fails above it. Candidates in ``failing`` (ranks

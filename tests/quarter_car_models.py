@@ -148,6 +148,20 @@ def chain_interconnection(names, system_input: str, outputs: Mapping[str, str]) 
     return Interconnection(connections, {system_input: [f"{names[0]}.v_base"]}, dict(outputs))
 
 
+def oscillator_chain(size: int, seed: int) -> tuple[dict, Interconnection]:
+    """``size`` oscillators stacked as in the chain benchmark: masses 1-10 kg,
+    natural frequencies log-uniform over 3-3000 rad/s, damping ratios
+    0.05-0.3 (seeded); each rigid (rank 0) or compliant (rank 1). A base
+    velocity drives the bottom, the top acceleration is the output."""
+    rng = np.random.default_rng(seed)
+    names = [f"C{k:02d}" for k in range(size)]
+    mass, omega = rng.uniform(1, 10, size), np.exp(rng.uniform(np.log(3), np.log(3000), size))
+    zeta = rng.uniform(0.05, 0.3, size)
+    variants = {name: (rigid(m, name), compliant(w * w * m, 2 * z * w * m, m, name))
+                for name, m, w, z in zip(names, mass, omega, zeta)}
+    return variants, chain_interconnection(variants, "v_in", {"a": f"{names[-1]}.a"})
+
+
 def quarter_car_interconnection(outputs=("tire_deflection", "head_acceleration")) -> Interconnection:
     """The quarter car's wiring, with the road velocity as the single input."""
     return chain_interconnection(QUARTER_CAR_VARIANTS, "road_velocity",

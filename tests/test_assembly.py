@@ -12,8 +12,8 @@ from fmu_moda.engine import ComponentVariants, Criteria, deduce
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import (FIG1_COMPONENTS, QUARTER_CAR, QUARTER_CAR_VARIANTS, chain_interconnection,
-                                compliant, fig1_connected, fig1_system, quarter_car, quarter_car_interconnection,
-                                rigid)
+                                compliant, fig1_connected, fig1_system, oscillator_chain, quarter_car,
+                                quarter_car_interconnection, rigid)
 
 p = QUARTER_CAR
 BODY_ABOVE_SUSPENSION = p["m_s"] + p["m_a"] + p["m_e"] + p["m_c"] + p["m_d"]
@@ -294,14 +294,8 @@ def recording(assemble_parts, wiring: Interconnection, assembler: Assembler):
 
 
 def test_every_candidate_of_a_random_chain_equals_its_assembly_from_scratch():
-    # 30 oscillators with natural frequencies over three decades, as the
-    # chain benchmark: rigid and compliant variants alternate along it.
-    rng = np.random.default_rng(3)
-    names = [f"C{k:02d}" for k in range(30)]
-    mass, omega, zeta = rng.uniform(1, 10, 30), np.exp(rng.uniform(np.log(3), np.log(3000), 30)), rng.uniform(0.05, 0.3, 30)
-    variants = {name: (rigid(m, name), compliant(w * w * m, 2 * z * w * m, m, name))
-                for name, m, w, z in zip(names, mass, omega, zeta)}
-    wiring = chain_interconnection(variants, "v_in", {"a": f"{names[-1]}.a"})
+    variants, wiring = oscillator_chain(30, seed=3)
+    names = list(variants)
     assembler = Assembler(wiring)
     assemble, assembled = recording(lambda ranks: {n: variants[n][ranks[n]] for n in names}, wiring, assembler)
     deduce([ComponentVariants(name, 1) for name in names], assemble, Criteria(froi=30.0, alpha=0.1, epsilon=0.12))

@@ -12,9 +12,9 @@ from fmu_moda.engine import (ComponentVariants, Criteria, Options, assignment, c
                              deduce)
 from fmu_moda.errors import UserError
 from fmu_moda.linear_model import LinearModel
-from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS, chain_interconnection,
-                                compliant, fig1_connected, fig1_interconnection, quarter_car,
-                                quarter_car_interconnection, rigid)
+from quarter_car_models import (QUARTER_CAR, QUARTER_CAR_COMPONENTS, QUARTER_CAR_VARIANTS, compliant,
+                                fig1_connected, fig1_interconnection, oscillator_chain, quarter_car,
+                                quarter_car_interconnection)
 
 COMPONENTS = [ComponentVariants(name, max_rank) for name, max_rank in QUARTER_CAR_COMPONENTS]
 PAPER = Criteria(froi=100.0, alpha=0.1, epsilon=0.12)
@@ -77,17 +77,10 @@ def test_an_assembler_that_takes_a_baseline_gets_each_candidates_baseline(order)
 
 
 def random_chain(size: int, seed: int):
-    """Oscillators with natural frequencies over three decades, rigid and
-    compliant, stacked as in the chain benchmark."""
-    rng = np.random.default_rng(seed)
-    names = [f"C{k:02d}" for k in range(size)]
-    mass, omega = rng.uniform(1, 10, size), np.exp(rng.uniform(np.log(3), np.log(3000), size))
-    zeta = rng.uniform(0.05, 0.3, size)
-    variants = {name: (rigid(m, name), compliant(w * w * m, 2 * z * w * m, m, name))
-                for name, m, w, z in zip(names, mass, omega, zeta)}
-    wiring = chain_interconnection(variants, "v_in", {"a": f"{names[-1]}.a"})
-    components = [ComponentVariants(name, 1) for name in names]
-    return components, lambda ranks: connect({name: variants[name][ranks[name]] for name in names}, wiring)
+    """The components and a plain assembler of an oscillator chain."""
+    variants, wiring = oscillator_chain(size, seed)
+    components = [ComponentVariants(name, 1) for name in variants]
+    return components, lambda ranks: connect({name: variants[name][ranks[name]] for name in variants}, wiring)
 
 
 @pytest.mark.parametrize("seed", range(3))
