@@ -462,9 +462,9 @@ class _Baseline:
     coupling: np.ndarray  # B_linked K^-1[links]: how a change of each used output reaches the states
 
 
-def _runs(offsets: np.ndarray, changed: Sequence[int]) -> list[slice]:
-    """The state ranges between the changed components' blocks."""
-    bounds = [0] + [int(b) for j in changed for b in (offsets[j], offsets[j + 1])] + [int(offsets[-1])]
+def _runs(blocks: Sequence[slice], states: int) -> list[slice]:
+    """The state ranges before, between and after ``blocks`` (in order) of ``states`` states."""
+    bounds = [0] + [bound for block in blocks for bound in (block.start, block.stop)] + [states]
     return [slice(bounds[k], bounds[k + 1]) for k in range(0, len(bounds), 2)]
 
 
@@ -508,13 +508,16 @@ def _update(baseline: _Baseline, components: Mapping[str, LinearModel], changed:
     T = delta_K[:, sources] @ solved.solution[sources]  # ΔK Y: Y' = Y - W' T outside the changed components' states
     T_x, U = T[:, :nx_old], delta_R - T[:, nx_old:]  # and Y'_u = Y_u + W' U
 
-    # The new state layout: the changed components' blocks resized.
-    sizes = np.diff(solved.state_offsets)
-    sizes[changed] = [models[j].A.shape[0] for j in changed]
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    nx = int(offsets[-1])
-    old_runs, new_runs = _runs(solved.state_offsets, changed), _runs(offsets, changed)
-    blocks = [slice(int(offsets[j]), int(offsets[j + 1])) for j in changed]
+    # The new state layout: the changed components' blocks resized, the
+    # others shifted by the change in size of the blocks before them.
+    old_blocks = [slice(int(solved.state_offsets[j]), int(solved.state_offsets[j + 1])) for j in changed]
+    blocks, shift = [], 0
+    for j, old_block in zip(changed, old_blocks):
+        start = old_block.start + shift
+        blocks.append(slice(start, start + models[j].A.shape[0]))
+        shift = blocks[-1].stop - old_block.stop
+    nx = nx_old + shift
+    old_runs, new_runs = _runs(old_blocks, nx_old), _runs(blocks, nx)
     # Y' in a changed component's new state columns is W' times its C at its rows.
     C_blocks = []
     for j, pieces in zip(changed, new):
@@ -544,9 +547,10 @@ def _update(baseline: _Baseline, components: Mapping[str, LinearModel], changed:
         return with_blocks(moved(solved.solution[at, :nx_old] - W[at] @ T_x, (len(at), nx), False), W[at])
 
     linked, outputs = wiring.linked_source, wiring.system_output_rows
+    G_moved = moved(G, (nx, p), True, columns=False)
     A = moved(base.A, (nx, nx), True)
-    A -= moved(G, (nx, p), True, columns=False) @ moved(T_x, (p, nx), False)
-    with_blocks(A, moved(G, (nx, p), True, columns=False))
+    A -= G_moved @ moved(T_x, (p, nx), False)
+    with_blocks(A, G_moved)
     B = moved(base.B + G @ U, (nx, m), True, columns=False)
     # The changed components' own rows: their A, and B_c over the new solution.
     for j, pieces, block in zip(changed, new, blocks):
@@ -566,8 +570,7 @@ def _update(baseline: _Baseline, components: Mapping[str, LinearModel], changed:
 
     states, state_units = list(base.states), list(base.state_units)
     names = list(components)
-    for j in reversed(changed):  # from the last, so that earlier offsets still hold
-        old_block = slice(int(solved.state_offsets[j]), int(solved.state_offsets[j + 1]))
+    for j, old_block in reversed(list(zip(changed, old_blocks))):  # from the last: earlier offsets still hold
         states[old_block] = [f"{names[j]}.{state}" for state in models[j].states]
         state_units[old_block] = list(models[j].state_units)
     return LinearModel(A, B, C, D, states, base.inputs, base.outputs, state_units=state_units,
