@@ -291,8 +291,13 @@ def serve(descriptors: list[int], parent: int) -> None:
     # The forked drawers are this process's children; the system reaps them.
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)
     mine = descriptors[0]
+    # Python 3.12+ warns of a fork in a process with threads; the only ones
+    # here can be OpenBLAS's, which it shuts down itself around a fork.
+    import warnings
+
+    warnings.filterwarnings("ignore", r".*use of fork\(\) may lead to deadlocks", DeprecationWarning)
     for descriptor in descriptors[1:]:
-        if os.fork() == 0:  # no thread runs yet: the fork is safe
+        if os.fork() == 0:  # no Python thread runs yet: the fork is safe
             mine, parent = descriptor, os.getppid()
             break
     for descriptor in descriptors:
