@@ -373,8 +373,8 @@ class Assembler:
     interconnection : Interconnection
         The wiring of every system this assembler connects.
     baselines : int, optional
-        How many baselines' solutions to keep (each is the size of the
-        system's C and D matrices over its used outputs).
+        How many baselines to keep, each with its loop's solution, the
+        inverse of its loop matrix (used outputs squared) and B_linked K⁻¹.
 
     Examples
     --------

@@ -591,14 +591,17 @@ class _Candidates:
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
 
-    def model(self, ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None) -> LinearModel:
-        """The model of a candidate; ``baseline``, the ranks it grew from,
-        goes to an assembler that can update that system's assembly."""
+    def model(self, ranks: Mapping[str, int], grown: str | None = None) -> LinearModel:
+        """The model of a candidate; if it raises component ``grown``, its
+        baseline (that component one rank lower) goes to an assembler that
+        can update that system's assembly."""
         key = tuple(ranks.values())
         if key not in self.models:
             start = time.perf_counter()
-            if self.incremental and baseline is not None:
-                model = self.assemble(dict(ranks), baseline=dict(baseline))
+            if self.incremental and grown is not None:
+                baseline = dict(ranks)
+                baseline[grown] -= 1
+                model = self.assemble(dict(ranks), baseline=baseline)
             else:
                 model = self.assemble(dict(ranks))
             self.counters.seconds_assembling += time.perf_counter() - start
@@ -608,10 +611,10 @@ class _Candidates:
             self.models[key] = model
         return self.models[key]
 
-    def spectrum(self, ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None):
+    def spectrum(self, ranks: Mapping[str, int], grown: str | None = None):
         key = tuple(ranks.values())
         if key not in self.spectra:
-            A = self.model(ranks, baseline).A
+            A = self.model(ranks, grown).A
             start = time.perf_counter()
             values = spectrum(A)
             self.counters.seconds_eigenvalues += time.perf_counter() - start
@@ -625,7 +628,7 @@ class _Candidates:
         """Run the c/o check (Eq. 3-9) on a candidate and record it."""
         key = tuple(candidate.ranks.values())
         if key not in self.checks:
-            model, options = self.model(candidate.ranks, _baseline_of(candidate)), self.options
+            model, options = self.model(candidate.ranks, candidate.component), self.options
             values = self.spectrum(candidate.ranks)
             start = time.perf_counter()
             outcome = check_controllability_observability(
@@ -654,7 +657,7 @@ class _Candidates:
 
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
-        values = self.spectrum(candidate.ranks, _baseline_of(candidate)).eigenvalues
+        values = self.spectrum(candidate.ranks, candidate.component).eigenvalues
         candidate.eigenvalues = values
         candidate.rho = float(np.abs(values).max()) if values.size else 0.0
         return candidate.rho
@@ -673,13 +676,6 @@ def _takes_baseline(assemble) -> bool:
         return "baseline" in inspect.signature(assemble).parameters
     except (TypeError, ValueError):  # a callable without a signature
         return False
-
-
-def _baseline_of(candidate: CandidateTrace) -> dict:
-    """The ranks a candidate grew from: its component one rank lower."""
-    ranks = dict(candidate.ranks)
-    ranks[candidate.component] -= 1
-    return ranks
 
 
 def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) -> list[CandidateTrace]:
