@@ -48,6 +48,49 @@ def _save(figure: Figure, path: str | Path, dpi: int) -> Path:
     return path
 
 
+def _unlabelled_ticks_as_markers(panels) -> None:
+    """Draw the ticks that have neither label nor grid line as one line of marks per side.
+
+    matplotlib makes a Tick (two marks, two labels and a grid line, each an
+    artist) for every tick it draws, labelled or not: the 184 minor ticks of
+    a Bode figure's log axes are half its drawing time. For each axis of
+    ``panels`` and each of its major and minor ticks whose labels are all
+    hidden or empty and whose grid line is off, the same marks, styled and
+    placed as matplotlib's own (one tick is read for its style), are drawn
+    as a Line2D of markers per side, and the axis draws those ticks no more.
+    Call it once the view limits are final.
+    """
+    for axes in panels:
+        for axis, name in ((axes.xaxis, "x"), (axes.yaxis, "y")):
+            scale = axis.get_transform()
+            view = np.sort(scale.transform(axis.get_view_interval()))
+            close = 1e-10 * (view[1] - view[0])  # matplotlib's own test of a tick in view
+            for which in ("major", "minor"):
+                every = axis.get_minorticklocs() if which == "minor" else axis.get_majorticklocs()
+                locations = [v for v, t in zip(every, scale.transform(every))
+                             if view[0] - close <= t <= view[1] + close]
+                if not locations:
+                    continue
+                tick = (axis.get_minor_ticks if which == "minor" else axis.get_major_ticks)(1)[0]
+                formatter = axis.get_minor_formatter() if which == "minor" else axis.get_major_formatter()
+                labelled = (tick.label1.get_visible() or tick.label2.get_visible()) and \
+                    any(formatter.format_ticks(locations))
+                if labelled or tick.gridline.get_visible():
+                    continue
+                for line, side, place in ((tick.tick1line, 0.0, "tick1"), (tick.tick2line, 1.0, "tick2")):
+                    if line.get_visible():
+                        across = [side] * len(locations)
+                        xy, transform = ((locations, across), axes.get_xaxis_transform(place)) if name == "x" \
+                            else ((across, locations), axes.get_yaxis_transform(place))
+                        axes.add_artist(Line2D(*xy, transform=transform, ls="none", marker=line.get_marker(),
+                                               ms=line.get_markersize(), mew=line.get_markeredgewidth(),
+                                               mec=line.get_markeredgecolor(), clip_on=False,
+                                               zorder=axis.get_zorder()))
+                sides = ("bottom", "top") if name == "x" else ("left", "right")
+                axes.tick_params(axis=name, which=which, **{key: False for side in sides
+                                                            for key in (side, "label" + side)})
+
+
 # --------------------------------------------------------------------------- progression
 
 
@@ -228,10 +271,10 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     labels = ["start"] + ["c/o", "ρ"] * end
     for lane in lanes:
         lane.set_xlim(-0.12, end + 0.12)
-        for k in range(end + 1):
-            lane.axvline(k, color="#bbbbbb", lw=0.8, zorder=0)
-        for k in range(end):
-            lane.axvline(k + 0.5, color="#e3e3e3", lw=0.6, ls=":", zorder=0)
+        # The iterations' bounds and checks: one collection each (an axvline per line costs 3 ms).
+        lane.vlines(range(end + 1), 0, 1, transform=lane.get_xaxis_transform(), colors="#bbbbbb", lw=0.8, zorder=0)
+        lane.vlines([k + 0.5 for k in range(end)], 0, 1, transform=lane.get_xaxis_transform(), colors="#e3e3e3",
+                    lw=0.6, linestyles=":", zorder=0)
         lane.tick_params(axis="y", labelsize=8)
         lane.grid(False)
     system.set_xticks(ticks, labels, fontsize=7.5)
@@ -275,6 +318,7 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
     top = 1 - (0.4 + 0.2 * (heading.count("\n") + 1)) / height
     bottom = (0.5 + 0.25 * -(-len(legend) // 3)) / height
     figure.subplots_adjust(left=left, right=1 - 0.15 / width, top=top, bottom=bottom, hspace=0.12)
+    _unlabelled_ticks_as_markers(lanes)
     return _save(figure, path, dpi)
 
 
@@ -463,6 +507,7 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
                        textcoords="offset points", va="top", fontsize=8, color="#555555", zorder=5,
                        bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
     figure.suptitle(f"Frequency response {output} / {input}", fontsize=10.5)
+    _unlabelled_ticks_as_markers((magnitude, relative))
     return _save(figure, path, dpi)
 
 

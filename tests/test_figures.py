@@ -175,3 +175,68 @@ def test_a_progression_of_many_components_draws_only_the_selected_lanes(tmp_path
     assert figure_height == round(6.4 * DPI)
     from fmu_moda.figures import _shown_lanes, _stage1
     assert _shown_lanes(_stage1(result.to_dict())[0], names) == [n for n in names if n in selected]
+
+
+def _pixels(figure):
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(figure)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    buffer.seek(0)
+    return matplotlib.image.imread(buffer)
+
+
+def _log_panels(decades, sharex=True):
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(5, 4))
+    panels = figure.subplots(2, 1, sharex=sharex)
+    for axes in panels:
+        axes.loglog([1, 1e3], [1, 10.0 ** decades])
+        axes.set_xlim(1, 1e3)
+        axes.set_ylim(1, 10.0 ** decades)
+        axes.grid(True, which="major", axis="y")
+    return figure, panels
+
+
+@pytest.mark.parametrize("decades", [0.7, 1.5, 4])
+def test_unlabelled_ticks_drawn_as_markers_are_the_same_picture(decades):
+    # Pixel for pixel the picture matplotlib draws with a Tick per tick, on
+    # shared log axes: x of 3 decades (no minor tick labelled); y of 4 and
+    # 1.5 decades (two powers of ten in view: none labelled) and of 0.7
+    # (one power of ten in view: minor ticks labelled, so kept).
+    from fmu_moda.figures import _unlabelled_ticks_as_markers
+
+    plain, _ = _log_panels(decades)
+    marked, panels = _log_panels(decades)
+    _unlabelled_ticks_as_markers(panels)
+    assert np.array_equal(_pixels(plain), _pixels(marked))
+
+    def own(axis, which):  # does matplotlib still draw these ticks itself?
+        return (axis.minorTicks if which == "minor" else axis.majorTicks)[0].tick1line.get_visible()
+
+    # The x axes' minor ticks became markers; so did the y axes' where unlabelled.
+    assert [own(axes.xaxis, "minor") for axes in panels] == [False, False]
+    assert [own(axes.yaxis, "minor") for axes in panels] == [decades < 1, decades < 1]
+    # The upper panel's x ticks have hidden labels: markers too. The lower
+    # one's are labelled, and the y axes' have grid lines: kept.
+    assert [own(axes.xaxis, "major") for axes in panels] == [False, True]
+    assert [own(axes.yaxis, "major") for axes in panels] == [True, True]
+
+
+def test_a_bode_figure_makes_few_tick_objects(tmp_path, monkeypatch):
+    # The 3 decades of ω and the log error axis would take 184 Tick objects.
+    import matplotlib.axis
+
+    made = []
+    original = matplotlib.axis.Tick.__init__
+    monkeypatch.setattr(matplotlib.axis.Tick, "__init__",
+                        lambda self, *a, **k: (made.append(1), original(self, *a, **k))[1])
+    (result, wiring) = deduction(["tire_deflection"])
+    ranks = result.ranks
+    full = quarter_car(FULL_RANKS, wiring)
+    bode_figure(full, quarter_car(ranks, wiring), "road_velocity", "tire_deflection", 100.0, tmp_path / "b.png")
+    assert 0 < len(made) <= 40
