@@ -733,8 +733,14 @@ class _Run:
     deciding: set = field(default_factory=set)  # ranks (as tuples) of each iteration's selection
 
 
-def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria) -> _Run:
-    """Both stages at one (ε, α)."""
+def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria,
+         ceiling: Mapping[str, int] | None = None) -> _Run | None:
+    """Both stages at one (ε, α).
+
+    With ``ceiling``, a run whose baseline rises above it in any component
+    stops there and returns None: ranks only rise, so it cannot end at the
+    ceiling's ranks (what a run of the ε window asks).
+    """
     options, counters = engine.options, engine.counters
     epsilon = criteria.epsilon
     trace: list[IterationTrace] = []
@@ -765,6 +771,9 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
             break
         selected.chosen, iteration.chosen = True, selected.component
         baseline, baseline_eigenvalues = dict(selected.ranks), selected.eigenvalues
+        if ceiling is not None and baseline[selected.component] > ceiling[selected.component]:
+            counters.seconds_stage1 += time.perf_counter() - start
+            return None
         if crosses:
             iteration.outcome = (f"selected {selected.component}: rho {selected.rho:.6g} > FROI "
                                  f"{criteria.froi:g}, kept as the baseline: stage 1 ends")
@@ -801,6 +810,9 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
             break
         best.chosen, iteration.chosen = True, best.component
         baseline = dict(best.ranks)
+        if ceiling is not None and baseline[best.component] > ceiling[best.component]:
+            counters.seconds_stage2 += time.perf_counter() - start
+            return None
         if options.update_cses:
             cses = matched[best.component]
         iteration.outcome = (f"selected {best.component}: it changes the CSEs by {best.delta_cse:.4g} >= alpha "
@@ -862,9 +874,10 @@ def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _R
                     failing = failing | newly
                     edge = _epsilon_path(current, engine, failing)[end]
                     continue
-            current, failing = _run(components, engine, replace(criteria, epsilon=epsilon)), frozenset()
+            current, failing = _run(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks), \
+                frozenset()
             engine.counters.window_runs += 1
-            if current.ranks != run.ranks:
+            if current is None or current.ranks != run.ranks:  # None: it rose above them
                 break
             edge = _epsilon_path(current, engine)[end]
         return edge

@@ -109,6 +109,46 @@ def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed,
         assert runs["skipping"] < runs["every step"]
 
 
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("order", ["forward", "reverse"])
+def test_a_window_run_that_rises_above_the_ranks_stops_with_the_same_window(monkeypatch, seed, order):
+    # A run of the ε window stops once its baseline rises above the ranks
+    # it is to confirm (ranks only rise). The oracle runs each to its end.
+    import fmu_moda.engine as engine_module
+
+    components, assemble = random_chain(16, seed)
+    counted = {"stopping": 0, "to the end": 0, "stopped": 0}
+    original = engine_module._run
+
+    def run_counting_stops(*arguments, **keywords):
+        run = original(*arguments, **keywords)
+        counted["stopped"] += run is None
+        return run
+
+    for epsilon in (0.02, 0.12, 0.5):
+        criteria = Criteria(froi=30.0, alpha=0.1, epsilon=epsilon)
+        with monkeypatch.context() as patch:
+            patch.setattr(engine_module, "_run", run_counting_stops)
+            stopping = deduce(components, counting(assemble, counted, "stopping"), criteria, Options(order=order))
+        with monkeypatch.context() as patch:
+            patch.setattr(engine_module, "_run", lambda *arguments, ceiling=None: original(*arguments))
+            to_the_end = deduce(components, counting(assemble, counted, "to the end"), criteria,
+                                Options(order=order))
+        assert stopping.to_dict()["epsilon_window"] == to_the_end.to_dict()["epsilon_window"]
+        assert stopping.ranks == to_the_end.ranks
+        assert stopping.counters.window_runs == to_the_end.counters.window_runs
+    assert counted["stopped"] > 0  # the test exercises the stop
+    assert counted["stopping"] < counted["to the end"]
+
+
+def counting(assemble, counted, key):
+    """``assemble``, counting its calls in ``counted[key]``."""
+    def counted_assemble(ranks):
+        counted[key] += 1
+        return assemble(ranks)
+    return counted_assemble
+
+
 @pytest.mark.parametrize("outputs", [TIRE, HEAD, BOTH])
 def test_extended_moda_gives_the_full_model(outputs):
     result = run(outputs, co_check=False)
