@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -338,7 +339,7 @@ class COCheck:
         """max σ_k/σ_(k+1), or 0 for fewer than two states."""
         return float(self.ratios.max()) if self.ratios.size else 0.0
 
-    @property
+    @cached_property  # the runs of the ε window ask for it again and again
     def breakpoint(self) -> float | None:
         """The ε at which the verdict of Eq. 9 changes: it passes for
         ε ≤ 1/max ratio and fails above. None where ε cannot change it
@@ -357,8 +358,12 @@ class COCheck:
 
     def at(self, epsilon: float) -> COCheck:
         """The same check decided at another ε (the σ do not depend on it)."""
-        passed, reason = _verdict(self.ratios, self.redundant, epsilon, self.separated)
+        passed, reason = self.verdict(epsilon)
         return replace(self, passed=passed, reason=reason, epsilon=epsilon)
+
+    def verdict(self, epsilon: float) -> tuple[bool, str]:
+        """Whether the check passes at ``epsilon``, and why (Eq. 9)."""
+        return _verdict(self.ratios, self.redundant, epsilon, self.separated)
 
     def to_dict(self) -> dict:
         """JSON-ready data (``inf`` ratios as the string ``"inf"``)."""

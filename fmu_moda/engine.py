@@ -640,11 +640,10 @@ class _Candidates:
                 self.counters.seconds_balancing += time.perf_counter() - start
                 self.counters.balanced_realizations += 1
             self.checks[key] = outcome
-        outcome = self.checks[key].at(epsilon)
-        candidate.sigma, candidate.ratios = outcome.sigma, outcome.ratios
-        candidate.passed, candidate.reason = outcome.passed, outcome.reason
-        candidate.breakpoint = outcome.breakpoint
-        return outcome.passed
+        outcome = self.checks[key]
+        candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
+        candidate.passed, candidate.reason = outcome.verdict(epsilon)
+        return candidate.passed
 
     def cse_change(self, cses: np.ndarray, candidate: CandidateTrace, floor: float) -> tuple[float, np.ndarray]:
         """ΔCSE of a candidate against ``cses`` (Eq. 13-14), remembered: the
