@@ -19,6 +19,7 @@ from being replaced.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -324,7 +325,8 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         raise UserError(f"--container: {arrays}; fmu-moda builds container FMUs of scalar signals only: "
                         "leave out --container")
 
-    with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder:
+    with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder, \
+            _sharing_cores(draw_figures):
         figure_jobs, figure_files = _figure_jobs(deduction, folder) if draw_figures else ([], {})
         # In child processes, while the rest is written: the Bode figures as
         # soon as the errors they show are known, the others at once.
@@ -372,6 +374,18 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         # Last: it marks the bundle as complete, and as fmu-moda's to replace.
         write_manifest(folder)
     return Bundle(outdir, report, summary(report, outdir))
+
+
+def _sharing_cores(draw_figures: bool):
+    """While the drawers draw, this process's own numerics (the FRF errors,
+    the SSP master's loop gain) use one BLAS thread, as each drawer does:
+    OpenBLAS's default of a thread per core in every process
+    oversubscribes the cores (see :mod:`fmu_moda.drawing`)."""
+    if not (draw_figures and drawing.drawers_wanted()):
+        return contextlib.nullcontext()
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _strict(value):

@@ -11,6 +11,12 @@ paid once. They start on first need or ahead by :func:`prestart` and are
 kept for the rest of the run. Requests and answers are pickled over socket
 pairs with multiprocessing's framing.
 
+Each drawer computes (the Bode figure's frequency response, the pole-zero
+figure's eigenvalues) with one BLAS thread: the drawers run side by side
+with each other and with the parent, and OpenBLAS's default of a thread per
+core in each made the 300-component chain's run with figures take 16.8 s
+instead of 11.5 s on two cores.
+
 A drawer ignores Ctrl-C (the parent handles it) and ends when its parent is
 gone. If one dies, its figure is drawn in this process instead. On a machine
 with one core every figure is drawn here.
@@ -40,6 +46,8 @@ from multiprocessing.connection import Connection
 MAX_DRAWERS = 4
 #: How often a drawer checks that its parent is alive, in seconds.
 _WATCH_SECONDS = 0.2
+#: The drawers' environment: one thread in every BLAS they load, at any time.
+_ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def drawers_wanted() -> int:
@@ -154,6 +162,7 @@ def _start_drawers(count: int) -> list[_Drawer]:
         child = subprocess.Popen(
             [sys.executable, "-c", f"from {__name__} import serve; serve({theirs!r}, {os.getpid()})"],
             pass_fds=theirs, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            env={**os.environ, **_ONE_BLAS_THREAD},
             start_new_session=True)  # a Ctrl-C at the terminal is the parent's, even during start-up
     finally:
         for _, end in pairs:

@@ -44,6 +44,31 @@ def test_figures_drawn_by_the_drawers_are_those_drawn_here(tmp_path):
 
 
 @needs_two_cores
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the drawers' environment from /proc")
+def test_the_drawers_compute_with_one_blas_thread_and_so_does_the_bundle_while_they_draw(tmp_path):
+    # Side by side with each other and the parent, a BLAS thread per core
+    # in every process oversubscribes the cores (fmu_moda.drawing).
+    from threadpoolctl import threadpool_info
+
+    from fmu_moda.bundle import _sharing_cores
+
+    drawing.start(jobs(tmp_path)).wait()
+    for drawer in drawing._drawers:
+        environment = open(f"/proc/{drawer.process.pid}/environ", "rb").read().split(b"\0")
+        assert b"OPENBLAS_NUM_THREADS=1" in environment and b"OMP_NUM_THREADS=1" in environment
+    def threads():
+        return {library["filepath"]: library["num_threads"] for library in threadpool_info()
+                if library["user_api"] == "blas"}
+
+    before = threads()
+    with _sharing_cores(draw_figures=True):
+        assert set(threads().values()) == {1}
+    assert threads() == before
+    with _sharing_cores(draw_figures=False):  # alone, the bundle keeps what it had
+        assert threads() == before
+
+
+@needs_two_cores
 def test_an_error_of_a_figure_is_raised_by_wait(tmp_path):
     bad = jobs(tmp_path)
     bad[1] = ("bode_figure", (lag(1.0, 1.0, "full"), lag(1.0, 1.0, "deduced"), "u", "nothing", 10.0,
