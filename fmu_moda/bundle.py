@@ -247,9 +247,10 @@ def _container_step(deduction: Deduction) -> float:
     return min(1e-3, 0.05 / fastest) if fastest > 0 else 1e-3
 
 
-def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tuple, dict]], dict]:
+def _figure_jobs(deduction: Deduction, folder: Path, pairs: dict) -> tuple[list[tuple[str, tuple, dict]], dict]:
     """The figures of a bundle as :mod:`fmu_moda.drawing` jobs, and the
-    report's ``figures`` entry (paths relative to ``folder``)."""
+    report's ``figures`` entry (paths relative to ``folder``); ``pairs``
+    are :func:`fmu_moda.frequency_response.pairs` of its models."""
     (folder / "figures").mkdir()
     system, froi = deduction.spec.system, deduction.spec.criteria.froi
     full, deduced = deduction.full_model, deduction.model
@@ -266,8 +267,10 @@ def _figure_jobs(deduction: Deduction, folder: Path) -> tuple[list[tuple[str, tu
     for input, output in _pairs(full):
         stem = f"{slug(input)}__{slug(output)}"
         pole_zero, bode = f"figures/pole_zero_{stem}.png", f"figures/bode_{stem}.png"
-        jobs.append(("pole_zero_figure", (full, deduced, input, output, folder / pole_zero), {"froi": froi}))
-        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {}))
+        pair = pairs[input, output]
+        jobs.append(("pole_zero_figure", (full, deduced, input, output, folder / pole_zero),
+                     {"froi": froi, "pair": pair}))
+        jobs.append(("bode_figure", (full, deduced, input, output, froi, folder / bode), {"pair": pair}))
         files["pole_zero"].append({"input": input, "output": output, "file": pole_zero})
         files["bode"].append({"input": input, "output": output, "file": bode})
     return jobs, files
@@ -325,14 +328,19 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         raise UserError(f"--container: {arrays}; fmu-moda builds container FMUs of scalar signals only: "
                         "leave out --container")
 
+    # Each pair's poles and zeros, computed once here for its errors and
+    # both its figures: so the drawers need not import scipy.
+    pairs = {key: (full_siso.with_roots(), deduced_siso.with_roots()) if draw_figures else (full_siso, deduced_siso)
+             for key, (full_siso, deduced_siso) in frequency_response.pairs(full, deduced).items()}
+
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder, \
             _sharing_cores(draw_figures):
-        figure_jobs, figure_files = _figure_jobs(deduction, folder) if draw_figures else ([], {})
+        figure_jobs, figure_files = _figure_jobs(deduction, folder, pairs) if draw_figures else ([], {})
         # In child processes, while the rest is written: the Bode figures as
         # soon as the errors they show are known, the others at once.
         drawn = [drawing.start([job for job in figure_jobs if job[0] != "bode_figure"])]
         try:
-            errors = frequency_response.magnitude_errors(full, deduced, froi)
+            errors = frequency_response.magnitude_errors(full, deduced, froi, pairs)
             drawn.append(drawing.start(_bode_jobs(figure_jobs, errors)))
             if arrays:
                 # SSP 1.0 has no arrays: the deduction is written, its SSP is not.

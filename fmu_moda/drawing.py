@@ -66,11 +66,12 @@ class _Drawer:
     def __init__(self, connection: Connection, process):
         self.connection, self.process = connection, process
 
-    def draw(self, function: str, arguments: tuple, keywords: dict) -> tuple[str, object]:
-        """Have the drawer call ``figures.function``: ("ok", its value) or
-        ("error", what it raised). OSError or EOFError if the drawer is gone."""
+    def draw(self, request: bytes) -> tuple[str, object]:
+        """Have the drawer call ``figures.function`` of a pickled job
+        (function, arguments, keywords): ("ok", its value) or ("error", what
+        it raised). OSError or EOFError if the drawer is gone."""
         self.process.introduced()
-        self.connection.send((function, arguments, keywords))
+        self.connection.send_bytes(request)
         return self.connection.recv()
 
     def close(self) -> None:
@@ -237,15 +238,18 @@ def start(jobs: list[tuple[str, tuple, dict]]) -> Drawing:
         return Drawing([_here(job) for job in jobs], None)  # no drawer started for one figure
     idle = _running_drawers()
     threads = ThreadPoolExecutor(len(_drawers), thread_name_prefix="fmu-moda-drawing")
-    return Drawing([threads.submit(_draw, idle, job) for job in jobs], threads)
+    # Pickled now, as they are: the caller may go on computing with their
+    # objects (cached properties that change them) while they are sent.
+    return Drawing([threads.submit(_draw, idle, job, pickle.dumps(job, pickle.HIGHEST_PROTOCOL)) for job in jobs],
+                   threads)
 
 
-def _draw(idle: queue.SimpleQueue, job: tuple[str, tuple, dict]):
+def _draw(idle: queue.SimpleQueue, job: tuple[str, tuple, dict], request: bytes):
     drawer = idle.get()
     if drawer.process.poll() is not None:  # it died after its last figure
         drawer = _replacement(drawer)
     try:
-        status, value = drawer.draw(*job)
+        status, value = drawer.draw(request)
     except (EOFError, OSError):  # the drawer died: this process draws
         drawer = _replacement(drawer)
         with _drawing_here:

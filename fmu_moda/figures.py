@@ -30,7 +30,8 @@ from matplotlib.patches import Circle
 
 from . import atomic
 from .errors import UserError
-from .frequency_response import check_pair, pair_error, relative_error, response, response_frequencies, siso
+from .frequency_response import (Siso, check_pair, pair_error, relative_error, response, response_frequencies,
+                                 siso)
 from .linear_model import LinearModel
 
 #: Resolution of every figure, dots per inch.
@@ -420,7 +421,8 @@ MAX_ERROR_PERCENT = 1e6
 
 
 def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, froi: float, path: str | Path,
-                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI, largest: float | None = None) -> Path:
+                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI, largest: float | None = None,
+                pair: tuple[Siso, Siso] | None = None) -> Path:
     """Magnitude response of the full and the deduced model (the paper's Figs. 5 and 8).
 
     From two decades below the FROI to a decade beyond it, with
@@ -445,6 +447,9 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     largest : float, optional
         The pair's largest relative error over the FROI, if already known
         (from :func:`magnitude_errors`); computed here otherwise.
+    pair : (Siso, Siso), optional
+        The pair of the full and the deduced model, if already made
+        (:func:`fmu_moda.frequency_response.pairs`), with what it has computed.
 
     Returns
     -------
@@ -453,7 +458,7 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     if not froi > 0:
         raise UserError(f"Bode figure: froi = {froi!r} must be a positive frequency in rad/s")
     check_pair(full, deduced)
-    full_siso, deduced_siso = siso(full, input, output, "full"), siso(deduced, input, output, "deduced")
+    full_siso, deduced_siso = pair or (siso(full, input, output, "full"), siso(deduced, input, output, "deduced"))
     # The frequencies of the error, refined around every peak, so that no
     # drawn peak is clipped.
     omega = response_frequencies((full_siso, deduced_siso), froi / 100, froi * 10)
@@ -512,7 +517,8 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
 
 
 def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, path: str | Path,
-                     froi: float | None = None, size: tuple[float, float] = (9.6, 5.0), dpi: int = DPI) -> Path:
+                     froi: float | None = None, size: tuple[float, float] = (9.6, 5.0), dpi: int = DPI,
+                     pair: tuple[Siso, Siso] | None = None) -> Path:
     """Pole-zero maps of the full and the deduced model for one pair (the paper's Figs. 4 and 7).
 
     Poles ×, zeros ○ (the transmission zeros of the pair); the full model in
@@ -534,6 +540,9 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
     size : (float, float), optional
         Width and height in inches.
     dpi : int, optional
+    pair : (Siso, Siso), optional
+        The pair of the full and the deduced model, if already made
+        (:func:`fmu_moda.frequency_response.pairs`), with their poles and zeros.
 
     Returns
     -------
@@ -542,7 +551,8 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
     check_pair(full, deduced)
     if froi is not None and not froi > 0:
         raise UserError(f"pole-zero figure: froi = {froi!r} must be a positive frequency in rad/s")
-    systems = {"full": siso(full, input, output, "full"), "deduced": siso(deduced, input, output, "deduced")}
+    made = pair or (siso(full, input, output, "full"), siso(deduced, input, output, "deduced"))
+    systems = dict(zip(("full", "deduced"), made))
     points = {}
     for role, system in systems.items():
         poles, zeros = system.poles(), system.zeros()

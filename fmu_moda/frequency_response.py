@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 
 from .errors import UserError
 from .linear_model import LinearModel
@@ -63,12 +62,31 @@ class Siso:
         return tuple(tb05ad(self.nstates, 1, 1, beyond, self.A, self.B, self.C, job="NG")[:3])
 
     def poles(self) -> np.ndarray:
-        """The eigenvalues of A."""
-        return np.linalg.eigvals(self.A) if self.nstates else np.zeros(0, dtype=complex)
+        """The eigenvalues of A (computed once per system, as are the zeros)."""
+        return self._poles
 
     def zeros(self) -> np.ndarray:
         """The finite transmission zeros: the finite generalized eigenvalues
         of the Rosenbrock pencil ([[A, B], [C, D]], [[I, 0], [0, 0]])."""
+        return self._zeros
+
+    def with_roots(self) -> Siso:
+        """This system with its poles and zeros computed (and kept when it is pickled)."""
+        self.poles(), self.zeros()
+        return self
+
+    @cached_property
+    def _poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A) if self.nstates else np.zeros(0, dtype=complex)
+
+    @cached_property
+    def _zeros(self) -> np.ndarray:
+        # scipy is imported here, not with the module: the figures' drawer
+        # processes are sent their pairs with the zeros computed
+        # (:func:`fmu_moda.bundle.write_bundle`), and need not load it
+        # (0.3 s of their start, on the main job's critical path).
+        import scipy.linalg
+
         n = self.nstates
         if n == 0:
             return np.zeros(0, dtype=complex)
@@ -261,7 +279,17 @@ def check_pair(full: LinearModel, deduced: LinearModel) -> None:
                         "inputs or outputs; compare models of the same system")
 
 
-def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> list[dict]:
+def pairs(full: LinearModel, deduced: LinearModel) -> dict[tuple[str, str], tuple[Siso, Siso]]:
+    """Every input-output pair of two models of the same system, (input,
+    output) -> (full, deduced) as :class:`Siso`, in the full model's order
+    (outputs first)."""
+    check_pair(full, deduced)
+    return {(input, output): (siso(full, input, output, "full"), siso(deduced, input, output, "deduced"))
+            for output in full.outputs for input in full.inputs}
+
+
+def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float,
+                     systems: dict[tuple[str, str], tuple[Siso, Siso]] | None = None) -> list[dict]:
     """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
 
     For each pair, the supremum over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|,
@@ -279,6 +307,9 @@ def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> li
         Models of the same system (the same input and output names).
     froi : float
         Frequency range of interest, rad/s.
+    systems : dict, optional
+        The pairs as :func:`pairs` gives them, if already made (their poles,
+        zeros and Hessenberg forms are computed once, for all who use them).
 
     Returns
     -------
@@ -289,14 +320,10 @@ def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float) -> li
     """
     if not froi > 0:
         raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
-    check_pair(full, deduced)
     errors = []
-    for output in full.outputs:
-        for input in full.inputs:
-            largest, frequency = pair_error(siso(full, input, output, "full"),
-                                                siso(deduced, input, output, "deduced"), froi)
-            errors.append({"input": input, "output": output, "max_relative_error": largest,
-                           "frequency": frequency})
+    for (input, output), (full_siso, deduced_siso) in (systems or pairs(full, deduced)).items():
+        largest, frequency = pair_error(full_siso, deduced_siso, froi)
+        errors.append({"input": input, "output": output, "max_relative_error": largest, "frequency": frequency})
     return errors
 
 

@@ -69,6 +69,28 @@ def test_the_drawers_compute_with_one_blas_thread_and_so_does_the_bundle_while_t
 
 
 @needs_two_cores
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the drawers' memory maps from /proc")
+def test_drawers_given_prepared_pairs_never_load_scipy(tmp_path):
+    # The bundle sends each pair with its poles and zeros computed, so the
+    # drawers' start (on the main job's critical path) skips scipy.
+    from fmu_moda.frequency_response import pairs
+
+    full, deduced = lag(1.0, 1.0, "full"), lag(2.0, 2.0, "deduced")
+    pair = tuple(system.with_roots() for system in pairs(full, deduced)["u", "y"])
+    drawing.shutdown()  # new drawers: earlier tests' figures may have loaded it
+    drawing.start([("bode_figure", (full, deduced, "u", "y", 10.0, tmp_path / "bode.png"), {"pair": pair}),
+                   ("pole_zero_figure", (full, deduced, "u", "y", tmp_path / "pole_zero.png"),
+                    {"froi": 10.0, "pair": pair})]).wait()
+    for drawer in drawing._drawers:
+        maps = open(f"/proc/{drawer.process.pid}/maps").read()
+        assert "matplotlib" in maps and f"{os.sep}scipy{os.sep}" not in maps
+    # Without the roots, a drawer computes the zeros, and loads scipy: the oracle of the test.
+    drawing.start([("pole_zero_figure", (full, deduced, "u", "y", tmp_path / "again.png"), {})]).wait()
+    assert any(f"{os.sep}scipy{os.sep}" in open(f"/proc/{drawer.process.pid}/maps").read()
+               for drawer in drawing._drawers)
+
+
+@needs_two_cores
 def test_an_error_of_a_figure_is_raised_by_wait(tmp_path):
     bad = jobs(tmp_path)
     bad[1] = ("bode_figure", (lag(1.0, 1.0, "full"), lag(1.0, 1.0, "deduced"), "u", "nothing", 10.0,
@@ -190,8 +212,8 @@ def test_a_figure_failing_in_a_drawer_leaves_no_bundle_and_no_partial(project, t
     deduction = deduce_workflow(project / "workflows" / "quarter_car_tire_deflection.yaml", progress=lambda line: None)
     real = bundle._figure_jobs
 
-    def with_a_bad_one(deduction, folder):
-        jobs, files = real(deduction, folder)
+    def with_a_bad_one(deduction, folder, pairs):
+        jobs, files = real(deduction, folder, pairs)
         full = deduction.full_model
         return jobs + [("pole_zero_figure", (full, deduction.model, full.inputs[0], "no_such_output",
                                              folder / "figures" / "bad.png"), {})], files
