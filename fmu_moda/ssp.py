@@ -688,9 +688,11 @@ def algebraic_loops(system: SspSystem) -> list[tuple[str, ...]]:
     index = {signal: k for k, signal in enumerate(signals)}
     rows, columns = zip(*((index[a], index[b]) for a, b in edges)) if edges else ((), ())
     graph = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, columns)), shape=(len(signals),) * 2)
-    count, labels = connected_components(graph, directed=True, connection="strong")
-    loops = [tuple(s for s, label in zip(signals, labels) if label == k) for k in range(count)]
-    return sorted(loop for loop in loops if len(loop) > 1)
+    _, labels = connected_components(graph, directed=True, connection="strong")
+    parts: dict[int, list[str]] = {}  # in one pass: a part per signal (the signals are sorted)
+    for signal, label in zip(signals, labels):
+        parts.setdefault(int(label), []).append(signal)
+    return sorted(tuple(part) for part in parts.values() if len(part) > 1)
 
 
 def delayed_loop_gain(models: Mapping[str, LinearModel], connections: Sequence[tuple[str, str]]) -> float:
