@@ -428,7 +428,7 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
     From two decades below the FROI to a decade beyond it, with
     :data:`FREQUENCY_POINTS` log-spaced frequencies refined around every
     resonance and anti-resonance (:func:`response_frequencies`) and
-    python-control's frequency response. The region beyond the FROI is shaded. A lower
+    :func:`~fmu_moda.frequency_response.response`. The region beyond the FROI is shaded. A lower
     panel shows the relative magnitude error of the deduced model and its
     largest value over the FROI (:func:`magnitude_errors`).
 
