@@ -9,7 +9,9 @@ in a temporary worktree and run in the same Python environment:
   figures and with ``--no-figures`` (median of ``--repeat`` runs);
 - the four paper workflows one after the other, with figures;
 - the cumulative import time of ``fmu_moda.bundle`` (``python -X importtime``);
-- and, with ``--against``, the ratio new / old of each.
+- and, with ``--against``, the ratio new / old of each;
+- then the import time by package of ``fmu_moda.bundle`` (the main
+  process) and of ``fmu_moda.figures`` (the figures' drawers), per tree.
 
 A revision older than ``--no-figures`` shows "-" there. The first run of each
 tree builds its example FMUs (cold, not timed); the linearisation cache is
@@ -69,6 +71,40 @@ def import_seconds(tree: Path) -> float:
     return int(line.split("|")[1]) / 1e6
 
 
+def import_breakdown(tree: Path, module: str, repeat: int) -> dict[str, float]:
+    """Seconds of ``python -X importtime -c "import module"`` by top-level
+    package (the self times of its modules summed), from the run of median
+    total of ``repeat``."""
+    runs = []
+    for _ in range(repeat):
+        done = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], cwd=tree,
+                              env=environment(tree), capture_output=True, text=True, check=True)
+        packages: dict[str, float] = {}
+        for line in done.stderr.splitlines():
+            fields = line.removeprefix("import time:").split("|")
+            if len(fields) == 3 and fields[0].strip().isdigit():
+                package = fields[2].strip().split(".")[0]
+                packages[package] = packages.get(package, 0.0) + int(fields[0]) / 1e6
+        runs.append(packages)
+    runs.sort(key=lambda packages: sum(packages.values()))
+    return runs[len(runs) // 2]
+
+
+def print_breakdowns(trees: dict[str, Path], repeat: int, shown: int = 8) -> None:
+    """The import breakdown of the main process (fmu_moda.bundle) and of the
+    figures' drawers (fmu_moda.figures), per tree: the largest packages."""
+    for module, who in (("fmu_moda.bundle", "the main process"), ("fmu_moda.figures", "the drawers")):
+        breakdowns = {name: import_breakdown(tree, module, repeat) for name, tree in trees.items()}
+        most = {package: max(packages.get(package, 0.0) for packages in breakdowns.values())
+                for packages in breakdowns.values() for package in packages}
+        largest = sorted(most, key=most.get, reverse=True)[:shown]
+        print(f"\nimport {module} ({who}), seconds by package (python -X importtime, self times summed)")
+        print(f"{'':>12} " + " ".join(f"{package:>10}" for package in largest) + f" {'all':>10}")
+        for name, packages in breakdowns.items():
+            print(f"{name:>12} " + " ".join(f"{packages.get(package, 0.0):>10.3f}" for package in largest)
+                  + f" {sum(packages.values()):>10.3f}")
+
+
 def measure(tree: Path, repeat: int) -> dict:
     deduce(tree, [TIRE])  # builds the example FMUs, warms the caches
     median = lambda values: None if None in values else statistics.median(values)
@@ -84,16 +120,26 @@ def main(argv=None):
     parser.add_argument("--against", metavar="REV", help="a git revision to compare with, e.g. HEAD~5")
     arguments = parser.parse_args(argv)
     rows = {"this tree": measure(REPOSITORY, arguments.repeat)}
-    if arguments.against:
-        with tempfile.TemporaryDirectory() as scratch:
+    with tempfile.TemporaryDirectory() as scratch:
+        trees = {"this tree": REPOSITORY}
+        if arguments.against:
             old = Path(scratch) / "old"
             subprocess.run(["git", "worktree", "add", "--detach", str(old), arguments.against], cwd=REPOSITORY,
                            check=True, capture_output=True)
-            try:
+            trees[arguments.against] = old
+        try:
+            if arguments.against:
                 rows[arguments.against] = measure(old, arguments.repeat)
-            finally:
+            report(rows, arguments)
+            print_breakdowns(trees, arguments.repeat)
+        finally:
+            if arguments.against:
                 subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=REPOSITORY,
                                capture_output=True)
+
+
+def report(rows: dict, arguments) -> None:
+    """The table of wall times, and the ratios new / old."""
     keys = list(rows["this tree"])
     print(f"warm main job, seconds of wall time (median of {arguments.repeat})")
     print(f"{'':>12} " + " ".join(f"{key:>22}" for key in keys))
