@@ -9,6 +9,7 @@ it), and a signal ends the run cleanly (:mod:`fmu_moda.interrupts`).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -415,5 +416,19 @@ def _silence_stdout() -> None:
         pass
 
 
+def console() -> None:
+    """The ``fmu-moda`` command: :func:`main`, then the interpreter's exit
+    without its last garbage collections.
+
+    By then every file is written and closed, and the exit handlers (the
+    FMU host, the drawers) still run. Those collections would walk every
+    object numpy, scipy and fmpy made, to free memory the process gives
+    back anyway: 0.12-0.17 s of a 1.2 s run, 0.03 s with ``gc.freeze()``.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -113,3 +113,24 @@ def test_info_lists_interfaces_and_directional_derivatives(example_fmus, capsys)
     assert code == 0
     assert "Model Exchange, Co-Simulation" in out and "k_b" in out and "delta_s" in out
     assert "Directional Derivatives  Model Exchange: yes" in out
+
+
+@pytest.mark.parametrize("command, code", [(["schema"], 0), (["linearize", "no-such.fmu"], 2)])
+def test_the_installed_command_exits_with_the_commands_code_after_its_exit_handlers(tmp_path, command, code):
+    # console() freezes the garbage collector before the exit (the last
+    # collections cost a tenth of a warm run); the exit code and the exit
+    # handlers (the FMU host's, the drawers') must not change with it.
+    script = ("import atexit, sys; from fmu_moda import cli; "
+              "atexit.register(lambda: print('exit handler ran', file=sys.stderr)); "
+              f"sys.argv = ['fmu-moda', *{command!r}]; cli.console()")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == code
+    assert result.stderr.endswith("exit handler ran\n")
+    assert (json.loads(result.stdout)["$schema"] if code == 0 else "fmu-moda: error:" in result.stderr)
+
+
+def test_the_installed_fmu_moda_command_is_console():
+    from importlib.metadata import entry_points
+
+    (script,) = [entry for entry in entry_points(group="console_scripts") if entry.name == "fmu-moda"]
+    assert script.value == "fmu_moda.cli:console"
