@@ -417,14 +417,26 @@ def _silence_stdout() -> None:
 
 
 def console() -> None:
-    """The ``fmu-moda`` command: :func:`main`, then the interpreter's exit
-    without its last garbage collections.
+    """The ``fmu-moda`` command: :func:`main` with one BLAS thread, then the
+    interpreter's exit without its last garbage collections.
 
-    By then every file is written and closed, and the exit handlers (the
-    FMU host, the drawers) still run. Those collections would walk every
-    object numpy, scipy and fmpy made, to free memory the process gives
-    back anyway: 0.12-0.17 s of a 1.2 s run, 0.03 s with ``gc.freeze()``.
+    One BLAS thread, unless the environment sets another number: the
+    engine's matrices are small and many (it holds itself to one thread
+    anyway), the figures' drawers and Dask's workers are processes side by
+    side, and OpenBLAS's threads spin while they wait for work. Importing
+    fmu-moda's modules with a thread per core took 1.07 s of CPU and 0.76 s
+    of wall time on two cores, against 0.66 and 0.66 s with one.
+
+    At the exit every file is written and closed, and the exit handlers
+    (the FMU host, the drawers) still run. The last collections would walk
+    every object numpy, scipy and fmpy made, to free memory the process
+    gives back anyway: 0.12-0.17 s of a 1.2 s run, 0.03 s with
+    ``gc.freeze()``.
     """
+    from .drawing import ONE_BLAS_THREAD
+
+    for variable, value in ONE_BLAS_THREAD.items():  # before numpy loads its BLAS
+        os.environ.setdefault(variable, value)
     code = main()
     gc.freeze()
     sys.exit(code)

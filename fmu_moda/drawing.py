@@ -46,8 +46,9 @@ from multiprocessing.connection import Connection
 MAX_DRAWERS = 4
 #: How often a drawer checks that its parent is alive, in seconds.
 _WATCH_SECONDS = 0.2
-#: The drawers' environment: one thread in every BLAS they load, at any time.
-_ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: One thread in every BLAS a process loads, at any time: the drawers'
+#: environment, and the command's where its own does not say (fmu_moda.cli).
+ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def drawers_wanted() -> int:
@@ -163,7 +164,7 @@ def _start_drawers(count: int) -> list[_Drawer]:
         child = subprocess.Popen(
             [sys.executable, "-c", f"from {__name__} import serve; serve({theirs!r}, {os.getpid()})"],
             pass_fds=theirs, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            env={**os.environ, **_ONE_BLAS_THREAD},
+            env={**os.environ, **ONE_BLAS_THREAD},
             start_new_session=True)  # a Ctrl-C at the terminal is the parent's, even during start-up
     finally:
         for _, end in pairs:

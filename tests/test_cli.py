@@ -134,3 +134,26 @@ def test_the_installed_fmu_moda_command_is_console():
 
     (script,) = [entry for entry in entry_points(group="console_scripts") if entry.name == "fmu-moda"]
     assert script.value == "fmu_moda.cli:console"
+
+
+@pytest.mark.parametrize("given, used", [(None, "1"), ("3", "3")])
+def test_the_installed_command_uses_one_blas_thread_unless_the_environment_says(tmp_path, given, used):
+    import os
+
+    # The exit handlers say the variable and what numpy's BLAS runs, numpy
+    # loaded after console() set the variable (as the commands load it).
+    script = ("import atexit, os, sys; from fmu_moda import cli; "
+              "atexit.register(lambda: print(os.environ['OPENBLAS_NUM_THREADS'], file=sys.stderr)); "
+              "atexit.register(lambda: __import__('numpy') and print(*sorted({i['num_threads'] for i in "
+              "__import__('threadpoolctl').threadpool_info() if i['internal_api'] == 'openblas'}), "
+              "file=sys.stderr)); "
+              "sys.argv = ['fmu-moda', 'linearize', 'no-such.fmu']; cli.console()")
+    environment = {key: value for key, value in os.environ.items() if key != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        environment["OPENBLAS_NUM_THREADS"] = given
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
+                            env=environment)
+    said = result.stderr.splitlines()  # the handlers run last first
+    assert result.returncode == 2 and said[-1] == used
+    if given is None:
+        assert said[-2] == "1"  # numpy's OpenBLAS runs one thread
