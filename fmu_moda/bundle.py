@@ -328,10 +328,11 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         raise UserError(f"--container: {arrays}; fmu-moda builds container FMUs of scalar signals only: "
                         "leave out --container")
 
-    # Each pair's poles and zeros, computed once here for its errors and
-    # both its figures: so the drawers need not import scipy.
-    pairs = {key: (full_siso.with_roots(), deduced_siso.with_roots()) if draw_figures else (full_siso, deduced_siso)
-             for key, (full_siso, deduced_siso) in frequency_response.pairs(full, deduced).items()}
+    pairs = frequency_response.pairs(full, deduced)
+    if draw_figures:  # each pair's poles and zeros once, for its errors and both figures: the drawers need no scipy
+        for pair in pairs.values():
+            for system in pair:
+                system.with_roots()
 
     with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder, \
             _sharing_cores(draw_figures):
