@@ -7,7 +7,9 @@ in a temporary worktree and run in the same Python environment:
 
 - the wall time of ``fmu-moda deduce`` on the tire-deflection workflow, with
   figures and with ``--no-figures`` (median of ``--repeat`` runs);
-- the four paper workflows one after the other, with figures;
+- the four paper workflows one after the other, with figures: four
+  commands, and one command given all four (a tree that takes one
+  workflow per command shows "-" there);
 - the cumulative import time of ``fmu_moda.bundle`` (``python -X importtime``);
 - and, with ``--against``, the ratio new / old of each;
 - then the import time by package of ``fmu_moda.bundle`` (the main
@@ -63,6 +65,22 @@ def deduce(tree: Path, workflows: list[str], *options: str) -> float | None:
     return time.perf_counter() - start
 
 
+def deduce_together(tree: Path, workflows: list[str]) -> float | None:
+    """Seconds of wall time for one ``deduce`` of all ``workflows``, or None
+    if that tree takes one workflow per command."""
+    with tempfile.TemporaryDirectory() as scratch:
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", "--quiet", *workflows,
+                               "-o", str(Path(scratch) / "out")], cwd=tree, env=environment(tree),
+                              capture_output=True, text=True)
+        seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        if "unrecognized arguments" in done.stderr:
+            return None
+        raise SystemExit(f"{tree}: deduce {' '.join(workflows)} failed: {done.stderr.strip()}")
+    return seconds
+
+
 def import_seconds(tree: Path) -> float:
     """Cumulative import time of fmu_moda.bundle, from ``python -X importtime``."""
     done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import fmu_moda.bundle"], cwd=tree,
@@ -111,6 +129,7 @@ def measure(tree: Path, repeat: int) -> dict:
     return {"with figures": median([deduce(tree, [TIRE]) for _ in range(repeat)]),
             "--no-figures": median([deduce(tree, [TIRE], "--no-figures") for _ in range(repeat)]),
             "4 paper workflows": median([deduce(tree, PAPER) for _ in range(max(1, repeat // 2))]),
+            "4 in one command": median([deduce_together(tree, PAPER) for _ in range(max(1, repeat // 2))]),
             "import fmu_moda.bundle": median([import_seconds(tree) for _ in range(repeat)])}
 
 

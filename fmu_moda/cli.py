@@ -9,11 +9,13 @@ it), and a signal ends the run cleanly (:mod:`fmu_moda.interrupts`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import os
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__, atomic, interrupts
@@ -148,71 +150,153 @@ def _schema(arguments) -> int:
     return EXIT_OK
 
 
-def _deduce(arguments) -> int:
-    import warnings
+def _bundle_folders(workflows: list[Path], output: str | None) -> list[Path]:
+    """The bundle folder of each workflow: ``-o OUTDIR`` for one workflow,
+    ``OUTDIR/<workflow name>`` for several (``out/<workflow name>`` without
+    ``-o``)."""
+    if output and len(workflows) == 1:
+        return [Path(output)]
+    root = Path(output) if output else Path("out")
+    folders: dict[Path, Path] = {}
+    for workflow in workflows:
+        folder = root / workflow.stem
+        if folder in folders:
+            raise UserError(f"{folders[folder]} and {workflow} would both write their bundle to {folder}: "
+                            "rename one of them, or deduce them one at a time with -o")
+        folders[folder] = workflow
+    return list(folders)
 
+
+def _deduce(arguments) -> int:
+    """``deduce``: each workflow in turn, in this one process (one import,
+    one set of figure drawers). A workflow that cannot be deduced is said in one
+    line and the next one runs; the exit code is the worst of them."""
     if not arguments.no_figures:
         from . import drawing
 
         drawing.prestart()  # the figures' processes import matplotlib while the modules below load
-    from .bundle import check_outdir, write_bundle
-    from .deduction import deduce_workflow
-    from .fmu import FmuWarning
+    from .bundle import check_outdir
     from .report import Gates
 
-    quiet = arguments.quiet or arguments.json
-    progress = (lambda line: None) if arguments.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     if arguments.max_frf_error is not None and not arguments.max_frf_error >= 0:
         raise UserError(f"--max-frf-error {arguments.max_frf_error}: give a non-negative relative error, e.g. 0.1")
     if arguments.max_rank is not None and arguments.max_rank < 0:
         raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
-    workflow = Path(arguments.workflow)
-    outdir = Path(arguments.output) if arguments.output else Path("out") / workflow.stem
-    junit = None
+    workflows = [Path(workflow) for workflow in arguments.workflows]
+    outdirs = _bundle_folders(workflows, arguments.output)
     if arguments.junit:
         from . import junit
 
-        junit.check_junit_path(arguments.junit, outdir)
-    started = time.perf_counter()
-    try:
-        check_outdir(outdir, workflow)  # before any FMU runs
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout),
-                                        epsilon=_epsilon(arguments.epsilon, arguments.max_frf_error),
-                                        max_frf_error=arguments.max_frf_error)
-        # The workflow's warnings (inputs held at their operating point) are in
-        # the spec; those of the FMUs are said once each.
-        said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
-        for warning in dict.fromkeys(said):
-            if not arguments.quiet:
-                print(f"fmu-moda: warning: {warning}", file=sys.stderr)
-        verification = None
-        if arguments.verify:
-            from .verification import verify
+        for outdir in outdirs:
+            junit.check_junit_path(arguments.junit, outdir)
+    gates = Gates(arguments.max_frf_error, arguments.max_rank)
+    outcomes = [_Outcome(workflow, outdir) for workflow, outdir in zip(workflows, outdirs)]
+    alone = len(outcomes) == 1
+    for outcome in outcomes:  # every bundle folder checked before any FMU runs
+        with _failures_said(outcome, arguments, alone):
+            check_outdir(outcome.outdir, outcome.workflow)
+    for outcome in (o for o in outcomes if o.error is None):
+        outcome.started = time.perf_counter()
+        with _failures_said(outcome, arguments, alone):
+            outcome.bundle = _deduce_one(arguments, outcome.workflow, outcome.outdir, gates)
+            outcome.seconds = time.perf_counter() - outcome.started
+            outcome.code = EXIT_OK if outcome.bundle.passed else EXIT_GATE_FAILED
+        if outcome.bundle is not None:
+            _said(outcome, arguments)
+    if arguments.junit:
+        # A suite per workflow, named by its system alone or by its file among several.
+        junit.write_junit(arguments.junit, [
+            junit.deduction_suite(o.bundle.report, None if alone else str(o.workflow), o.seconds)
+            if o.bundle is not None else junit.error_suite(o.workflow.stem if alone else str(o.workflow), o.error,
+                                                           o.seconds)
+            for o in outcomes])
+    if arguments.json:  # one workflow's deduction.json as written; an array of them for several
+        texts = [(o.outdir / "deduction.json").read_text().rstrip("\n") for o in outcomes if o.bundle is not None]
+        print(texts[0] if len(workflows) == 1 else "[\n" + ",\n".join(texts) + "\n]")
+    return max(o.code for o in outcomes)
 
-            verification = verify(deduction, _timeout(arguments.fmu_timeout))
-            progress(f"verified against the connected FMUs: largest relative error "
-                     f"{100 * verification['max_relative_error']:.3g} % (limit {100 * verification['limit']:g} %)")
-        bundle = write_bundle(deduction, outdir, Gates(arguments.max_frf_error, arguments.max_rank),
-                              container=arguments.container, progress=progress,
-                              draw_figures=not arguments.no_figures, verification=verification)
+
+@dataclass
+class _Outcome:
+    """One workflow of ``deduce``: its bundle, or the line that said why not."""
+
+    workflow: Path
+    outdir: Path
+    started: float = 0.0
+    bundle: object = None
+    error: str | None = None
+    code: int = EXIT_OK
+    seconds: float = 0.0
+
+
+@contextlib.contextmanager
+def _failures_said(outcome: _Outcome, arguments, alone: bool):
+    """Record a failure of ``outcome``'s workflow; with several workflows,
+    say it in one line and go on. One workflow alone raises it, and
+    :func:`main` says it as for any command."""
+    try:
+        yield
     except Exception as error:
-        if junit is not None:  # the CI's report says why, and no earlier result stays behind
-            junit.write_junit(arguments.junit, [junit.error_suite(workflow.stem, str(error),
-                                                                  time.perf_counter() - started)])
-        raise
-    if junit is not None:
-        junit.write_junit(arguments.junit, [junit.deduction_suite(bundle.report, seconds=time.perf_counter() - started)])
-    if arguments.json:
-        print((outdir / "deduction.json").read_text(), end="")
-    elif not quiet:
-        print(bundle.summary)
-    for gate in bundle.report["gates"]:
+        outcome.code, line = failure(error)
+        outcome.seconds = time.perf_counter() - outcome.started if outcome.started else 0.0
+        outcome.error = line if alone or line.startswith(str(outcome.workflow)) else f"{outcome.workflow}: {line}"
+        if alone:
+            if arguments.junit:  # the CI's report says why, and no earlier result stays behind
+                from . import junit
+
+                junit.write_junit(arguments.junit, [junit.error_suite(outcome.workflow.stem, outcome.error,
+                                                                      outcome.seconds)])
+            raise
+        if os.environ.get(DEBUG_VARIABLE) == "1":
+            traceback.print_exception(error, file=sys.stderr)
+        _say(f"fmu-moda: error: {outcome.error}")
+
+
+def _deduce_one(arguments, workflow: Path, outdir: Path, gates):
+    """Deduce one workflow and write its bundle; returns the Bundle."""
+    import warnings
+
+    from .bundle import write_bundle
+    from .deduction import deduce_workflow
+    from .fmu import FmuWarning
+
+    progress = _progress(arguments)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        deduction = deduce_workflow(workflow, progress=progress, fmu_timeout=_timeout(arguments.fmu_timeout),
+                                    epsilon=_epsilon(arguments.epsilon, arguments.max_frf_error),
+                                    max_frf_error=arguments.max_frf_error)
+    # The workflow's warnings (inputs held at their operating point) are in
+    # the spec; those of the FMUs are said once each.
+    said = list(deduction.spec.warnings) + [str(w.message) for w in caught if issubclass(w.category, FmuWarning)]
+    for warning in dict.fromkeys(said):
+        if not arguments.quiet:
+            print(f"fmu-moda: warning: {warning}", file=sys.stderr)
+    verification = None
+    if arguments.verify:
+        from .verification import verify
+
+        verification = verify(deduction, _timeout(arguments.fmu_timeout))
+        progress(f"verified against the connected FMUs: largest relative error "
+                 f"{100 * verification['max_relative_error']:.3g} % (limit {100 * verification['limit']:g} %)")
+    return write_bundle(deduction, outdir, gates, container=arguments.container, progress=progress,
+                        draw_figures=not arguments.no_figures, verification=verification)
+
+
+def _said(outcome: _Outcome, arguments) -> None:
+    """Print a written bundle's summary, and its failed gates."""
+    if not (arguments.quiet or arguments.json):
+        print(outcome.bundle.summary)
+    for gate in outcome.bundle.report["gates"]:
         if not gate["passed"]:
-            print(f"fmu-moda: gate failed: {gate['gate']} {gate['value']:.4g} > {gate['limit']:g} "
-                  f"({outdir / 'deduction.json'})", file=sys.stderr)
-    return EXIT_OK if bundle.passed else EXIT_GATE_FAILED
+            _say(f"fmu-moda: gate failed: {gate['gate']} {gate['value']:.4g} > {gate['limit']:g} "
+                 f"({outcome.outdir / 'deduction.json'})")
+
+
+def _progress(arguments):
+    if arguments.quiet:
+        return lambda line: None
+    return lambda line: print(line, file=sys.stderr, flush=True)
 
 
 def _batch(arguments) -> int:
@@ -321,8 +405,11 @@ def build_parser() -> argparse.ArgumentParser:
                                  description="Run IO-MODA on a workflow file and write the deduced model as an "
                                              "SSP bundle with deduction.json and figures. Exit codes: 0 success, "
                                              "1 a gate failed, 2 bad input.")
-    deduce.add_argument("workflow", help="a workflow .yaml file")
-    deduce.add_argument("-o", "--output", metavar="OUTDIR", help="the bundle folder (default: out/<workflow name>)")
+    deduce.add_argument("workflows", nargs="+", metavar="WORKFLOW",
+                        help="a workflow .yaml file; several are deduced one after the other in one process")
+    deduce.add_argument("-o", "--output", metavar="OUTDIR",
+                        help="the bundle folder (default: out/<workflow name>); with several workflows, "
+                             "the folder of their bundles, OUTDIR/<workflow name>")
     deduce.add_argument("--max-frf-error", type=float, metavar="X",
                         help="fail (exit 1) if any input-output pair's relative magnitude error over the FROI exceeds X")
     deduce.add_argument("--epsilon", metavar="X|auto",
@@ -336,9 +423,11 @@ def build_parser() -> argparse.ArgumentParser:
     deduce.add_argument("--verify", action="store_true",
                         help="simulate the chosen variants' FMUs connected and check the deduced model against them "
                              "(fails, exit 1, above 1 %%)")
-    deduce.add_argument("--junit", metavar="FILE", help="also write the gates as JUnit XML, for CI test reports")
+    deduce.add_argument("--junit", metavar="FILE", help="also write the gates as JUnit XML, for CI test reports "
+                        "(one test suite per workflow)")
     deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
-    deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary")
+    deduce.add_argument("--json", action="store_true", help="print deduction.json to stdout instead of the summary "
+                        "(a JSON array of them for several workflows)")
     deduce.set_defaults(run=_deduce)
 
     batch = commands.add_parser("batch", help="run the deductions of a study (many workflows or parameter "

@@ -169,6 +169,73 @@ def test_bad_workflow_names_the_line_and_exits_2(project, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_several_workflows_in_one_command_each_get_their_bundle(project, tmp_path, capsys):
+    names = ["quarter_car_tire_deflection.yaml", "quarter_car_head_acceleration.yaml"]
+    code, out, err = run(capsys, "deduce", *(project / "workflows" / name for name in names), "-o", tmp_path)
+    assert code == 0, err
+    for name in names:  # OUTDIR/<workflow name>, figures drawn by the same drawers
+        folder = tmp_path / Path(name).stem
+        report = json.loads((folder / "deduction.json").read_text())
+        assert list(report["ranks"].values()) == PAPER[name] and report["status"] == "complete"
+        assert report["workflow"].endswith(name)
+        assert {Path(f).name for f in report["bundle"]["figures"]["bode"][0].values()} >= {
+            "bode_road_velocity__" + ("tire_deflection.png" if "tire" in name else "head_acceleration.png")}
+        assert (folder / "figures" / "progression.png").stat().st_size > 0
+    assert out.count("deduced system rank") == 2
+    assert out.index("deduced system rank 2 of 6") < out.index("deduced system rank 5 of 6")
+
+
+def test_several_workflows_go_on_past_a_bad_one_and_exit_with_the_worst_code(project, tmp_path, capsys):
+    import junitparser
+
+    tire, head = (project / "workflows" / name for name in
+                  ("quarter_car_tire_deflection.yaml", "quarter_car_head_acceleration.yaml"))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(tire.read_text().replace("epsilon: 0.12", "epsilon: 2"))
+    line = next(n for n, l in enumerate(bad.read_text().splitlines(), 1) if "epsilon: 2" in l)
+    results = tmp_path / "results.xml"
+    code, out, err = run(capsys, "deduce", tire, bad, head, "-o", tmp_path / "out", "--no-figures", "--quiet",
+                         "--max-rank", "2", "--json", "--junit", results)
+    assert code == 2  # bad input (2) is worse than the head acceleration's failed gate (1)
+    assert f"fmu-moda: error: {bad}:{line}:" in err and "Traceback" not in err
+    assert "fmu-moda: gate failed: max-rank 5 > 2" in err and err.count("\n") == 2
+    reports = json.loads(out)  # the bundles that were written, in order
+    assert [report["system_rank"] for report in reports] == [2, 5]
+    assert [report["passed"] for report in reports] == [True, False]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["quarter_car_head_acceleration",
+                                                                    "quarter_car_tire_deflection"]
+    assert json.loads((tmp_path / "out" / "quarter_car_head_acceleration" / "deduction.json").read_text()) \
+        == reports[1]
+    suites = list(junitparser.JUnitXml.fromfile(str(results)))
+    assert [(suite.name, suite.failures, suite.errors) for suite in suites] == [
+        (str(tire), 0, 0), (str(bad), 0, 1), (str(head), 1, 0)]
+    # Without the bad one: the worst is the failed gate.
+    code, _, _ = run(capsys, "deduce", tire, head, "-o", tmp_path / "again", "--no-figures", "--quiet",
+                     "--max-rank", "2")
+    assert code == 1
+
+
+def test_several_workflows_of_one_name_are_refused_before_anything_runs(project, tmp_path, capsys):
+    tire = project / "workflows" / "quarter_car_tire_deflection.yaml"
+    (tmp_path / "copy").mkdir()
+    copy = tmp_path / "copy" / tire.name
+    copy.write_text(tire.read_text())
+    code, out, err = run(capsys, "deduce", tire, copy, "-o", tmp_path / "out", "--quiet")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert f"{tire} and {copy} would both write their bundle to {tmp_path / 'out' / tire.stem}" in err
+    assert not (tmp_path / "out").exists()
+    # A folder that is not a bundle is that workflow's bad input, said before any FMU runs; the other runs.
+    mine = tmp_path / "out" / "quarter_car_head_acceleration"
+    mine.mkdir(parents=True)
+    (mine / "notes.txt").write_text("keep me")
+    head = project / "workflows" / "quarter_car_head_acceleration.yaml"
+    code, out, err = run(capsys, "deduce", head, tire, "-o", tmp_path / "out", "--no-figures")
+    assert code == 2  # the line names the workflow, then the folder
+    assert err.splitlines()[0].startswith(f"fmu-moda: error: {head}: {mine}: holds 'notes.txt' and is not")
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"] and (mine / "notes.txt").read_text() == "keep me"
+    assert (tmp_path / "out" / tire.stem / "deduction.json").is_file() and "deduced system rank 2" in out
+
+
 def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, capsys, monkeypatch):
     workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
     outdir = tmp_path / "bundle"
