@@ -300,7 +300,9 @@ def serve(descriptors: list[int], parent: int) -> None:
     """The drawers' loop: import matplotlib, fork into one drawer per
     socket, and draw figures until the parent closes the socket."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from . import figures  # noqa: F401  matplotlib loads now, before the first request
+    from . import figures  # matplotlib loads now, before the first request
+
+    figures.build_math_parser()  # once, for every drawer forked below
 
     # The forked drawers are this process's children; the system reaps them.
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)

@@ -41,6 +41,18 @@ _FULL, _DEDUCED = "#222222", "#e66100"          # black and orange: apart in col
 _ELIMINATED, _SELECTED, _KEPT = "#c0392b", "#1a9850", "#555555"
 
 
+def build_math_parser() -> None:
+    """Build matplotlib's mathtext parser, which draws the log axes' labels
+    (10 to a power) and the ρ marker; built on the first such label, it
+    costs about 0.05 s. The figures' drawers build it once before they fork
+    (:mod:`fmu_moda.drawing`), instead of once each. (matplotlib has no
+    public call for it: parsing any formula builds it.)"""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.mathtext import MathTextParser
+
+    MathTextParser("agg").parse(r"$10^{0}$", DPI, FontProperties())
+
+
 def _save(figure: Figure, path: str | Path, dpi: int) -> Path:
     path = Path(path)
     FigureCanvasAgg(figure)

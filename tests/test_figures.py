@@ -4,6 +4,9 @@ The figures are checked as files (PNG, pixel size, not blank); how they read
 was judged by eye.
 """
 
+import subprocess
+import sys
+
 import matplotlib.image
 import numpy as np
 import pytest
@@ -240,3 +243,24 @@ def test_a_bode_figure_makes_few_tick_objects(tmp_path, monkeypatch):
     full = quarter_car(FULL_RANKS, wiring)
     bode_figure(full, quarter_car(ranks, wiring), "road_velocity", "tire_deflection", 100.0, tmp_path / "b.png")
     assert 0 < len(made) <= 40
+
+
+def test_the_math_parser_is_built_once_and_kept_for_the_figures(tmp_path):
+    # In a fresh interpreter, as the drawers' parent is before it forks.
+    script = f"""
+import numpy as np
+from matplotlib.mathtext import MathTextParser
+from fmu_moda import figures
+from fmu_moda.linear_model import LinearModel
+assert MathTextParser._parser is None
+figures.build_math_parser()
+built = MathTextParser._parser
+assert built is not None
+model = LinearModel(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.zeros((1, 1)),
+                    inputs=["u"], outputs=["y"], states=["x"])
+figures.bode_figure(model, model, "u", "y", 10.0, {str(tmp_path / "bode.png")!r})
+assert MathTextParser._parser is built  # the log axes' labels used it, not a parser of their own
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "bode.png").stat().st_size > 0
