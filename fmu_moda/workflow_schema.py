@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
+import json
 import math
 import re
+from pathlib import Path
 
-from . import controllability, engine
+from . import atomic, controllability, engine
 from .errors import UserError
 from .yaml_source import closest, item_line, key_line, kind, node_line, quote, short
 
@@ -309,8 +312,19 @@ def _message(error, data) -> tuple[str, int | None, str]:
     return key, line, f"{short(error.message, 120)}; see fmu-moda schema"
 
 
+#: Where :func:`check_structure` records the workflows that passed, under the cache folder.
+PASSED_FOLDER = "workflows-checked"
+
+
 def check_structure(data, source: str) -> None:
     """Check a parsed workflow against :func:`schema`.
+
+    A workflow that passed once is not checked again: the digest of its
+    canonical JSON, with the schema's and jsonschema's version, is recorded
+    in the cache folder (:func:`fmu_moda.fmu.cache.cache_root`), which
+    spares a warm run jsonschema's import (about 0.08 s). Only passes are
+    recorded, and a workflow that JSON does not tell apart from another
+    (a key that is not a string, a tuple) is checked every time.
 
     Parameters
     ----------
@@ -326,6 +340,9 @@ def check_structure(data, source: str) -> None:
         For the first problem in the file (the lowest line), in one line
         ``source:line: key: what is wrong; what to do``.
     """
+    marker = _passed_marker(data)
+    if marker is not None and marker.is_file():
+        return
     import jsonschema  # here: only a workflow being loaded needs it
 
     validator = jsonschema.Draft202012Validator(schema())
@@ -336,3 +353,37 @@ def check_structure(data, source: str) -> None:
     if said:
         _, key, line, message = said[0]
         raise UserError(f"{source}:{line}: {key}: {message}" if line else f"{source}: {key}: {message}")
+    if marker is not None:
+        try:
+            atomic.write_text(marker, "")
+        except OSError:  # a cache that cannot be written: the next run checks again
+            pass
+
+
+def _passed_marker(data) -> Path | None:
+    """The file that records that ``data`` passed, or None if JSON cannot
+    tell it apart from other data (jsonschema might judge them apart)."""
+    if not _plain_json(data):
+        return None
+    from importlib.metadata import version
+
+    from .fmu.cache import cache_root
+
+    digest = hashlib.sha256("\0".join([_schema_text(), version("jsonschema"),
+                                        json.dumps(data, sort_keys=True, ensure_ascii=False)]).encode()).hexdigest()
+    return cache_root() / PASSED_FOLDER / digest
+
+
+def _plain_json(value) -> bool:
+    """Whether ``value`` is made of dicts with string keys, lists, strings,
+    numbers, booleans and None only: what JSON writes one way each."""
+    if isinstance(value, dict):
+        return all(isinstance(key, str) and _plain_json(item) for key, item in value.items())
+    if isinstance(value, list):
+        return all(_plain_json(item) for item in value)
+    return value is None or isinstance(value, (str, bool, int, float))
+
+
+@functools.cache
+def _schema_text() -> str:
+    return json.dumps(schema(), sort_keys=True)

@@ -6,6 +6,7 @@ valid, and its structural messages (the bad-workflow messages of
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +17,7 @@ import yaml
 
 from fmu_moda import engine
 from fmu_moda.errors import UserError
-from fmu_moda.workflow_schema import MESSAGES, check_structure, schema
+from fmu_moda.workflow_schema import MESSAGES, PASSED_FOLDER, check_structure, schema
 from fmu_moda.yaml_source import parse_yaml
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -113,3 +114,48 @@ def test_a_plain_dict_is_checked_too_without_lines():
     data = yaml.safe_load(MINIMAL.replace("alpha: 0.1", "alpha: -1"))
     with pytest.raises(UserError, match=r"^w: criteria.alpha: -1 must be greater than 0 \(the largest relative"):
         check_structure(data, "w")
+
+
+def test_a_workflow_that_passed_is_recorded_and_not_checked_again(tmp_path):
+    # In fresh interpreters, with a cache folder of their own: the second
+    # check of the same content needs no jsonschema; other content does.
+    script = """
+import sys
+from fmu_moda.errors import UserError
+from fmu_moda.workflow_schema import check_structure
+from fmu_moda.yaml_source import parse_yaml
+check_structure(parse_yaml(sys.argv[1], "w.yaml"), "w.yaml")
+print("jsonschema" in sys.modules)
+"""
+    run = lambda text: subprocess.run([sys.executable, "-c", script, text], capture_output=True, text=True,
+                                      env={**os.environ, "FMU_MODA_CACHE": str(tmp_path)})
+    first, again = run(MINIMAL), run(MINIMAL)
+    assert (first.returncode, first.stdout, again.returncode, again.stdout) == (0, "True\n", 0, "False\n")
+    assert len(list((tmp_path / PASSED_FOLDER).iterdir())) == 1
+    changed = run(MINIMAL.replace("alpha: 0.1", "alpha: 0.2"))
+    assert changed.stdout == "True\n" and len(list((tmp_path / PASSED_FOLDER).iterdir())) == 2
+    bad = run(MINIMAL.replace("alpha: 0.1", "alpha: -1"))  # a failure is never recorded
+    assert bad.returncode == 1 and "criteria.alpha: -1 must be greater than 0" in bad.stderr
+    assert run(MINIMAL.replace("alpha: 0.1", "alpha: -1")).returncode == 1
+    assert len(list((tmp_path / PASSED_FOLDER).iterdir())) == 2
+
+
+def test_data_json_cannot_tell_apart_is_checked_every_time(tmp_path, monkeypatch):
+    monkeypatch.setenv("FMU_MODA_CACHE", str(tmp_path))
+    data = yaml.safe_load(MINIMAL)
+    check_structure(data, "w")  # recorded
+    as_tuple = {**data, "components": tuple(data["components"])}  # the same JSON, not a list to jsonschema
+    with pytest.raises(UserError, match=r"^w: components: must be a list"):
+        check_structure(as_tuple, "w")
+    data["outputs"] = {7: "A.y"}  # JSON would write the key 7 as "7"
+    recorded = {**data, "outputs": {"7": "A.y"}}
+    check_structure(recorded, "w")
+    with pytest.raises(UserError, match="the name 7 must be a text"):
+        check_structure(data, "w")
+
+
+def test_a_cache_that_cannot_be_written_is_no_error(tmp_path, monkeypatch):
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("FMU_MODA_CACHE", str(tmp_path / "file"))  # a file, not a folder
+    check_structure(yaml.safe_load(MINIMAL), "w")
+    check_structure(yaml.safe_load(MINIMAL), "w")

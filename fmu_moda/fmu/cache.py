@@ -9,6 +9,7 @@ Layout::
     <cache>/fmus/<content digest>/           unpacked FMU, binary compiled if needed
     <cache>/logs/<content digest>.log        compiler output of the last build
     <cache>/linearizations/<key>.json        one linearisation (model and stats)
+    <cache>/workflows-checked/<digest>       a workflow that passed the schema (:mod:`fmu_moda.workflow_schema`)
 """
 
 from __future__ import annotations
