@@ -27,6 +27,7 @@ from __future__ import annotations
 import inspect
 import time
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -661,6 +662,11 @@ class _Candidates:
         candidate.rho = float(np.abs(values).max()) if values.size else 0.0
         return candidate.rho
 
+    def rho(self, ranks: Mapping[str, int]) -> float:
+        """ρ of the candidate of ``ranks`` (Eq. 10), recorded nowhere."""
+        values = self.spectrum(ranks).eigenvalues
+        return float(np.abs(values).max()) if values.size else 0.0
+
     def ratio_error(self, ranks: Mapping[str, int]) -> float:
         """Estimated rounding error of a checked candidate's largest σ ratio."""
         options, check = self.options, self.checks[tuple(ranks.values())]
@@ -730,6 +736,20 @@ class _Run:
     trace: list
     cses: np.ndarray
     deciding: set = field(default_factory=set)  # ranks (as tuples) of each iteration's selection
+
+    @cached_property
+    def checked(self) -> list[tuple[int, tuple, CandidateTrace]]:
+        """The candidates with a c/o verdict: (index of their iteration in
+        the trace, ranks as a tuple, candidate), for the ε window's steps."""
+        return [(k, tuple(candidate.ranks.values()), candidate) for k, iteration in enumerate(self.trace)
+                for candidate in iteration.candidates if candidate.breakpoint is not None]
+
+    @cached_property
+    def selections(self) -> dict[int, CandidateTrace]:
+        """Each stage 1 iteration's selection, by the index of the iteration
+        in the trace (kept as the baseline or not)."""
+        return {k: candidate for k, key, candidate in self.checked
+                if self.trace[k].stage == 1 and key in self.deciding and candidate.passed}
 
 
 def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria,
@@ -820,30 +840,52 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
     return _Run(dict(baseline), stage1_ranks, trace, cses, deciding)
 
 
-def _epsilon_path(run: _Run, engine: _Candidates,
-                  failing: frozenset = frozenset()) -> tuple[Bound | None, Bound | None]:
+def _epsilon_path(run: _Run, engine: _Candidates, failing: frozenset = frozenset(),
+                  passing: frozenset = frozenset()) -> tuple[Bound | None, Bound | None]:
     """The interval of ε over which every c/o verdict of a run, and so its
     path, stays the same: a candidate passes for ε ≤ its breakpoint
     1/ratio (Eq. 9) and fails above it. Candidates in ``failing`` (ranks
-    as tuples) count as failed."""
+    as tuples) count as failed, those in ``passing`` as passed."""
     low = high = None  # the deciding candidates
-    for iteration in run.trace:
-        for candidate in iteration.candidates:
-            if candidate.breakpoint is None:
-                continue
-            passed = candidate.passed and tuple(candidate.ranks.values()) not in failing
-            if passed and (high is None or candidate.breakpoint < high.breakpoint):
-                high = candidate
-            elif not passed and (low is None or candidate.breakpoint > low.breakpoint):
-                low = candidate
+    for _, key, candidate in run.checked:
+        passed = (candidate.passed or key in passing) and key not in failing
+        if passed and (high is None or candidate.breakpoint < high.breakpoint):
+            high = candidate
+        elif not passed and (low is None or candidate.breakpoint > low.breakpoint):
+            low = candidate
     return tuple(None if c is None else Bound(c.breakpoint, engine.label(c.ranks), float(np.max(c.ratios)),
                                               ranks=dict(c.ranks)) for c in (low, high))
 
 
 def _failing_at(run: _Run, epsilon: float) -> set:
     """The candidates of ``run`` that pass there but fail the c/o check at ``epsilon`` (Eq. 9)."""
-    return {tuple(candidate.ranks.values()) for iteration in run.trace for candidate in iteration.candidates
-            if candidate.passed and candidate.breakpoint is not None and candidate.breakpoint < epsilon}
+    return {key for _, key, candidate in run.checked if candidate.passed and candidate.breakpoint < epsilon}
+
+
+def _passing_at(run: _Run, epsilon: float) -> set:
+    """The candidates of ``run`` that fail there but pass the c/o check at ``epsilon`` (Eq. 9)."""
+    return {key for _, key, candidate in run.checked if not candidate.passed and epsilon <= candidate.breakpoint}
+
+
+def _passes_change_nothing(run: _Run, engine: _Candidates, newly: set) -> bool:
+    """Whether the candidates ``newly`` passing the c/o check leave every
+    selection of ``run`` as it was: in the forward order, each is in a
+    stage 1 iteration whose selection passed with a smaller ρ (Eq. 10-11
+    then select it again). In the reverse order a failed candidate had a
+    smaller ρ than the selection (it was checked first), and in stage 2
+    (with its c/o check) or an iteration that ended stage 1 with none
+    passing (Eq. 12), one that passes changes the path."""
+    if not newly:
+        return True
+    if engine.options.order != "forward":
+        return False
+    for k, key, candidate in run.checked:
+        if key not in newly:
+            continue
+        selected = run.selections.get(k)  # None in stage 2, and where none passed
+        if selected is None or not engine.rho(candidate.ranks) > selected.rho:
+            return False
+    return True
 
 
 #: A run just past a breakpoint steps this far, relatively, beyond it.
@@ -857,14 +899,17 @@ def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _R
     Upwards, a candidate that passed but decided no iteration (not the
     smallest ρ of stage 1's passing candidates, nor stage 2's largest
     ΔCSE) changes nothing when it fails: every iteration selects what it
-    selected, from the same candidates. Such steps need no run; the path
+    selected, from the same candidates. Downwards, in the forward order, a
+    failed candidate of stage 1 that passes with a larger ρ than its
+    iteration's selection changes nothing either
+    (:func:`_passes_change_nothing`). Such steps need no run; the path
     interval just extends to the next breakpoint.
     """
     low, high = _epsilon_path(run, engine)
 
     def widen(edge: Bound | None, end: int, factor: float) -> Bound | None:
         # end 1: upwards, to at most ε = 1; end 0: downwards.
-        current, failing = run, frozenset()
+        current, failing, passing = run, frozenset(), frozenset()
         while edge is not None and (end == 0 or edge.value < 1.0):
             epsilon = min(edge.value * factor, 1.0)
             if end == 1:
@@ -873,7 +918,14 @@ def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _R
                     failing = failing | newly
                     edge = _epsilon_path(current, engine, failing)[end]
                     continue
-            current, failing = _run(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks), \
+            else:
+                newly = _passing_at(current, epsilon) - passing
+                if _passes_change_nothing(current, engine, newly):
+                    passing = passing | newly
+                    edge = _epsilon_path(current, engine, passing=passing)[end]
+                    continue
+            current, failing, passing = \
+                _run(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks), frozenset(), \
                 frozenset()
             engine.counters.window_runs += 1
             if current is None or current.ranks != run.ranks:  # None: it rose above them

@@ -85,28 +85,47 @@ def random_chain(size: int, seed: int):
 
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("order", ["forward", "reverse"])
-def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed, order):
+@pytest.mark.parametrize("variant", ["paper", "stage 2 c/o check", "crossing candidate not kept"])
+def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed, order, variant):
     # Upwards, a step past a candidate that passed but decided nothing needs
-    # no run (engine._epsilon_window). The oracle runs at every step: each
-    # failing candidate counted as deciding.
+    # no run; downwards, nor does one past a failed candidate of stage 1
+    # that passes with a larger rho than its iteration's selection
+    # (engine._epsilon_window). The oracle runs at every step: each failing
+    # candidate counted as deciding, and every newly passing one as
+    # changing a selection.
     import fmu_moda.engine as engine_module
 
+    options = {"paper": Options(order=order),
+               "stage 2 c/o check": Options(order=order, stage2_co_check=True),
+               "crossing candidate not kept": Options(order=order, keep_crossing_candidate=False)}[variant]
     components, assemble = random_chain(16, seed)
     runs = {"skipping": 0, "every step": 0}
+    skipped = {"up": 0, "down": 0}
+    original_failing, original_passes = engine_module._failing_at, engine_module._passes_change_nothing
+
+    def passes_counted(run, engine, newly):
+        unchanged = original_passes(run, engine, newly)
+        skipped["down"] += bool(newly) and unchanged
+        return unchanged
+
     for epsilon in (0.02, 0.12, 0.5):
         criteria = Criteria(froi=30.0, alpha=0.1, epsilon=epsilon)
-        skipping = deduce(components, assemble, criteria, Options(order=order))
-        original = engine_module._failing_at
         with monkeypatch.context() as patch:
-            patch.setattr(engine_module, "_failing_at", lambda run, at: original(run, at) | run.deciding)
-            every_step = deduce(components, assemble, criteria, Options(order=order))
+            patch.setattr(engine_module, "_passes_change_nothing", passes_counted)
+            skipping = deduce(components, assemble, criteria, options)
+        with monkeypatch.context() as patch:
+            patch.setattr(engine_module, "_failing_at", lambda run, at: original_failing(run, at) | run.deciding)
+            patch.setattr(engine_module, "_passes_change_nothing", lambda run, engine, newly: not newly)
+            every_step = deduce(components, assemble, criteria, options)
         assert skipping.to_dict()["epsilon_window"] == every_step.to_dict()["epsilon_window"]
         assert skipping.ranks == every_step.ranks
         runs["skipping"] += skipping.counters.window_runs
         runs["every step"] += every_step.counters.window_runs
     assert runs["skipping"] <= runs["every step"]
     if order == "forward":  # there the passing candidates that are not the smallest rho are skipped
-        assert runs["skipping"] < runs["every step"]
+        assert runs["skipping"] < runs["every step"] and skipped["down"] > 0
+    else:  # a failed candidate was checked before the selection: it had a smaller rho
+        assert skipped["down"] == 0
 
 
 @pytest.mark.parametrize("seed", range(3))
