@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -377,7 +378,7 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
                     + epsilon_search_gate(deduction.result.epsilon_search) + verify_gate(verification))
         report = build_report(deduction, errors, files, outcomes, verification)
-        text = json.dumps(_strict(report), indent=2, allow_nan=False, default=_json)
+        text = report_text(report)
         atomic.write_text(folder / REPORT_FILE, text)
         write_page(json.loads(text), folder)  # the page shows deduction.json as written
         # Last: it marks the bundle as complete, and as fmu-moda's to replace.
@@ -397,14 +398,45 @@ def _sharing_cores(draw_figures: bool):
     return threadpool_limits(limits=1, user_api="blas")
 
 
+#: deduction.json lays out its objects and lists one item per line down to
+#: this depth: a trace's candidates are one line each.
+REPORT_DEPTH = 4
+
+
+def report_text(report: dict, depth: int = REPORT_DEPTH) -> str:
+    """``report`` as the text of deduction.json: strict JSON, objects and
+    lists nested less than ``depth`` deep one item per line (indented by two
+    spaces, as ``json.dumps(indent=2)`` writes them), deeper ones on one
+    line each.
+
+    Written here because json.dumps indents all or nothing, and its
+    indenting encoder is pure Python: on a chain of 100 components it took
+    0.10 s against 0.025 s without indenting, and the text was 1.8 × longer.
+    """
+    return _layout(_strict(report), 0, depth)
+
+
+def _layout(value, level: int, depth: int) -> str:
+    if level >= depth or not isinstance(value, (dict, list, tuple)) or not value:
+        return json.dumps(value, allow_nan=False, default=_json)
+    inner, outer = "  " * (level + 1), "  " * level
+    if isinstance(value, dict):
+        items = [f"{inner}{json.dumps(key)}: {_layout(item, level + 1, depth)}" for key, item in value.items()]
+        return "{\n" + ",\n".join(items) + "\n" + outer + "}"
+    items = [inner + _layout(item, level + 1, depth) for item in value]
+    return "[\n" + ",\n".join(items) + "\n" + outer + "]"
+
+
 def _strict(value):
     """Strict JSON: non-finite numbers become the strings "inf", "-inf", "nan"."""
     if isinstance(value, dict):
         return {key: _strict(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
+        if all(type(item) is float for item in value) and all(map(math.isfinite, value)):
+            return list(value)  # the common leaf, σ or an eigenvalue: finite numbers only
         return [_strict(item) for item in value]
-    if isinstance(value, (float, np.floating)) and not np.isfinite(value):
-        return "nan" if np.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_moda.bundle import MANIFEST_FILE, _strict, check_outdir, slug, write_manifest
+from fmu_moda.bundle import MANIFEST_FILE, _strict, check_outdir, report_text, slug, write_manifest
 from fmu_moda.errors import UserError
 
 
@@ -31,6 +31,28 @@ def _bundle(folder):
     (folder / "deduction.json").write_text("{}")
     write_manifest(folder)
     return folder
+
+
+def _nested(depth: int):
+    """A report-like value: objects, lists, tuples and scalars, down to ``depth``."""
+    if depth == 0:
+        return [1, 2.5, -0.0, "ε ≤ 1/ratio", None, True, float("inf"), float("nan"), np.float64(3.25), np.int64(7)]
+    return {"name": f"level {depth}", "empty list": [], "empty object": {}, "pair": (depth, -depth),
+            "items": [_nested(depth - 1), {"x": depth}], "nested": _nested(depth - 1)}
+
+
+def test_report_text_is_json_dumps_indented_down_to_its_depth_and_compact_below():
+    report = _nested(6)
+    # Expanded all the way down it is, character for character, what json.dumps(indent=2) writes.
+    indented = json.dumps(_strict(report), indent=2, allow_nan=False, default=lambda v: v.item())
+    assert report_text(report, depth=100) == indented
+    text = report_text(report)
+    assert json.loads(text) == json.loads(indented)
+    lines = text.splitlines()
+    assert lines[0] == "{" and lines[-1] == "}" and len(lines) < len(indented.splitlines()) / 2
+    # Items of depth 4 are one line each, indented by 2 spaces a level; nothing deeper has a line of its own.
+    assert max(len(line) - len(line.lstrip(" ")) for line in lines) == 8
+    assert '        "nested": {"name": "level 2", ' in text
 
 
 def test_empty_and_new_folders_and_unchanged_bundles_may_be_replaced(tmp_path):

@@ -813,3 +813,17 @@ def test_the_cli_takes_array_parameters_as_text(statespace, capsys):
 
     data = json.loads(captured.out)
     assert data["states"] == ["x[1]"] and data["A"] == [[pytest.approx(-7.0)]]
+
+
+def test_linearization_stats_to_dict_is_asdict_and_a_copy():
+    import dataclasses
+
+    from fmu_moda.fmu.linearize import LinearizationStats
+
+    stats = LinearizationStats("directional derivatives", False, 2, 5, {"fmi2GetReal": 7, "fmi2SetReal": 3}, 0.25,
+                               0.0, (1.0, 2.0), (0.5,), (3.0,), (0.0, -1.0), warnings=("w",), fit_error=0.01)
+    assert stats.to_dict() == dataclasses.asdict(stats)
+    assert LinearizationStats.from_dict(stats.to_dict()) == stats
+    copy = stats.to_dict()
+    copy["fmi_calls"]["fmi2GetReal"] = 0
+    assert stats.fmi_calls["fmi2GetReal"] == 7

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from time import perf_counter
 
@@ -132,8 +132,11 @@ class LinearizationStats:
         return sum(self.fmi_calls.values())
 
     def to_dict(self) -> dict:
-        """JSON-ready data."""
-        return asdict(self)
+        """JSON-ready data, as ``dataclasses.asdict`` gives it (whose deep
+        copy took a third of the report's time at 600 linearisations: the
+        fields are numbers, strings, their tuples and one flat dict)."""
+        return {field.name: dict(value) if isinstance(value, dict) else value
+                for field in fields(self) for value in [getattr(self, field.name)]}
 
     @classmethod
     def from_dict(cls, data: dict) -> "LinearizationStats":
