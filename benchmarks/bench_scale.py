@@ -8,7 +8,8 @@ cache):
 - in this process: the deduction (``deduce_workflow``: workflow, cached
   linearisations and the IO-MODA engine), and the bundle without figures
   split into its parts: the SSP file, the check of fmpy's SSP master, the
-  frequency-response errors and the report (``deduction.json``);
+  frequency-response errors, the report (its data, then the text of
+  ``deduction.json``) and the page (``report.html``);
 - through the CLI: the wall time of ``fmu-moda deduce`` with ``--no-figures``
   and with figures, and their ratio.
 
@@ -47,7 +48,8 @@ from fmu_moda.report import Gates
 REPOSITORY = Path(__file__).resolve().parents[1]
 #: The parts of the bundle timed, by the function of fmu_moda.bundle that does each.
 BUNDLE_PARTS = {"ssp": "write_ssp", "fmpy master": "fmpy_master_support",
-                "frf errors": "frequency_response", "report": "build_report"}
+                "frf errors": "frequency_response", "report": "build_report", "json text": "report_text",
+                "page": "write_page"}
 
 
 def write_workflows(sizes: list[int], folder: Path) -> dict[int, Path]:
