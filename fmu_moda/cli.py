@@ -195,7 +195,11 @@ def _deduce(arguments) -> int:
     for outcome in outcomes:  # every bundle folder checked before any FMU runs
         with _failures_said(outcome, arguments, alone):
             check_outdir(outcome.outdir, outcome.workflow)
-    for outcome in (o for o in outcomes if o.error is None):
+    for number, outcome in enumerate(outcomes, 1):
+        if outcome.error is not None:
+            continue
+        if not (alone or arguments.quiet):  # which workflow the progress lines below are of
+            print(f"workflow {number} of {len(outcomes)}: {outcome.workflow}", file=sys.stderr, flush=True)
         outcome.started = time.perf_counter()
         with _failures_said(outcome, arguments, alone):
             outcome.bundle = _deduce_one(arguments, outcome.workflow, outcome.outdir, gates)

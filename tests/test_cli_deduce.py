@@ -183,6 +183,10 @@ def test_several_workflows_in_one_command_each_get_their_bundle(project, tmp_pat
         assert (folder / "figures" / "progression.png").stat().st_size > 0
     assert out.count("deduced system rank") == 2
     assert out.index("deduced system rank 2 of 6") < out.index("deduced system rank 5 of 6")
+    # Each workflow's progress starts with a line that names it.
+    headers = [line for line in err.splitlines() if line.startswith("workflow ")]
+    assert headers == [f"workflow {k} of 2: {project / 'workflows' / name}" for k, name in enumerate(names, 1)]
+    assert err.index(headers[1]) > err.index("deducing with") and err.count("deducing with") == 2
 
 
 def test_several_workflows_go_on_past_a_bad_one_and_exit_with_the_worst_code(project, tmp_path, capsys):
