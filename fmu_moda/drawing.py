@@ -31,6 +31,7 @@ Examples
 from __future__ import annotations
 
 import atexit
+import gc
 import os
 import pickle
 import queue
@@ -300,9 +301,7 @@ def serve(descriptors: list[int], parent: int) -> None:
     """The drawers' loop: import matplotlib, fork into one drawer per
     socket, and draw figures until the parent closes the socket."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from . import figures  # matplotlib loads now, before the first request
-
-    figures.build_math_parser()  # once, for every drawer forked below
+    _prepare_drawers()
 
     # The forked drawers are this process's children; the system reaps them.
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)
@@ -341,6 +340,32 @@ def serve(descriptors: list[int], parent: int) -> None:
                 connection.send(("error", RuntimeError(f"{answer[1]!r} (not picklable: {unpicklable})")))
         except (EOFError, OSError):
             _end()
+        _collect_between_figures()
+
+
+def _prepare_drawers() -> None:
+    """Before the drawers fork: import matplotlib (through the figures) and
+    build its mathtext parser, once for all of them; then freeze what the
+    import made and turn the automatic garbage collector off (see
+    :func:`_collect_between_figures`)."""
+    from . import figures
+
+    figures.build_math_parser()
+    gc.freeze()
+    gc.disable()
+
+
+def _collect_between_figures() -> None:
+    """Free the last figure's reference cycles, once it has been sent.
+
+    The drawers collect garbage here only. With the automatic collector,
+    each drawer of a run with many figures (the paper's four workflows in
+    one command) once collected its oldest generation, which walks every
+    object matplotlib made at its import: 0.07-0.22 s each. Here the two
+    young generations hold all a figure made (nothing is promoted without
+    the collector), and collecting them takes 5-11 ms.
+    """
+    gc.collect(1)
 
 
 def _end() -> None:

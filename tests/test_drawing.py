@@ -223,3 +223,26 @@ def test_a_figure_failing_in_a_drawer_leaves_no_bundle_and_no_partial(project, t
         bundle.write_bundle(deduction, tmp_path / "out", Gates(), progress=lambda line: None)
     assert list(tmp_path.iterdir()) == []
     assert drawing._drawers  # drawn by child processes
+
+
+def test_drawers_collect_garbage_only_between_figures(tmp_path):
+    # In a fresh interpreter, as the drawers' first process is: after the
+    # preparation the collector is off and the import frozen; a figure's
+    # cycles stay until the collection between figures frees them.
+    script = f"""
+import gc
+from matplotlib.figure import Figure
+from fmu_moda import drawing, figures
+from fmu_moda.linear_model import LinearModel
+drawing._prepare_drawers()
+assert not gc.isenabled() and gc.get_freeze_count() > 1000
+model = LinearModel([[-1.0]], [[1.0]], [[1.0]], [[0.0]], ["x"], ["u"], ["y"])
+figures.bode_figure(model, model, "u", "y", 10.0, {str(tmp_path / "bode.png")!r})
+count = lambda: sum(isinstance(o, Figure) for o in gc.get_objects())
+left = count()
+drawing._collect_between_figures()
+print(left, count(), gc.isenabled())
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1", "0", "False"]
