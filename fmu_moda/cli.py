@@ -406,9 +406,10 @@ def build_parser() -> argparse.ArgumentParser:
     linearize.set_defaults(run=_linearize)
 
     deduce = commands.add_parser("deduce", help="deduce the proper model of a workflow's system (IO-MODA)",
-                                 description="Run IO-MODA on a workflow file and write the deduced model as an "
-                                             "SSP bundle with deduction.json and figures. Exit codes: 0 success, "
-                                             "1 a gate failed, 2 bad input.")
+                                 description="Run IO-MODA on each workflow file and write its deduced model as "
+                                             "an SSP bundle with deduction.json and figures. Exit codes (the worst "
+                                             "of the workflows'): 0 success, 1 a gate failed, 2 bad input, "
+                                             "3 internal error.")
     deduce.add_argument("workflows", nargs="+", metavar="WORKFLOW",
                         help="a workflow .yaml file; several are deduced one after the other in one process")
     deduce.add_argument("-o", "--output", metavar="OUTDIR",
