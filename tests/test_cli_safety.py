@@ -363,6 +363,23 @@ def test_ctrl_c_during_a_deduction_keeps_the_previous_bundle(project, bundle, ha
     assert [p.name for p in bundle.parent.iterdir() if p.name.startswith(".bundle")] == []
 
 
+def test_ctrl_c_during_the_second_workflow_keeps_the_first_ones_bundle(project, hanging_fmu, tmp_path):
+    # The interrupt ends the command (it is no workflow's failure to go on
+    # from); the bundle already written stays whole, the second leaves nothing.
+    text = (project / "workflows" / WORKFLOW).read_text()
+    hanging = tmp_path / "hanging.yaml"
+    hanging.write_text(text.replace("../fmus/quarter_car/TireR1.fmu", str(hanging_fmu))
+                       .replace("../fmus/", f"{project}/fmus/"))
+    out = tmp_path / "out"
+    process, err = _start_and_signal(["deduce", "--no-figures", str(project / "workflows" / WORKFLOW),
+                                      str(hanging), "-o", str(out)], tmp_path, signal.SIGINT)
+    assert process.returncode == 130, err
+    assert "interrupted" in err.splitlines()[-1] and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == [Path(WORKFLOW).stem]
+    first = out / Path(WORKFLOW).stem
+    assert (first / MANIFEST_FILE).is_file() and json.loads((first / "deduction.json").read_text())["passed"]
+
+
 # --------------------------------------------------------------------------- 8. the smaller things
 
 def test_help_version_and_a_folder_that_is_not_an_fmu(capsys):
