@@ -924,9 +924,8 @@ def _epsilon_window(components, engine: _Candidates, criteria: Criteria, run: _R
                     passing = passing | newly
                     edge = _epsilon_path(current, engine, passing=passing)[end]
                     continue
-            current, failing, passing = \
-                _run(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks), frozenset(), \
-                frozenset()
+            current = _run(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks)
+            failing, passing = frozenset(), frozenset()
             engine.counters.window_runs += 1
             if current is None or current.ranks != run.ranks:  # None: it rose above them
                 break
