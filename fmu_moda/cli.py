@@ -216,7 +216,7 @@ def _deduce(arguments) -> int:
             for o in outcomes])
     if arguments.json:  # one workflow's deduction.json as written; an array of them for several
         texts = [(o.outdir / "deduction.json").read_text().rstrip("\n") for o in outcomes if o.bundle is not None]
-        print(texts[0] if len(workflows) == 1 else "[\n" + ",\n".join(texts) + "\n]")
+        print(texts[0] if alone else "[\n" + ",\n".join(texts) + "\n]")
     return max(o.code for o in outcomes)
 
 
