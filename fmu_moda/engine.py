@@ -657,15 +657,13 @@ class _Candidates:
 
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
-        values = self.spectrum(candidate.ranks, candidate.component).eigenvalues
-        candidate.eigenvalues = values
-        candidate.rho = float(np.abs(values).max()) if values.size else 0.0
+        candidate.eigenvalues = self.spectrum(candidate.ranks, candidate.component).eigenvalues
+        candidate.rho = _spectral_radius(candidate.eigenvalues)
         return candidate.rho
 
     def rho(self, ranks: Mapping[str, int]) -> float:
         """ρ of the candidate of ``ranks`` (Eq. 10), recorded nowhere."""
-        values = self.spectrum(ranks).eigenvalues
-        return float(np.abs(values).max()) if values.size else 0.0
+        return _spectral_radius(self.spectrum(ranks).eigenvalues)
 
     def ratio_error(self, ranks: Mapping[str, int]) -> float:
         """Estimated rounding error of a checked candidate's largest σ ratio."""
@@ -673,6 +671,11 @@ class _Candidates:
         errors = ratio_errors(self.model(ranks), sigma=options.sigma, normalise=options.normalise,
                               unstable=options.unstable, unstable_margin=options.unstable_margin, froi=self.froi)
         return float(errors[int(np.argmax(check.ratios))])
+
+
+def _spectral_radius(eigenvalues: np.ndarray) -> float:
+    """ρ = max |λ_i| (Eq. 10); 0 for a static candidate."""
+    return float(np.abs(eigenvalues).max()) if eigenvalues.size else 0.0
 
 
 def _takes_baseline(assemble) -> bool:
