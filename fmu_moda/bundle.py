@@ -430,14 +430,23 @@ def _layout(value, level: int, depth: int) -> str:
 def _strict(value):
     """Strict JSON: non-finite numbers become the strings "inf", "-inf", "nan"."""
     if isinstance(value, dict):
+        if _EXACT.issuperset(map(type, value.values())):
+            return dict(value)  # the common leaf, a candidate's ranks: nothing to change
         return {key: _strict(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        if all(type(item) is float for item in value) and all(map(math.isfinite, value)):
+        kinds = set(map(type, value))
+        if kinds == {float} and all(map(math.isfinite, value)):
             return list(value)  # the common leaf, σ or an eigenvalue: finite numbers only
+        if _EXACT.issuperset(kinds):
+            return list(value)
         return [_strict(item) for item in value]
     if isinstance(value, (float, np.floating)) and not math.isfinite(value):
         return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
+
+
+#: Types whose values JSON writes as they are (not float: it may be infinite).
+_EXACT = frozenset({int, str, bool, type(None)})
 
 
 def _json(value):

@@ -25,13 +25,27 @@ ERROR_DECADES = 3
 
 
 @dataclass(frozen=True, eq=False)
+class Band:
+    """-A of a system in LAPACK's band storage (``storage``, for ?GBSV),
+    with its input and output vectors ``b`` and ``c`` in the same state
+    order, and the 1-norm of each column of -A without its diagonal."""
+
+    lower: int
+    upper: int
+    storage: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    off_diagonal_norms: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class Siso:
     """One input-output pair of a model as plain matrices.
 
     Written here rather than taken from python-control, whose import (with
     scipy.signal) costs some 3 s, more than a whole warm deduction; the
-    numerics are LAPACK's and SLICOT's: batched LU or the Hessenberg form
-    of TB05AD for G(jω), and the QZ algorithm for the zeros.
+    numerics are LAPACK's and SLICOT's: batched LU, banded LU or the
+    Hessenberg form of TB05AD for G(jω), and the QZ algorithm for the zeros.
 
     Attributes
     ----------
@@ -60,6 +74,40 @@ class Siso:
         # eigenvalue (|λ| ≤ ‖A‖₁), where (sI - A) is never singular.
         beyond = complex(1.0 + 2.0 * np.abs(self.A).sum(axis=0).max())
         return tuple(tb05ad(self.nstates, 1, 1, beyond, self.A, self.B, self.C, job="NG")[:3])
+
+    @cached_property
+    def band(self) -> Band | None:
+        """(jωI - A) in LAPACK's band storage, its states reordered to make
+        the band narrow, or None where a banded solve would not pay.
+
+        An assembly of many components has a sparse A: each component's
+        states are coupled to a few neighbours'. The reverse Cuthill-McKee
+        ordering (scipy.sparse.csgraph) of A's coupling graph gathers them
+        near the diagonal. The LU of a band of ``lower`` sub- and ``upper``
+        super-diagonals costs about n·lower·(lower + upper + 1) operations
+        (partial pivoting fills ``lower`` more super-diagonals), against
+        about n² for the Hessenberg solve: the band is used where
+        lower·(lower + upper + 1) < n.
+        """
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        n = self.nstates
+        coupled = csr_matrix((self.A != 0) | (self.A.T != 0))
+        order = reverse_cuthill_mckee(coupled, symmetric_mode=True)
+        reordered = self.A[np.ix_(order, order)]
+        rows, columns = np.nonzero(reordered)
+        lower = int(max((rows - columns).max(initial=0), 0))
+        upper = int(max((columns - rows).max(initial=0), 0))
+        if lower * (lower + upper + 1) >= n:
+            return None
+        # A[i, j] in row lower + upper + i - j of column j; the first
+        # ``lower`` rows are the LU's room for fill.
+        storage = np.zeros((2 * lower + upper + 1, n), dtype=complex, order="F")
+        storage[lower + upper + rows - columns, columns] = -reordered[rows, columns]
+        off_diagonal_norms = np.abs(reordered).sum(axis=0) - np.abs(np.diag(reordered))
+        return Band(lower, upper, storage, self.B[order].astype(complex), self.C[:, order].astype(complex),
+                    off_diagonal_norms)
 
     def poles(self) -> np.ndarray:
         """The eigenvalues of A (computed once per system, as are the zeros)."""
@@ -118,9 +166,14 @@ def response(system: Siso, omega: np.ndarray) -> np.ndarray:
     """The complex frequency response G(jω) = C (jωI - A)⁻¹ B + D.
 
     Small systems solve (jωI - A) x = B for every frequency at once, in
-    chunks. Larger ones reduce A once per system to upper Hessenberg form
-    H = Qᵀ A Q (SLICOT TB05AD, as python-control's frequency response
-    does); each frequency then costs one Hessenberg solve, O(n²).
+    chunks. Larger ones with a narrow band (:attr:`Siso.band`, as an
+    assembly of many components has) take one banded LU per frequency.
+    Others reduce A once per system to upper Hessenberg form H = Qᵀ A Q
+    (SLICOT TB05AD, as python-control's frequency response does); each
+    frequency then costs one Hessenberg solve, O(n²).
+
+    A frequency where (jωI - A) is singular to working precision has an
+    infinite response.
     """
     omega = np.asarray(omega, dtype=float)
     n = system.nstates
@@ -136,6 +189,9 @@ def response(system: Siso, omega: np.ndarray) -> np.ndarray:
             solved = np.linalg.solve(shifted, np.broadcast_to(b, (chunk.size, n, 1)))
             values[start:start + chunk.size] = (system.C @ solved)[:, 0, 0] + system.D
         return values.reshape(omega.shape)
+    if system.band is not None:
+        values[:] = _banded_response(system.band, flat) + system.D
+        return values.reshape(omega.shape)
     from slycot import tb05ad
     from slycot.exceptions import SlycotArithmeticError
 
@@ -146,6 +202,31 @@ def response(system: Siso, omega: np.ndarray) -> np.ndarray:
         except SlycotArithmeticError:  # jω is an eigenvalue of A (to working precision)
             values[k] = complex(np.inf)
     return values.reshape(omega.shape)
+
+
+def _banded_response(band: Band, omega: np.ndarray) -> np.ndarray:
+    """c (jωI - A)⁻¹ b at each ω by LAPACK's banded LU with partial pivoting (ZGBSV).
+
+    A pivot of the LU below the machine epsilon times the 1-norm of
+    (jωI - A) marks the matrix singular to working precision: there the
+    response is infinite. (ZGBCON's estimate of the condition number, which
+    TB05AD's test uses, would cost four times the solve.)
+    """
+    from scipy.linalg.lapack import zgbsv
+
+    lower, upper = band.lower, band.upper
+    storage = band.storage.copy(order="F")
+    diagonal = storage[lower + upper].copy()
+    values = np.empty(omega.size, dtype=complex)
+    for k, w in enumerate(omega):
+        storage[lower + upper] = diagonal + 1j * w
+        factors, _, solved, info = zgbsv(lower, upper, storage, band.b)
+        norm = (band.off_diagonal_norms + np.abs(storage[lower + upper])).max()
+        if info != 0 or np.abs(factors[lower + upper]).min() < np.finfo(float).eps * norm:
+            values[k] = complex(np.inf)  # jω is an eigenvalue of A (to working precision)
+        else:
+            values[k] = (band.c @ solved)[0, 0]
+    return values
 
 
 def error_frequencies(froi: float) -> np.ndarray:

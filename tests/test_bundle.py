@@ -22,6 +22,13 @@ def test_strict_json_has_no_non_finite_numbers():
     data = _strict({"a": [1.0, float("inf"), np.float64("-inf")], "b": float("nan"), "c": "x"})
     assert data == {"a": [1.0, "inf", "-inf"], "b": "nan", "c": "x"}
     json.dumps(data, allow_nan=False)
+    # Objects and lists of plain values alone (as a candidate's ranks) are taken whole, as copies;
+    # one non-finite float among them is still written as a string.
+    ranks = {"Tire": 1, "Seat": 0}
+    assert _strict(ranks) == ranks and _strict(ranks) is not ranks
+    assert _strict({"a": float("inf"), "b": 2}) == {"a": "inf", "b": 2}
+    assert _strict([1, None, "x", True, float("-inf")]) == [1, None, "x", True, "-inf"]
+    assert _strict((1, "x")) == [1, "x"]
 
 
 def _bundle(folder):

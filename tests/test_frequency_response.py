@@ -223,3 +223,126 @@ def test_response_and_zeros_match_python_control(seed, batched, monkeypatch):
     assert zeros.size == reference.size == (n if D else n - 1)
     for zero in zeros:
         assert np.min(np.abs(reference - zero)) <= 1e-10 * max(abs(zero), 1.0)
+
+
+def _mass_chain(masses, stiffness, damping, rng):
+    """Masses stacked on spring-dampers: the first on the ground and pushed
+    by the input force, each next one on the one below; the output is the
+    top mass's position. States x_1..x_N, v_1..v_N, then shuffled, so that
+    only the solver's reordering can find the band."""
+    from fmu_moda.frequency_response import Siso
+
+    n = len(masses)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    for i in range(n):  # spring-damper i joins mass i to mass i - 1 (to the ground for i = 0)
+        for j, sign in ((i, -1.0), (i - 1, 1.0)):
+            if j < 0:
+                continue
+            A[n + i, j] += sign * stiffness[i] / masses[i]
+            A[n + i, n + j] += sign * damping[i] / masses[i]
+            if i > 0:  # and pulls mass i - 1 the other way
+                A[n + i - 1, j] -= sign * stiffness[i] / masses[i - 1]
+                A[n + i - 1, n + j] -= sign * damping[i] / masses[i - 1]
+    B, C = np.zeros((2 * n, 1)), np.zeros((1, 2 * n))
+    B[n, 0], C[0, n - 1] = 1.0 / masses[0], 1.0
+    order = rng.permutation(2 * n)
+    return Siso(A[np.ix_(order, order)], B[order], C[:, order], 0.0)
+
+
+def _mass_chain_response(masses, stiffness, damping, omega):
+    """The same chain's x_N / F, hand-derived by impedances from the top
+    down: no matrix, and each step a ratio of complex numbers of like size,
+    so accurate to rounding even where |G| is 1e-200."""
+    s = 1j * omega
+    spring = stiffness[:, None] + damping[:, None] * s  # each spring-damper's dynamic stiffness
+    above = np.zeros_like(s)  # the stiffness that what is above mass i adds to it
+    ratio = np.ones_like(s)
+    for i in range(len(masses) - 1, 0, -1):
+        carried = masses[i] * s ** 2 + above  # mass i with what it carries
+        ratio = ratio * spring[i] / (spring[i] + carried)  # x_i / x_(i-1)
+        above = spring[i] * carried / (spring[i] + carried)
+    return ratio / (masses[0] * s ** 2 + spring[0] + above)
+
+
+def test_a_long_chain_is_solved_as_a_band_to_its_hand_derived_response():
+    # Oracle: the impedance recursion above. 150 masses, 300 states in a
+    # shuffled order, |G| from 0.06 down to 1e-207 over the frequencies.
+    # The banded LU in reverse Cuthill-McKee order agrees to 5e-11 (150
+    # stages, each adding rounding); 1e-9 leaves room for BLAS and platform
+    # differences. (The Hessenberg form mixes all states and loses every
+    # digit where |G| is that small; numpy's dense LU agrees to 5e-10.)
+    from fmu_moda.frequency_response import response
+
+    rng = np.random.default_rng(7)
+    count = 150
+    masses = rng.uniform(1.0, 10.0, count)
+    natural = np.exp(rng.uniform(0.0, np.log(100.0), count))
+    zeta = rng.uniform(0.05, 0.3, count)
+    stiffness, damping = masses * natural ** 2, 2 * zeta * masses * natural
+    chain = _mass_chain(masses, stiffness, damping, rng)
+    assert chain.band is not None and chain.band.lower <= 4 and chain.band.upper <= 4
+    omega = np.logspace(-1, 2, 300)
+    expected = _mass_chain_response(masses, stiffness, damping, omega)
+    assert np.abs(expected).min() < 1e-150  # the regime where the solver's choice matters
+    np.testing.assert_allclose(response(chain, omega), expected, rtol=1e-9)
+    assert "hessenberg" not in chain.__dict__  # never reduced
+
+
+@pytest.mark.parametrize("lower, upper", [(1, 3), (4, 0), (2, 2)])
+def test_a_banded_response_with_unequal_bands_matches_a_direct_solve(lower, upper):
+    # A random band of ``lower`` sub- and ``upper`` super-diagonals (as the
+    # reordering leaves them, or as they come) checks the band storage. The
+    # oracle is numpy's dense LU; both are backward stable on this
+    # well-conditioned band (eigenvalues left of -0.5), measured to 1e-13.
+    from fmu_moda.frequency_response import Siso, response
+
+    rng = np.random.default_rng(lower * 10 + upper)
+    n = 120
+    A = np.zeros((n, n))
+    for offset in range(-lower, upper + 1):
+        A += np.diag(rng.standard_normal(n - abs(offset)), offset)
+    A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
+    B, C = rng.standard_normal((n, 1)), rng.standard_normal((1, n))
+    system = Siso(A, B, C, 0.25)
+    assert system.band is not None
+    omega = np.logspace(-2, 2, 40)
+    direct = np.array([(C @ np.linalg.solve(1j * w * np.eye(n) - A, B))[0, 0] + 0.25 for w in omega])
+    np.testing.assert_allclose(response(system, omega), direct, rtol=1e-11)
+
+
+def test_a_dense_system_is_not_solved_as_a_band():
+    from fmu_moda.frequency_response import Siso
+
+    rng = np.random.default_rng(0)
+    n = 100
+    dense = Siso(rng.standard_normal((n, n)), np.ones((n, 1)), np.ones((1, n)), 0.0)
+    assert dense.band is None
+    # A band of 9 sub- and 9 super-diagonals: 9 * 19 = 171 operations per state, more than n = 100.
+    wide = Siso(np.triu(np.tril(rng.standard_normal((n, n)), 9), -9), np.ones((n, 1)), np.ones((1, n)), 0.0)
+    assert wide.band is None
+    narrow = Siso(np.triu(np.tril(rng.standard_normal((n, n)), 3), -3), np.ones((n, 1)), np.ones((1, n)), 0.0)
+    assert (narrow.band.lower, narrow.band.upper) == (3, 3)
+
+
+def test_a_frequency_at_an_undamped_pole_of_a_banded_system_is_infinite():
+    # An undamped oscillator (in a skewed basis, so that its eigenvalues are
+    # ±j only to rounding and the LU's pivot at ω = 1 is tiny, not zero)
+    # beside a damped chain of 100 states. At ω = 1 (jωI - A) is singular to
+    # working precision; elsewhere the response is a dense solve's.
+    from fmu_moda.frequency_response import Siso, response
+
+    rng = np.random.default_rng(3)
+    n = 100
+    skew = rng.standard_normal((2, 2))
+    chain = np.diag(-1.0 - rng.uniform(size=n)) + np.diag(rng.standard_normal(n - 1), 1)
+    A = np.zeros((n + 2, n + 2))
+    A[:2, :2], A[2:, 2:] = skew @ np.array([[0.0, 1.0], [-1.0, 0.0]]) @ np.linalg.inv(skew), chain
+    B, C = np.ones((n + 2, 1)), np.ones((1, n + 2))
+    system = Siso(A, B, C, 0.0)
+    assert system.band is not None
+    values = response(system, np.array([0.5, 1.0, 2.0]))
+    assert np.isinf(values[1])
+    for k, w in ((0, 0.5), (2, 2.0)):
+        direct = (C @ np.linalg.solve(1j * w * np.eye(n + 2) - A, B))[0, 0]
+        np.testing.assert_allclose(values[k], direct, rtol=1e-12)
