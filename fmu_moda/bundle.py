@@ -377,7 +377,10 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
                     + epsilon_search_gate(deduction.result.epsilon_search) + verify_gate(verification))
-        report = build_report(deduction, errors, files, outcomes, verification)
+        # The errors computed each model's eigenvalues (the poles of its pairs).
+        first = next(iter(pairs.values()), None)
+        eigenvalues = {"full": first[0].poles(), "deduced": first[1].poles()} if first else None
+        report = build_report(deduction, errors, files, outcomes, verification, eigenvalues)
         text = report_text(report)
         atomic.write_text(folder / REPORT_FILE, text)
         write_page(json.loads(text), folder)  # the page shows deduction.json as written

@@ -127,8 +127,9 @@ def _complex(values) -> list:
     return [[float(v.real), float(v.imag)] for v in np.asarray(values, dtype=complex)]
 
 
-def _model_facts(model) -> dict:
-    eigenvalues = np.linalg.eigvals(model.A) if model.A.size else np.zeros(0)
+def _model_facts(model, eigenvalues: np.ndarray | None = None) -> dict:
+    if eigenvalues is None:
+        eigenvalues = np.linalg.eigvals(model.A) if model.A.size else np.zeros(0)
     order = np.lexsort((eigenvalues.imag, np.abs(eigenvalues)))
     return {"states": list(model.states), "inputs": list(model.inputs), "outputs": list(model.outputs),
             "eigenvalues": _complex(eigenvalues[order])}
@@ -179,9 +180,16 @@ def provenance(deduction: Deduction) -> dict:
 
 
 def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: list[dict],
-                 verification: dict | None = None) -> dict:
-    """The content of ``deduction.json`` (see the module's docstring)."""
+                 verification: dict | None = None, eigenvalues: dict | None = None) -> dict:
+    """The content of ``deduction.json`` (see the module's docstring).
+
+    ``eigenvalues`` may give those of the full and the deduced model's A
+    (keys ``"full"`` and ``"deduced"``) where they are already computed, as
+    ``np.linalg.eigvals`` gives them: at N = 300 components the full
+    model's take 0.12 s.
+    """
     spec, result = deduction.spec, deduction.result
+    eigenvalues = eigenvalues or {}
     engine = result.to_dict()
     components = {c.name: c for c in spec.components}
     return {
@@ -201,9 +209,9 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
         "epsilon_search": engine["epsilon_search"],
         "critical_eigenvalues": engine["critical_eigenvalues"],
         "chosen_variants": {name: _chosen(deduction, name, rank) for name, rank in result.ranks.items()},
-        "deduced_model": _model_facts(deduction.model),
+        "deduced_model": _model_facts(deduction.model, eigenvalues.get("deduced")),
         "full_model": {"ranks": {name: components[name].max_rank for name in result.ranks},
-                       **_model_facts(deduction.full_model)},
+                       **_model_facts(deduction.full_model, eigenvalues.get("full"))},
         "frequency_response_error": errors,
         "trace": engine["trace"],
         "counters": engine["counters"],

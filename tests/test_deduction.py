@@ -237,6 +237,26 @@ def test_a_deduction_and_its_bundle_read_each_fmu_archive_once(project, monkeypa
     assert reads and len(reads) == len(set(reads))
 
 
+def test_a_bundle_computes_the_full_models_eigenvalues_once_and_reports_them(project, monkeypatch, tmp_path):
+    # The errors' poles serve the report too: at N = 300 components one
+    # eigendecomposition of the full model is 0.12 s.
+    from fmu_moda.bundle import write_bundle
+    from fmu_moda.report import Gates
+
+    deduction = deduce_workflow(project / "workflows" / "quarter_car_tire_deflection.yaml", progress=lambda line: None)
+    full = deduction.full_model
+    real, calls = np.linalg.eigvals, []
+    monkeypatch.setattr(np.linalg, "eigvals", lambda A: calls.append(A is full.A) or real(A))
+    write_bundle(deduction, tmp_path / "out", Gates(None, None), progress=lambda line: None, draw_figures=False)
+    assert calls.count(True) == 1
+    report = json.loads((tmp_path / "out" / "deduction.json").read_text())
+    for name, model in (("full_model", full), ("deduced_model", deduction.model)):
+        written = np.array([complex(*value) for value in report[name]["eigenvalues"]])
+        expected = real(model.A)
+        assert written.size == expected.size == model.A.shape[0]
+        np.testing.assert_allclose(np.sort_complex(written), np.sort_complex(expected), rtol=1e-12, atol=1e-12)
+
+
 def test_component_models_and_stats_are_returned(deduced):
     result = deduced("quarter_car_tire_deflection.yaml")
     assert [len(result.component_models[name]) for name in QUARTER_CAR] == [2, 3, 2, 2, 2]
