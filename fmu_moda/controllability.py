@@ -199,11 +199,18 @@ def _round_off_zero(vectors: np.ndarray, axis: int, atol: float) -> np.ndarray:
     return norms <= max(atol, max(vectors.shape) * _EPS * np.linalg.norm(vectors))
 
 
+def _spectral_norm(matrix: np.ndarray) -> float:
+    """‖M‖₂; of a single row or column its Euclidean length, without the SVD."""
+    return float(np.linalg.norm(matrix) if min(matrix.shape) == 1 else np.linalg.norm(matrix, 2))
+
+
 def _clusters(values: np.ndarray) -> list[np.ndarray]:
     """Indices of eigenvalues grouped where they agree to 1e-8 relative:
     there single eigenvectors are ill-determined, their span is not."""
     scale = np.maximum(np.abs(values), np.finfo(float).tiny)
     close = np.abs(values[:, None] - values[None, :]) <= CLUSTER_RTOL * np.maximum(scale[:, None], scale[None, :])
+    if np.count_nonzero(close) == values.size:  # no two agree: each eigenvalue is a group of its own
+        return list(np.arange(values.size)[:, None])
     groups, seen = [], np.zeros(values.size, dtype=bool)
     for i in range(values.size):
         if not seen[i]:
@@ -262,7 +269,7 @@ def exact_redundancy(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectr
     # In the balanced basis of the spectrum, so that the units of the states
     # do not make an eigenvector's coupling look small.
     B, C = B / values.scaling[:, None], C * values.scaling[None, :]
-    scale_b, scale_c = np.linalg.norm(B, 2), np.linalg.norm(C, 2)
+    scale_b, scale_c = _spectral_norm(B), _spectral_norm(C)
     if scale_b == 0 or scale_c == 0:
         return "no input reaches the states" if scale_b == 0 else "no output sees the states"
     tolerance = REDUNDANCY_FACTOR * n * _EPS * np.minimum(values.condition, _EPS ** -0.5)
@@ -272,15 +279,16 @@ def exact_redundancy(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectr
         return (f"{what} the mode at {value.real + 0.0:.6g}{value.imag + 0.0:+.6g}j (PBH test: eigenvector "
                 f"coupling {measure:.2g} <= {limit:.2g}, zero to working precision)")
 
+    # The couplings of every eigenvector at once, for the simple eigenvalues.
+    seen = np.linalg.norm(C @ values.right, axis=0) / scale_c
+    reached = np.linalg.norm(values.left.conj().T @ B, axis=1) / scale_b
     for members in _clusters(values.eigenvalues):
         if members.size == 1:
             i = members[0]
-            seen = np.linalg.norm(C @ values.right[:, i]) / scale_c
-            reached = np.linalg.norm(values.left[:, i].conj() @ B) / scale_b
-            if reached <= tolerance[i]:
-                return describe("no input reaches", i, reached, tolerance[i])
-            if seen <= tolerance[i]:
-                return describe("no output sees", i, seen, tolerance[i])
+            if reached[i] <= tolerance[i]:
+                return describe("no input reaches", i, reached[i], tolerance[i])
+            if seen[i] <= tolerance[i]:
+                return describe("no output sees", i, seen[i], tolerance[i])
             continue
         limit = float(tolerance[members].max())
         for what, vectors, coupling, scale in (("no output sees", values.right[:, members], C, scale_c),

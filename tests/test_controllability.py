@@ -379,3 +379,21 @@ def test_the_breakpoint_is_the_largest_epsilon_that_passes_to_the_last_bit(ratio
     assert check.at(epsilon).passed
     assert not check.at(float(np.nextafter(epsilon, 1.0))).passed
     assert epsilon == pytest.approx(1 / ratio, rel=4e-16)
+
+
+def test_eigenvalues_are_grouped_where_they_agree_and_alone_where_none_do():
+    from fmu_moda.controllability import _clusters
+
+    distinct = np.array([-1.0, -2.0 + 3j, -2.0 - 3j, -5.0])
+    assert [list(group) for group in _clusters(distinct)] == [[0], [1], [2], [3]]
+    repeated = np.array([-1.0, -2.0, -1.0 * (1 + 1e-10), -3.0, -2.0])
+    assert [list(group) for group in _clusters(repeated)] == [[0, 2], [1, 4], [3]]
+
+
+def test_the_spectral_norm_of_a_row_or_column_is_its_length():
+    from fmu_moda.controllability import _spectral_norm
+
+    rng = np.random.default_rng(2)
+    for shape in ((7, 1), (1, 7), (5, 3), (1, 1)):
+        matrix = rng.standard_normal(shape)
+        assert _spectral_norm(matrix) == pytest.approx(np.linalg.norm(matrix, 2), rel=1e-14)
