@@ -520,7 +520,8 @@ def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str
         axes.set_xlim(omega[0], omega[-1])
         axes.grid(True, which="major", color="#dddddd", lw=0.6)
         axes.tick_params(labelsize=8)
-    magnitude.annotate(f"FROI {froi:g} rad/s", (froi, 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
+    # On the error's axes, which have no legend: the magnitude's may put its legend anywhere.
+    relative.annotate(f"FROI {froi:g} rad/s", (froi, 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
                        textcoords="offset points", va="top", fontsize=8, color="#555555", zorder=5,
                        bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
     figure.suptitle(f"Frequency response {output} / {input}", fontsize=10.5)

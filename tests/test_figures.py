@@ -142,6 +142,36 @@ def test_a_bode_figure_of_a_response_below_the_smallest_float_draws(tmp_path):
     assert_png(path, int(8.0 * DPI), int(5.6 * DPI))
 
 
+def test_the_froi_label_is_never_under_the_legend(tmp_path, monkeypatch):
+    # Eight lightly damped resonators in series, against a one-lag model far
+    # below them: the resonances crowd the magnitude's left, the plunge its
+    # bottom, so matplotlib puts the legend at its upper right, where the
+    # FROI's label once was, hidden.
+    from fmu_moda import figures
+
+    drawn = []
+    real_save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda figure, path, dpi: drawn.append(figure) or real_save(figure, path, dpi))
+    frequencies = np.geomspace(0.4, 2.0, 8)
+    n = 2 * frequencies.size
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    for i, w in enumerate(frequencies):  # x_i'' + 2 ζ w x_i' + w² x_i = w² x_(i-1), ζ = 0.05
+        A[2 * i, 2 * i + 1], A[2 * i + 1, 2 * i], A[2 * i + 1, 2 * i + 1] = 1.0, -w ** 2, -0.1 * w
+        if i:
+            A[2 * i + 1, 2 * i - 2] = w ** 2
+    B[1, 0], C[0, n - 2] = frequencies[0] ** 2, 1.0
+    long = " ranks" + " 1" * 30  # as many components' ranks make the legend wide
+    full = LinearModel(A, B, C, [[0.0]], [f"x{k}" for k in range(n)], ["u"], ["y"], name="resonators" + long)
+    bode_figure(full, first_order(0.01, 1.0, "one lag" + long), "u", "y", 30.0, tmp_path / "bode.png")
+    (figure,) = drawn
+    renderer = figure.canvas.get_renderer()
+    legends = [axes.get_legend() for axes in figure.axes if axes.get_legend() is not None]
+    labels = [text for axes in figure.axes for text in axes.texts if text.get_text().startswith("FROI")]
+    assert legends and len(labels) == 1
+    label = labels[0].get_window_extent(renderer)
+    assert not any(legend.get_window_extent(renderer).overlaps(label) for legend in legends)
+
+
 def test_the_drawn_frequencies_hold_every_peak():
     import control
 
