@@ -4,14 +4,22 @@ fmpy's :func:`fmpy.build.build_platform_binary` runs CMake and a C compiler
 and writes the library into ``binaries/<platform>`` of an unzipped FMU. It
 prints the compiler's output to the process's standard streams; here that
 output goes to a build log instead, named in the error when the build fails.
+
+Every build starts in a new build folder, where CMake would find out the
+platform and its compilers again (about 0.5 s, half of a small model's
+build). What it found in a process's first build is carried to the next
+ones, as CMake itself keeps it in a build folder it configures again (see
+:class:`_CompilerSetup`).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
@@ -72,8 +80,8 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     log = Path(log)
     log.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with atomic.scratch_directory("build") as build_dir, _output_to(log), _cmake_on_path():
-            fmpy_build(folder, build_dir=str(build_dir))
+        with _output_to(log), _cmake_on_path():
+            _configure_and_build(fmpy_build, folder)
     except FileNotFoundError as missing:
         raise UserError(f"{source}: has no binary for {interface.binary_platform}, and compiling its sources "
                         f"needs CMake and a C compiler ({missing.filename or missing} not found)") from None
@@ -95,6 +103,88 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
                         f"sources, but the library exports {said}, not those of FMI {version} that its "
                         "modelDescription.xml declares; the sources do not implement this FMU")
     return library
+
+
+@dataclass(frozen=True)
+class _CompilerSetup:
+    """What CMake found out about the platform and its compilers in one build
+    folder, to seed the next: the platform and compiler files of
+    ``CMakeFiles/<CMake version>/`` and the cache entries that make CMake read
+    them instead of detecting again.
+
+    fmpy's tooling allows it: it takes cache entries (``cmake_options``) and a
+    build folder of the caller's. CMake has no option of its own to share a
+    detection between build folders; this is the state it leaves in a folder
+    it has configured, which it trusts when it configures that folder again.
+    """
+
+    cache: dict[str, str]  # "NAME:TYPE" -> value
+    files: dict[str, bytes]  # path relative to the build folder -> content
+
+    #: The cache entries carried: the flag that the platform is known and the
+    #: compilers found, which CMake checks against those of the files.
+    CARRIED = ("CMAKE_PLATFORM_INFO_INITIALIZED", "CMAKE_C_COMPILER", "CMAKE_CXX_COMPILER")
+
+    @classmethod
+    def found_in(cls, build_dir: Path) -> "_CompilerSetup | None":
+        """The setup of a configured build folder, or None where it has not the expected layout."""
+        cache = {}
+        try:
+            lines = (build_dir / "CMakeCache.txt").read_text(errors="replace").splitlines()
+        except OSError:
+            return None
+        for line in lines:
+            name, _, value = line.partition("=")
+            if name.partition(":")[0] in cls.CARRIED:
+                cache[name] = value
+        systems = list((build_dir / "CMakeFiles").glob("*/CMakeSystem.cmake"))
+        if len(systems) != 1 or "CMAKE_PLATFORM_INFO_INITIALIZED:INTERNAL" not in cache:
+            return None
+        files = {path.relative_to(build_dir).as_posix(): path.read_bytes()
+                 for path in [systems[0], *systems[0].parent.glob("CMake*Compiler.cmake")]}
+        return cls(cache, files)
+
+    def seed(self, build_dir: Path) -> dict[str, str]:
+        """Write the files into ``build_dir``; return the cache entries for fmpy."""
+        for name, data in self.files.items():
+            (build_dir / name).parent.mkdir(parents=True, exist_ok=True)
+            (build_dir / name).write_bytes(data)
+        return dict(self.cache)
+
+
+#: One setup per environment a build can run in, for this process.
+_compiler_setups: dict[tuple, _CompilerSetup] = {}
+
+
+def _environment() -> tuple:
+    """What decides which compilers CMake finds: the cmake run, PATH, and
+    the variables CMake and the compilers read."""
+    names = {"PATH", "CC", "CXX", "CFLAGS", "CXXFLAGS", "CPPFLAGS", "LDFLAGS"}
+    return (shutil.which("cmake"),
+            *sorted((k, v) for k, v in os.environ.items() if k in names or k.startswith("CMAKE_")))
+
+
+def _configure_and_build(fmpy_build, folder: Path) -> None:
+    """Run fmpy's build in a new build folder, seeded with this process's
+    compiler setup when it has one; a seeded build that fails is run again
+    from scratch, so that a setup that no longer holds costs time, never a
+    build."""
+    environment = _environment()
+    setup = _compiler_setups.get(environment)
+    if setup is not None:
+        try:
+            with atomic.scratch_directory("build") as build_dir:
+                fmpy_build(folder, build_dir=str(build_dir), cmake_options=setup.seed(build_dir))
+            return
+        except subprocess.CalledProcessError:
+            del _compiler_setups[environment]
+            os.write(1, b"fmu-moda: the build with the compiler setup of an earlier build failed; "
+                        b"configuring from scratch\n")  # into the log, where CMake writes
+    with atomic.scratch_directory("build") as build_dir:
+        fmpy_build(folder, build_dir=str(build_dir))
+        found = _CompilerSetup.found_in(build_dir)
+    if found is not None:
+        _compiler_setups[environment] = found
 
 
 @contextmanager
