@@ -106,11 +106,14 @@ class _Wiring:
 
 def _split(reference: str, interfaces: Mapping[str, tuple], kind: str, where: str) -> tuple[str, str]:
     """Split "component.signal" at the longest matching component name."""
-    matches = [name for name in interfaces if reference.startswith(name + ".")]
-    if not matches:
+    # A component's name may hold dots: try each dot from the right, a
+    # lookup each, not a scan of all the components (a chain of N has 3N
+    # references).
+    dots = [k for k, character in enumerate(reference) if character == "."]
+    component = next((reference[:k] for k in reversed(dots) if reference[:k] in interfaces), None)
+    if component is None:
         raise UserError(f"{where}: {reference!r} names no component; write 'component.{kind}' with one of "
                         f"{', '.join(interfaces)}")
-    component = max(matches, key=len)
     signal = reference[len(component) + 1:]
     names = interfaces[component][0 if kind == "input" else 1]
     if signal not in names:
