@@ -77,3 +77,16 @@ def test_a_build_folder_of_another_layout_gives_no_setup(tmp_path):
     (tmp_path / "CMakeCache.txt").write_text("CMAKE_C_COMPILER:FILEPATH=/usr/bin/cc\n")
     assert build._CompilerSetup.found_in(tmp_path) is None
     assert build._CompilerSetup.found_in(tmp_path / "missing") is None
+
+
+def test_threads_of_one_process_compile_one_at_a_time_each_into_its_own_log(example_fmus, tmp_path):
+    # The build redirects the process's standard streams: two at once would
+    # write into each other's logs.
+    from concurrent.futures import ThreadPoolExecutor
+
+    models = ["TireR1", "SeatR1", "SuspensionR1"]
+    with ThreadPoolExecutor(len(models)) as pool:
+        logs = dict(zip(models, pool.map(lambda model: compile_sources(example_fmus, model, tmp_path)[1], models)))
+    for model, log in logs.items():
+        assert f"{model}{fmpy.sharedLibraryExtension}" in log
+        assert not any(other in log for other in models if other != model)

@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,7 +81,7 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     log = Path(log)
     log.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with _output_to(log), _cmake_on_path():
+        with _one_build_at_a_time, _output_to(log), _cmake_on_path():
             _configure_and_build(fmpy_build, folder)
     except FileNotFoundError as missing:
         raise UserError(f"{source}: has no binary for {interface.binary_platform}, and compiling its sources "
@@ -151,6 +152,11 @@ class _CompilerSetup:
             (build_dir / name).write_bytes(data)
         return dict(self.cache)
 
+
+#: A build redirects the process's standard streams and sets its PATH: in a
+#: process whose threads compile (a Dask worker of several threads), one
+#: build at a time.
+_one_build_at_a_time = threading.Lock()
 
 #: One setup per environment a build can run in, for this process.
 _compiler_setups: dict[tuple, _CompilerSetup] = {}
