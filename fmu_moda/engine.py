@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import inspect
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 from typing import Callable, Mapping, Sequence
@@ -33,7 +34,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, UNSTABLE_MARGIN, UNSTABLE_TREATMENTS, COCheck,
-                              check_controllability_observability, ratio_errors, require_hurwitz,
+                              NotHurwitz, check_controllability_observability, ratio_errors, require_hurwitz,
                               separation_floor, spectrum)
 from .errors import UserError
 from .linear_model import LinearModel
@@ -592,6 +593,15 @@ class _Candidates:
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
 
+    @contextmanager
+    def labelled(self, ranks: Mapping[str, int]):
+        """Name the candidate in a NotHurwitz raised in the block: the label
+        (all N ranks) is made only for the error, not for every candidate."""
+        try:
+            yield
+        except NotHurwitz as error:
+            raise NotHurwitz(self.label(ranks), error.eigenvalues, error.margins) from None
+
     def model(self, ranks: Mapping[str, int], grown: str | None = None) -> LinearModel:
         """The model of a candidate; if it raises component ``grown``, its
         baseline (that component one rank lower) goes to an assembler that
@@ -621,7 +631,8 @@ class _Candidates:
             self.counters.seconds_eigenvalues += time.perf_counter() - start
             self.counters.eigendecompositions += 1
             if self.options.unstable == "refuse":
-                require_hurwitz(values, self.label(ranks))  # Eq. 1: A must be Hurwitz
+                with self.labelled(ranks):
+                    require_hurwitz(values)  # Eq. 1: A must be Hurwitz
             self.spectra[key] = values
         return self.spectra[key]
 
@@ -632,10 +643,11 @@ class _Candidates:
             model, options = self.model(candidate.ranks, candidate.component), self.options
             values = self.spectrum(candidate.ranks)
             start = time.perf_counter()
-            outcome = check_controllability_observability(
-                model, epsilon, sigma=options.sigma, normalise=options.normalise, redundancy=options.redundancy,
-                zero_atol=options.zero_atol, unstable=options.unstable, unstable_margin=options.unstable_margin,
-                froi=self.froi, label=self.label(candidate.ranks), values=values)
+            with self.labelled(candidate.ranks):
+                outcome = check_controllability_observability(
+                    model, epsilon, sigma=options.sigma, normalise=options.normalise, redundancy=options.redundancy,
+                    zero_atol=options.zero_atol, unstable=options.unstable, unstable_margin=options.unstable_margin,
+                    froi=self.froi, values=values)
             self.counters.co_checks += 1
             if outcome.balanced:
                 self.counters.seconds_balancing += time.perf_counter() - start
