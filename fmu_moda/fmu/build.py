@@ -6,7 +6,7 @@ prints the compiler's output to the process's standard streams; here that
 output goes to a build log instead, named in the error when the build fails.
 
 Every build starts in a new build folder, where CMake would find out the
-platform and its compilers again (about 0.5 s, half of a small model's
+platform and its compilers again (about 0.7 s, half of a small model's
 build). What it found in a process's first build is carried to the next
 ones, as CMake itself keeps it in a build folder it configures again (see
 :class:`_CompilerSetup`).
