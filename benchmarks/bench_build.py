@@ -33,6 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from revision import worktree
+
 REPOSITORY = Path(__file__).resolve().parents[1]
 SOURCES = REPOSITORY / "fmus" / "quarter_car"
 WORKFLOW = "workflows/quarter_car_tire_deflection.yaml"
@@ -113,15 +115,8 @@ def main(argv=None):
     print(f"  this tree: one by one {new[1]:.1f}, one child per core {new[0]:.1f}, "
           f"parallel / one by one {new[0] / new[1]:.2f}")
     if arguments.against:
-        with tempfile.TemporaryDirectory() as scratch:
-            old_tree = Path(scratch) / "old"
-            subprocess.run(["git", "worktree", "add", "--detach", str(old_tree), arguments.against],
-                           cwd=REPOSITORY, check=True, capture_output=True)
-            try:
-                old, _, parallel = build_times(old_tree, arguments.repeat)
-            finally:
-                subprocess.run(["git", "worktree", "remove", "--force", str(old_tree)], cwd=REPOSITORY,
-                               capture_output=True)
+        with tempfile.TemporaryDirectory() as scratch, worktree(arguments.against, Path(scratch)) as old_tree:
+            old, _, parallel = build_times(old_tree, arguments.repeat)
         how = f"one child per core {old[0]:.1f}" if parallel else "one by one only"
         print(f"  {arguments.against}: one by one {old[1]:.1f}, {how}")
         print(f"  new / old: as the README's first command builds them (this tree in parallel, "

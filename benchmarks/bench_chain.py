@@ -54,6 +54,7 @@ from fmu_moda.fmu import cache
 from fmu_moda.modelica import library
 from fmu_moda.workflow import load_workflow
 from solver_clock import SolverClock
+from revision import worktree
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 OSCILLATOR = [REPOSITORY / "fmus" / "fig1" / f"OscillatorR{rank}.fmu" for rank in (0, 1)]
@@ -225,20 +226,14 @@ def against(revision: str, argv) -> list[dict]:
     import subprocess
     import sys
 
-    with tempfile.TemporaryDirectory() as scratch:
-        tree = Path(scratch) / "old"
-        subprocess.run(["git", "worktree", "add", "--detach", str(tree), revision], cwd=REPOSITORY, check=True,
-                       capture_output=True)
-        try:
-            options = [a for a in (argv if argv is not None else sys.argv[1:])]
-            k = options.index("--against")
-            options = options[:k] + options[k + 2:] + ["--json", str(Path(scratch) / "old.json")]
-            print(f"\n{revision}:", flush=True)
-            subprocess.run([sys.executable, __file__, *options], check=True,
-                           env=dict(os.environ, PYTHONPATH=str(tree)))
-            return json.loads((Path(scratch) / "old.json").read_text())
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPOSITORY, capture_output=True)
+    with tempfile.TemporaryDirectory() as scratch, worktree(revision, Path(scratch)) as tree:
+        options = [a for a in (argv if argv is not None else sys.argv[1:])]
+        k = options.index("--against")
+        options = options[:k] + options[k + 2:] + ["--json", str(Path(scratch) / "old.json")]
+        print(f"\n{revision}:", flush=True)
+        subprocess.run([sys.executable, __file__, *options], check=True,
+                       env=dict(os.environ, PYTHONPATH=str(tree)))
+        return json.loads((Path(scratch) / "old.json").read_text())
 
 
 def compare(new: list[dict], old: list[dict]) -> None:

@@ -32,7 +32,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
+
+from revision import worktree
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 TIRE = "workflows/quarter_car_tire_deflection.yaml"
@@ -139,22 +142,13 @@ def main(argv=None):
     parser.add_argument("--against", metavar="REV", help="a git revision to compare with, e.g. HEAD~5")
     arguments = parser.parse_args(argv)
     rows = {"this tree": measure(REPOSITORY, arguments.repeat)}
-    with tempfile.TemporaryDirectory() as scratch:
+    with tempfile.TemporaryDirectory() as scratch, ExitStack() as stack:
         trees = {"this tree": REPOSITORY}
         if arguments.against:
-            old = Path(scratch) / "old"
-            subprocess.run(["git", "worktree", "add", "--detach", str(old), arguments.against], cwd=REPOSITORY,
-                           check=True, capture_output=True)
-            trees[arguments.against] = old
-        try:
-            if arguments.against:
-                rows[arguments.against] = measure(old, arguments.repeat)
-            report(rows, arguments)
-            print_breakdowns(trees, arguments.repeat)
-        finally:
-            if arguments.against:
-                subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=REPOSITORY,
-                               capture_output=True)
+            trees[arguments.against] = stack.enter_context(worktree(arguments.against, Path(scratch)))
+            rows[arguments.against] = measure(trees[arguments.against], arguments.repeat)
+        report(rows, arguments)
+        print_breakdowns(trees, arguments.repeat)
 
 
 def report(rows: dict, arguments) -> None:

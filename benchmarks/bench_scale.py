@@ -44,6 +44,7 @@ from fmu_moda.deduction import deduce_workflow
 from fmu_moda.engine import Criteria
 from fmu_moda.modelica import library
 from fmu_moda.report import Gates
+from revision import worktree
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 #: The parts of the bundle timed, by the function of fmu_moda.bundle that does each.
@@ -148,10 +149,7 @@ def main(argv=None):
 
 
 def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Path) -> dict[int, dict]:
-    tree = scratch / "old"
-    subprocess.run(["git", "worktree", "add", "--detach", str(tree), revision], cwd=REPOSITORY, check=True,
-                   capture_output=True)
-    try:
+    with worktree(revision, scratch) as tree:
         subprocess.run([sys.executable, "-m", "fmu_moda.cli", "export", "fmus/fig1"], cwd=tree,
                        env=dict(os.environ, PYTHONPATH=str(tree)), capture_output=True, check=True)
         old = {}
@@ -165,8 +163,6 @@ def against(revision: str, sizes: list[int], paths: dict[int, Path], scratch: Pa
                          "cli figures": deduce(tree, [str(path)])}
             print(f"N = {size} at {revision}: done", file=sys.stderr, flush=True)
         return old
-    finally:
-        subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPOSITORY, capture_output=True)
 
 
 def report(sizes: list[int], rows: dict[int, dict]) -> None:
