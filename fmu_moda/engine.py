@@ -814,6 +814,11 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
             break
         iteration.outcome = f"selected {selected.component}: rho {selected.rho:.6g} <= FROI {criteria.froi:g}"
     stage1_ranks = dict(baseline)
+    if not any(iteration.chosen for iteration in trace):
+        # Stage 2 starts from the CSEs of the model stage 1 ends with
+        # (Section 3.2.2), even the rank 0 one: a rigid shaft between two
+        # inertias is a state, and its eigenvalue a CSE.
+        baseline_eigenvalues = engine.spectrum(baseline).eigenvalues
     counters.seconds_stage1 += time.perf_counter() - start
 
     # Stage 2: converge the critical system eigenvalues (Section 3.2.2).

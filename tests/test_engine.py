@@ -65,8 +65,8 @@ def test_an_assembler_that_takes_a_baseline_gets_each_candidates_baseline(order)
     grown = {tuple(c.ranks.values()): c.component for i in incremental.trace for c in i.candidates}
     assert len(grown) >= 10
     for ranks, baseline in calls:
-        if baseline is None:  # only the deduced model itself, asked for outside an iteration
-            assert ranks == incremental.ranks
+        if baseline is None:  # only the deduced model itself, or the rank 0 model for its CSEs,
+            assert ranks == incremental.ranks or not any(ranks.values())  # asked for outside an iteration
             continue
         # The baseline is the candidate with the component it raises one
         # rank lower (the window runs' candidates are not in the trace).
@@ -554,3 +554,71 @@ def test_a_change_of_a_rigid_body_cse_by_rounding_is_no_change():
     delta, _ = cse_change(np.array([0.0, -1 + 2j, -1 - 2j]), np.array([1e-13, -1 + 2j, -1 - 2j, -50.0]),
                           floor=1e-4)
     assert delta < 1e-8
+
+
+# Two inertias joined by a component Link: rank 0 a rigid shaft (one state,
+# the common speed), rank 1 a spring k and damper c (both speeds and the
+# twist). J0 carries the torque u and is the output; both are damped to ground.
+J0, J1, B0, B1, K_LINK, C_LINK = 1.0, 10.0, 20.0, 10.0, 5.0, 1.0
+
+
+def two_inertias(k=K_LINK, c=C_LINK):
+    def assemble(ranks):
+        if ranks["Link"] == 0:
+            return LinearModel([[-(B0 + B1) / (J0 + J1)]], [[1 / (J0 + J1)]], [[1.0]], [[0.0]], ["w"], ["u"], ["w0"])
+        A = [[-(B0 + c) / J0, c / J0, -k / J0], [c / J1, -(B1 + c) / J1, k / J1], [1.0, -1.0, 0.0]]
+        return LinearModel(A, [[1 / J0], [0.0], [0.0]], [[1.0, 0.0, 0.0]], [[0.0]], ["w0", "w1", "twist"], ["u"],
+                           ["w0"])
+    return assemble
+
+
+def two_inertia_eigenvalues(k=K_LINK, c=C_LINK):
+    """Rank 1's eigenvalues by hand: with the twist eliminated, the roots of
+    [(J0 s² + (b0+c) s + k)(J1 s² + (b1+c) s + k) - (c s + k)²] / s."""
+    quartic = np.polysub(np.polymul([J0, B0 + c, k], [J1, B1 + c, k]), np.polymul([c, k], [c, k]))
+    assert abs(quartic[-1]) < 1e-12  # the spurious root s = 0 of the multiplication by s
+    return np.roots(quartic[:-1])
+
+
+def test_stage_2_starts_from_the_rank_0_model_when_stage_1_selects_nothing():
+    # At epsilon 0.9 the compliant link fails the c/o check, so stage 1 ends
+    # with the rank 0 model; its one eigenvalue -(b0+b1)/(J0+J1) is the CSE,
+    # and the compliant link moves it by 0.779 >= alpha (Section 3.2.2).
+    result = deduce([ComponentVariants("Link", 1)], two_inertias(), Criteria(100.0, 0.1, 0.9))
+    first, second = result.trace[0], result.trace[1]
+    assert first.stage == 1 and first.chosen is None and not first.candidates[0].passed
+    rigid = -(B0 + B1) / (J0 + J1)
+    assert second.stage == 2 and np.allclose(second.critical_eigenvalues, [rigid], rtol=1e-14)
+    # The hand-computed change: the nearest eigenvalue of rank 1 (one CSE,
+    # so the optimal assignment is the nearest), relative to |CSE|.
+    expected = np.min(np.abs(two_inertia_eigenvalues() - rigid)) / abs(rigid)
+    assert expected == pytest.approx(0.779, abs=1e-3)
+    assert second.candidates[0].delta_cse == pytest.approx(expected, rel=1e-10)  # eigvals to ~1e-14
+    assert result.ranks == {"Link": 1} and result.stage1_ranks == {"Link": 0}
+    # The alpha window is finite: an alpha above the change keeps the rigid link.
+    low, high = result.alpha_window.interval
+    assert low == 0.0 and high == pytest.approx(expected, rel=1e-10)
+    assert deduce([ComponentVariants("Link", 1)], two_inertias(), Criteria(100.0, high * 1.001, 0.9)).ranks == {
+        "Link": 0}
+
+
+def test_a_rank_0_model_with_states_whose_first_candidate_passes():
+    # At epsilon 0.1 (1/epsilon = 10 > the ratio 8.27) the link passes and
+    # stage 1 selects it; the CSEs are its eigenvalues, not the rigid one.
+    result = deduce([ComponentVariants("Link", 1)], two_inertias(), Criteria(100.0, 0.1, 0.1))
+    assert result.trace[0].chosen == "Link" and result.stage1_ranks == {"Link": 1}
+    assert np.allclose(np.sort_complex(result.critical_eigenvalues), np.sort_complex(two_inertia_eigenvalues()),
+                       rtol=1e-10)
+
+
+def test_a_stiff_link_leaves_the_rigid_shaft_from_its_cse():
+    # A stiff link barely moves the rigid mode: stage 2 converges at once on
+    # the rank 0 model's CSE, and alpha at or below that change would go on.
+    stiff = dict(k=1e5, c=1.0)
+    rigid = -(B0 + B1) / (J0 + J1)
+    change = np.min(np.abs(two_inertia_eigenvalues(**stiff) - rigid)) / abs(rigid)
+    assert 0 < change < 0.01
+    result = deduce([ComponentVariants("Link", 1)], two_inertias(**stiff), Criteria(100.0, 0.1, 0.9))
+    assert result.ranks == {"Link": 0}
+    assert result.trace[-1].candidates[0].delta_cse == pytest.approx(change, rel=1e-8)
+    assert result.alpha_window.interval[0] == pytest.approx(change, rel=1e-8)
