@@ -72,7 +72,7 @@ class _Timed:
         for part, name in BUNDLE_PARTS.items():
             original = getattr(bundle_module, name)
             self.saved[name] = original
-            if name == "frequency_response":  # a module: time its magnitude_errors
+            if name == "frequency_response":  # a module: time its frf_errors
                 setattr(bundle_module, name, _ModuleTimer(original, self, part))
             else:
                 setattr(bundle_module, name, self._wrap(original, part))
@@ -98,7 +98,7 @@ class _ModuleTimer:
 
     def __getattr__(self, name):
         value = getattr(self._module, name)
-        return self._timer._wrap(value, self._part) if name == "magnitude_errors" else value
+        return self._timer._wrap(value, self._part) if name == "frf_errors" else value
 
 
 def in_process(path: Path, scratch: Path) -> dict:

@@ -2,7 +2,7 @@
 
     OUTDIR/<system>.ssp           SSP 1.0: the chosen variants, their parameters and connections
     OUTDIR/<system>.fmu           with ``container=True``: one FMU of the deduced system
-    OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode magnitudes (not with --no-figures)
+    OUTDIR/figures/*.png          stage 1 progression, pole-zero maps, Bode figures (not with --no-figures)
     OUTDIR/deduction.json         the machine-readable result (:mod:`fmu_moda.report`)
     OUTDIR/report.html            the same for people, one self-contained page (:mod:`fmu_moda.html_report`)
     OUTDIR/.fmu-moda-bundle.json  the manifest: every file above, with its size and SHA-256
@@ -34,6 +34,7 @@ import numpy as np
 from . import atomic, drawing, frequency_response
 from .deduction import Deduction
 from .errors import UserError
+from .frequency_response import METRICS
 from .html_report import write_page
 from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
 from .ssp import SspComponent, SspSystem, fmpy_master_support, write_ssp
@@ -262,7 +263,8 @@ def _figure_jobs(deduction: Deduction, folder: Path, pairs: dict) -> tuple[list[
     search = deduction.result.epsilon_search
     if search is not None:
         files["epsilon"] = "figures/epsilon.png"
-        jobs.append(("epsilon_figure", (search.to_dict(), deduction.result.criteria.epsilon,
+        jobs.append(("epsilon_figure", ({"metric": deduction.spec.frf_metric, **search.to_dict()},
+                                        deduction.result.criteria.epsilon,
                                         folder / files["epsilon"]), {"title": f"{system}: the epsilon search"}))
     files["pole_zero"], files["bode"] = [], []
     for input, output in _pairs(full):
@@ -278,10 +280,11 @@ def _figure_jobs(deduction: Deduction, folder: Path, pairs: dict) -> tuple[list[
 
 
 def _bode_jobs(jobs: list[tuple[str, tuple, dict]], errors: list[dict]) -> list[tuple[str, tuple, dict]]:
-    """The Bode figures among ``jobs``, each given its pair's largest error
-    (which it would otherwise compute again)."""
-    largest = {(e["input"], e["output"]): e["max_relative_error"] for e in errors}
-    return [(name, arguments, {**keywords, "largest": largest[arguments[2], arguments[3]]})
+    """The Bode figures among ``jobs``, each given its pair's largest
+    errors (which it would otherwise compute again) and the metric of the gates."""
+    largest = {(e["input"], e["output"]): {name: e[name]["max_relative_error"] for name in METRICS} for e in errors}
+    metric = next((e["metric"] for e in errors), METRICS[0])
+    return [(name, arguments, {**keywords, "largest": largest[arguments[2], arguments[3]], "metric": metric})
             for name, arguments, keywords in jobs if name == "bode_figure"]
 
 
@@ -342,7 +345,7 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         # soon as the errors they show are known, the others at once.
         drawn = [drawing.start([job for job in figure_jobs if job[0] != "bode_figure"])]
         try:
-            errors = frequency_response.magnitude_errors(full, deduced, froi, pairs)
+            errors = frequency_response.frf_errors(full, deduced, froi, pairs, deduction.spec.frf_metric)
             drawn.append(drawing.start(_bode_jobs(figure_jobs, errors)))
             if arrays:
                 # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
@@ -376,7 +379,8 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
         if figure_jobs:
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         outcomes = (evaluate_gates(gates, deduction.result.system_rank, errors)
-                    + epsilon_search_gate(deduction.result.epsilon_search) + verify_gate(verification))
+                    + epsilon_search_gate(deduction.result.epsilon_search, deduction.spec.frf_metric)
+                    + verify_gate(verification))
         # The errors computed each model's eigenvalues (the poles of its pairs).
         first = next(iter(pairs.values()), None)
         eigenvalues = {"full": first[0].poles(), "deduced": first[1].poles()} if first else None

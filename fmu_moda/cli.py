@@ -293,7 +293,8 @@ def _said(outcome: _Outcome, arguments) -> None:
         print(outcome.bundle.summary)
     for gate in outcome.bundle.report["gates"]:
         if not gate["passed"]:
-            _say(f"fmu-moda: gate failed: {gate['gate']} {gate['value']:.4g} > {gate['limit']:g} "
+            metric = f" ({gate['metric']} error)" if "metric" in gate else ""
+            _say(f"fmu-moda: gate failed: {gate['gate']}{metric} {gate['value']:.4g} > {gate['limit']:g} "
                  f"({outcome.outdir / 'deduction.json'})")
 
 
@@ -416,7 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the bundle folder (default: out/<workflow name>); with several workflows, "
                              "the folder of their bundles, OUTDIR/<workflow name>")
     deduce.add_argument("--max-frf-error", type=float, metavar="X",
-                        help="fail (exit 1) if any input-output pair's relative magnitude error over the FROI exceeds X")
+                        help="fail (exit 1) if any input-output pair's relative error over the FROI exceeds X "
+                             "(complex, |G_d - G_f| / |G_f|, unless the workflow's criteria say frf_error: magnitude)")
     deduce.add_argument("--epsilon", metavar="X|auto",
                         help="override the workflow's epsilon; auto searches the epsilon of the lowest system "
                              "rank meeting --max-frf-error")

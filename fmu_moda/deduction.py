@@ -280,9 +280,11 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
     start = time.perf_counter()
     full_model = assemble({c.name: c.max_rank for c in spec.components})
     if spec.criteria.automatic:
-        report(f"searching epsilon for a frequency-response error of at most {spec.criteria.max_frf_error:g}")
+        report(f"searching epsilon for a frequency-response error ({spec.frf_metric}) of at most "
+               f"{spec.criteria.max_frf_error:g}")
         result = search_epsilon(spec.component_variants(), assemble, spec.criteria,
-                                lambda model: largest_error(full_model, model, spec.criteria.froi), spec.options)
+                                lambda model: largest_error(full_model, model, spec.criteria.froi, spec.frf_metric),
+                                spec.options)
         search = result.epsilon_search
         report(f"searched {len(search.rows)} intervals of epsilon: " + (
             f"epsilon {result.criteria.epsilon:.4g} meets it" if search.met else "none meets it"))

@@ -6,11 +6,10 @@
   over every interval of ε searched by ``epsilon: auto``;
 - :func:`pole_zero_figure`: poles and zeros of the full and the deduced
   model for one input-output pair (Figs. 4 and 7);
-- :func:`bode_figure`: their magnitude responses over the frequency range of
-  interest (FROI) and a decade beyond (Figs. 5 and 8);
-
-The magnitude errors the Bode figures show are those of
-:mod:`fmu_moda.frequency_response`.
+- :func:`~fmu_moda.bode.bode_figure` (in :mod:`fmu_moda.bode`, and here by
+  its name, where the figures' drawers look): their magnitude and phase
+  responses over the frequency range of interest (FROI) and a decade beyond,
+  with their errors (Figs. 5 and 8).
 
 Figures are drawn with matplotlib's Agg canvas (no display, no pyplot state)
 and written atomically; their pixel size is ``size`` times ``dpi``.
@@ -27,11 +26,11 @@ from matplotlib.figure import Figure
 from matplotlib.collections import LineCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
+from matplotlib.ticker import FuncFormatter
 
 from . import atomic
 from .errors import UserError
-from .frequency_response import (Siso, check_pair, pair_error, relative_error, response, response_frequencies,
-                                 siso)
+from .frequency_response import Siso, check_pair, siso
 from .linear_model import LinearModel
 
 #: Resolution of every figure, dots per inch.
@@ -351,7 +350,8 @@ def epsilon_figure(search: Mapping, epsilon: float, path: str | Path, title: str
     ----------
     search : dict
         ``EpsilonSearch.to_dict()``: ``target``, ``chosen`` and ``rows``
-        (``epsilon`` interval, ``system_rank``, ``frf_error``).
+        (``epsilon`` interval, ``system_rank``, ``frf_error``), and the
+        ``metric`` of the errors (as deduction.json's ``epsilon_search``).
     epsilon : float
         The ε run, marked on both panels.
     path : str or path-like
@@ -371,10 +371,14 @@ def epsilon_figure(search: Mapping, epsilon: float, path: str | Path, title: str
     ranks, errors = figure.subplots(2, 1, sharex=True)
     finite = [row["frf_error"] for row in rows if row["frf_error"] != "inf"]
     ceiling = max(finite + [search["target"]]) * 3
-    floor = max(search["target"], 1e-9) / 100  # errors below are drawn at the floor
+    # A log axis has no 0: an exact model (error 0) is drawn on a floor
+    # below every other error, marked "0 (exact)".
+    positive = [error for error in finite if error > 0] + ([search["target"]] if search["target"] > 0 else [])
+    floor = 10.0 ** np.floor(np.log10(min(positive + [1e-2]) / 10))  # a power of ten: a tick of its own
+    exact = any(error == 0 for error in finite)
     for number, row in enumerate(rows):
         low, high = max(row["epsilon"][0], left), row["epsilon"][1]
-        error = ceiling if row["frf_error"] == "inf" else max(row["frf_error"], floor)
+        error = ceiling if row["frf_error"] == "inf" else row["frf_error"] if row["frf_error"] > 0 else floor
         meets = row["frf_error"] != "inf" and row["frf_error"] <= search["target"]
         colour = _SELECTED if meets else _ELIMINATED
         for axes, value in ((ranks, row["system_rank"]), (errors, error)):
@@ -389,12 +393,17 @@ def epsilon_figure(search: Mapping, epsilon: float, path: str | Path, title: str
         axes.grid(True, which="major", color="#e3e3e3", lw=0.6)
     errors.set_yscale("log")
     errors.set_ylim(floor / 2, ceiling * 2)
+    if exact:  # the floor's tick says what it stands for
+        errors.axhline(floor, color="#999999", lw=0.8, ls=(0, (1, 2)))
+        powers = errors.yaxis.get_major_formatter()
+        errors.yaxis.set_major_formatter(FuncFormatter(
+            lambda value, position: "0 (exact)" if np.isclose(value, floor, rtol=1e-6) else powers(value, position)))
     errors.axhline(search["target"], color=_FULL, lw=1.0, ls=":")
     errors.annotate(f"target {search['target']:g}", (left, search["target"]), xytext=(4, 3),
                     textcoords="offset points", fontsize=7.5)
     ranks.set_xlim(left, 1.0)
     ranks.set_ylabel("system rank", fontsize=9)
-    errors.set_ylabel("largest relative\nmagnitude error", fontsize=9)
+    errors.set_ylabel(f"largest {search.get('metric', 'magnitude')}\nrelative error", fontsize=9)
     errors.set_xlabel("ε (a candidate is eliminated when a σ ratio exceeds 1/ε, Eq. 9)", fontsize=8.5)
     legend = [Line2D([], [], color=_SELECTED, lw=2.4, label="meets the target"),
               Line2D([], [], color=_ELIMINATED, lw=2.4, label="misses it"),
@@ -424,109 +433,6 @@ def _label(model: LinearModel, role: str) -> str:
     states = f"{n} state" if n == 1 else f"{n} states"
     name = model.name if len(model.name) <= MAX_NAME_CHARACTERS else model.name[:MAX_NAME_CHARACTERS - 1] + "…"
     return f"{role}: {name} ({states})" if name else f"{role} ({states})"
-
-
-#: The magnitude axis of a Bode figure spans at most this many decades below its largest value ...
-MAGNITUDE_DECADES = 20
-#: ... and its error panel at most this relative error (in %); the panel's note gives the true largest.
-MAX_ERROR_PERCENT = 1e6
-
-
-def bode_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, froi: float, path: str | Path,
-                size: tuple[float, float] = (8.0, 5.6), dpi: int = DPI, largest: float | None = None,
-                pair: tuple[Siso, Siso] | None = None) -> Path:
-    """Magnitude response of the full and the deduced model (the paper's Figs. 5 and 8).
-
-    From two decades below the FROI to a decade beyond it, with
-    :data:`FREQUENCY_POINTS` log-spaced frequencies refined around every
-    resonance and anti-resonance (:func:`response_frequencies`) and
-    :func:`~fmu_moda.frequency_response.response`. The region beyond the FROI is shaded. A lower
-    panel shows the relative magnitude error of the deduced model and its
-    largest value over the FROI (:func:`magnitude_errors`).
-
-    Parameters
-    ----------
-    full, deduced : LinearModel
-    input, output : str
-        The pair to draw.
-    froi : float
-        Frequency range of interest, rad/s.
-    path : str or path-like
-        The PNG file to write.
-    size : (float, float), optional
-        Width and height in inches.
-    dpi : int, optional
-    largest : float, optional
-        The pair's largest relative error over the FROI, if already known
-        (from :func:`magnitude_errors`); computed here otherwise.
-    pair : (Siso, Siso), optional
-        The pair of the full and the deduced model, if already made
-        (:func:`fmu_moda.frequency_response.pairs`), with what it has computed.
-
-    Returns
-    -------
-    Path
-    """
-    if not froi > 0:
-        raise UserError(f"Bode figure: froi = {froi!r} must be a positive frequency in rad/s")
-    check_pair(full, deduced)
-    full_siso, deduced_siso = pair or (siso(full, input, output, "full"), siso(deduced, input, output, "deduced"))
-    # The frequencies of the error, refined around every peak, so that no
-    # drawn peak is clipped.
-    omega = response_frequencies((full_siso, deduced_siso), froi / 100, froi * 10)
-    g_full = response(full_siso, omega)
-    g_deduced = response(deduced_siso, omega)
-    error = relative_error(g_full, g_deduced)
-    worst = pair_error(full_siso, deduced_siso, froi)[0] if largest is None else largest
-
-    figure = Figure(figsize=size)
-    # A fixed layout: constrained layout would cost half the drawing time.
-    figure.subplots_adjust(left=0.1, right=0.975, top=0.935, bottom=0.09, hspace=0.06)
-    magnitude, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
-    magnitude.loglog(omega, np.abs(g_full), color=_FULL, lw=2.4, label=_label(full, "full"))
-    magnitude.loglog(omega, np.abs(g_deduced), color=_DEDUCED, lw=1.8, ls=(0, (5, 2.5)),
-                     label=_label(deduced, "deduced"))
-    magnitude.set_ylabel(f"|G|{_units(full, input, output)}", fontsize=9)
-    magnitude.legend(fontsize=8, loc="best")
-    magnitudes = np.abs(np.concatenate([g_full, g_deduced]))
-    shown = magnitudes[np.isfinite(magnitudes) & (magnitudes > 0)]  # a log axis shows neither 0 nor infinity
-    if shown.size:
-        top = shown.max()
-        bottom = max(shown.min(), top * 10.0 ** -MAGNITUDE_DECADES)
-        magnitude.set_ylim(bottom / 1.5, top * 1.5)
-    positive = np.isfinite(error) & (error > 0)
-    relative.set_xscale("log")
-    relative.set_yscale("log")
-    if positive.any():
-        percent = np.clip(error, None, MAX_ERROR_PERCENT / 100) * 100  # the note says the true largest
-        relative.plot(omega, np.where(positive, percent, np.nan), color=_DEDUCED, lw=1.5)
-        low = max(percent[positive].min(), 1e-6)
-        high = max(percent[positive].max(), min(worst * 100, MAX_ERROR_PERCENT) if np.isfinite(worst) else 0.0,
-                   10 * low)
-        relative.set_ylim(low, high * (high / low) ** 0.35)  # room above the curve for the label
-    else:
-        relative.set_ylim(1e-6, 1.0)
-    if np.isfinite(worst) and worst > 0:
-        relative.hlines(min(worst * 100, MAX_ERROR_PERCENT), omega[0], froi, color=_ELIMINATED, lw=0.9, ls="--")
-    note = (f"largest over the FROI (dashed): {worst * 100:.3g} %" if worst > 0 else
-            "no difference over the FROI")
-    relative.text(0.01, 0.94, note, transform=relative.transAxes, fontsize=7.5, color=_ELIMINATED, va="top",
-                  bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
-    relative.set_ylabel("relative\nerror (%)", fontsize=9)
-    relative.set_xlabel("frequency ω (rad/s)", fontsize=9)
-    for axes in (magnitude, relative):
-        axes.axvspan(froi, omega[-1], color="#eeeeee", zorder=0)
-        axes.axvline(froi, color="#777777", lw=1.0)
-        axes.set_xlim(omega[0], omega[-1])
-        axes.grid(True, which="major", color="#dddddd", lw=0.6)
-        axes.tick_params(labelsize=8)
-    # On the error's axes, which have no legend: the magnitude's may put its legend anywhere.
-    relative.annotate(f"FROI {froi:g} rad/s", (froi, 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
-                       textcoords="offset points", va="top", fontsize=8, color="#555555", zorder=5,
-                       bbox=dict(fc="white", ec="none", alpha=0.85, pad=1.5))
-    figure.suptitle(f"Frequency response {output} / {input}", fontsize=10.5)
-    _unlabelled_ticks_as_markers((magnitude, relative))
-    return _save(figure, path, dpi)
 
 
 def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output: str, path: str | Path,
@@ -618,3 +524,14 @@ def pole_zero_figure(full: LinearModel, deduced: LinearModel, input: str, output
                   frameon=False)
     figure.suptitle(f"Poles (×) and zeros (○) of {output} / {input}", fontsize=10.5, y=0.985)
     return _save(figure, path, dpi)
+
+
+def __getattr__(name: str):
+    """:func:`fmu_moda.bode.bode_figure` as ``figures.bode_figure``, where
+    :mod:`fmu_moda.drawing` finds every figure by name; imported on first
+    use, as :mod:`fmu_moda.bode` imports this module's helpers."""
+    if name == "bode_figure":
+        from .bode import bode_figure
+
+        return bode_figure
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

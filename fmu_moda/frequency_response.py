@@ -1,11 +1,21 @@
 """The frequency-response error of a deduced model against the full model.
 
-:func:`magnitude_errors` gives, for every input-output pair, the supremum
-over the frequency range of interest (FROI) of the relative magnitude error
-of the deduced model. It is a supremum, not a sample: the frequency grid is
-refined around every resonance and anti-resonance of both models, then the
-largest maxima are searched. The Bode figures and the ``epsilon: auto``
-search use the same numbers.
+:func:`frf_errors` gives, for every input-output pair, the supremum over the
+frequency range of interest (FROI) of two relative errors of the deduced
+model's frequency response G_d against the full model's G_f
+(:data:`METRICS`):
+
+- ``complex``: |G_d - G_f| / |G_f|, magnitude and phase together (the
+  default, and what the gates and ``epsilon: auto`` use unless the workflow
+  says ``criteria: {frf_error: magnitude}``);
+- ``magnitude``: | |G_d| - |G_f| | / |G_f|, blind to the phase.
+
+The complex error is never below the magnitude error (the reverse triangle
+inequality) and at most |G_d| / |G_f| + 1; a pure phase lag φ has no
+magnitude error and a complex error of 2 sin(φ/2). Each is a supremum, not
+a sample: the frequency grid is refined around every resonance and
+anti-resonance of both models, then the largest maxima are searched. The
+Bode figures and the ``epsilon: auto`` search use the same numbers.
 """
 
 from __future__ import annotations
@@ -18,10 +28,15 @@ import numpy as np
 from .errors import UserError
 from .linear_model import LinearModel
 
-#: Number of frequencies of the grid of :func:`magnitude_errors` and of the Bode figures.
+#: Number of frequencies of the grid of :func:`frf_errors` and of the Bode figures.
 FREQUENCY_POINTS = 500
-#: The magnitude errors are taken from FROI / 10**ERROR_DECADES up to the FROI.
+#: The errors are taken from FROI / 10**ERROR_DECADES up to the FROI.
 ERROR_DECADES = 3
+#: The relative errors of a frequency response, the default first (see the module's docstring).
+METRICS = ("complex", "magnitude")
+#: Each metric in words, for reports and figures.
+METRIC_WORDS = {"complex": "complex relative error |G_d - G_f| / |G_f|",
+                "magnitude": "relative magnitude error | |G_d| - |G_f| | / |G_f|"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,7 +245,7 @@ def _banded_response(band: Band, omega: np.ndarray) -> np.ndarray:
 
 
 def error_frequencies(froi: float) -> np.ndarray:
-    """The base grid of :func:`magnitude_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
+    """The base grid of :func:`frf_errors`: log-spaced from FROI/10**3 to the FROI, ends included."""
     return np.logspace(np.log10(froi) - ERROR_DECADES, np.log10(froi), FREQUENCY_POINTS)
 
 
@@ -274,20 +289,19 @@ def response_frequencies(systems, low: float, high: float) -> np.ndarray:
     return np.unique(np.concatenate([grid, critical_frequencies(systems, low, high)]))
 
 
-def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[float, float]:
+def _supremum(error_at, omega: np.ndarray, error: np.ndarray) -> tuple[float, float | None]:
     """The largest relative error and its frequency: each of the grid's
     largest local maxima refined by a golden-section search between its
     neighbours (in log ω), the interval walking on while the best lies at
-    its edge."""
+    its edge. ``error`` is ``error_at(log ω)`` on the grid ``omega``. An
+    error that is zero everywhere (the models agree exactly) has no
+    frequency: None."""
     k = int(np.argmax(error))
     best, where = float(error[k]), float(omega[k])
+    if best == 0:
+        return 0.0, None
     if not np.isfinite(best) or len(omega) < 3 or best == error.min():
         return best, where  # infinite, or flat: nothing to refine
-
-    def error_at(logarithms):
-        w = np.exp(logarithms)
-        return relative_error(response(full, w), response(deduced, w))
-
     inner = (error[1:-1] >= error[:-2]) & (error[1:-1] >= error[2:])
     peaks = np.flatnonzero(np.concatenate([[error[0] >= error[1]], inner, [error[-1] >= error[-2]]]))
     peaks = peaks[np.argsort(error[peaks])[::-1][:_PEAKS_REFINED]]
@@ -297,7 +311,8 @@ def _supremum(full, deduced, omega: np.ndarray, error: np.ndarray) -> tuple[floa
     for _ in range(_SEARCH_WALKS):
         found, value = _golden_section_maxima(error_at, low, high)
         if value.max() > best:
-            best, where = float(value.max()), float(np.exp(found[np.argmax(value)]))
+            best = float(value.max())
+            where = float(np.clip(np.exp(found[np.argmax(value)]), omega[0], omega[-1]))  # exp(log ω): rounding
         span = high - low
         at_edge = (np.minimum(found - low, high - found) <= 1e-3 * span) & (first < found) & (found < last)
         if not at_edge.any():
@@ -346,11 +361,22 @@ _PEAKS_REFINED = 5
 _SEARCH_WALKS = 40
 
 
-def relative_error(full: np.ndarray, deduced: np.ndarray) -> np.ndarray:
-    reference, value = np.abs(full), np.abs(deduced)
+def relative_error(full: np.ndarray, deduced: np.ndarray, metric: str = "complex") -> np.ndarray:
+    """The relative error of the responses ``deduced`` against ``full`` at
+    each frequency, by ``metric`` (one of :data:`METRICS`). Where G_f is
+    exactly zero the error is 0 if G_d is too, else infinite."""
+    if metric not in METRICS:
+        raise UserError(f"frequency-response error: unknown metric {metric!r}; use {' or '.join(METRICS)}")
+    reference = np.abs(full)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a tiny |G_f|: a huge error
-        error = np.abs(value - reference) / reference
-    return np.where(reference == 0, np.where(value == 0, 0.0, np.inf), error)
+        if metric == "complex":
+            error = np.abs(deduced - full) / reference
+            same = deduced == 0
+        else:
+            value = np.abs(deduced)
+            error = np.abs(value - reference) / reference
+            same = value == 0
+    return np.where(reference == 0, np.where(same, 0.0, np.inf), error)
 
 
 def check_pair(full: LinearModel, deduced: LinearModel) -> None:
@@ -369,18 +395,19 @@ def pairs(full: LinearModel, deduced: LinearModel) -> dict[tuple[str, str], tupl
             for output in full.outputs for input in full.inputs}
 
 
-def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float,
-                     systems: dict[tuple[str, str], tuple[Siso, Siso]] | None = None) -> list[dict]:
-    """The largest relative magnitude error of the deduced model over the FROI, per input-output pair.
+def frf_errors(full: LinearModel, deduced: LinearModel, froi: float,
+               systems: dict[tuple[str, str], tuple[Siso, Siso]] | None = None,
+               metric: str = "complex") -> list[dict]:
+    """The largest relative errors of the deduced model's frequency response over the FROI, per input-output pair.
 
-    For each pair, the supremum over ω of | |G_d(jω)| - |G_f(jω)| | / |G_f(jω)|,
-    with G_f and G_d the full and deduced transfer functions, from FROI/10**3
-    up to and including the FROI, rad/s: on :data:`FREQUENCY_POINTS`
-    log-spaced frequencies refined around every resonance and
-    anti-resonance of both (poles and transmission zeros, at offsets scaled
-    by their damping; :func:`response_frequencies`), then by a bounded
-    search around the largest. Where |G_f| is exactly zero the error is 0
-    if |G_d| is too, else infinite.
+    For each pair and each of :data:`METRICS`, the supremum over ω of the
+    relative error (:func:`relative_error`) of G_d against G_f, the full and
+    deduced transfer functions, from FROI/10**3 up to and including the
+    FROI, rad/s: on :data:`FREQUENCY_POINTS` log-spaced frequencies refined
+    around every resonance and anti-resonance of both (poles and
+    transmission zeros, at offsets scaled by their damping;
+    :func:`response_frequencies`), then by a bounded search around the
+    largest.
 
     Parameters
     ----------
@@ -391,31 +418,59 @@ def magnitude_errors(full: LinearModel, deduced: LinearModel, froi: float,
     systems : dict, optional
         The pairs as :func:`pairs` gives them, if already made (their poles,
         zeros and Hessenberg forms are computed once, for all who use them).
+    metric : {"complex", "magnitude"}, optional
+        The metric the gates use: its supremum is also the pair's
+        ``max_relative_error``.
 
     Returns
     -------
     list of dict
         JSON-ready, one per pair in the full model's order: ``input``,
-        ``output``, ``max_relative_error`` and ``frequency`` (rad/s, where
-        the maximum is).
+        ``output``, ``metric``, ``max_relative_error`` and ``frequency``
+        (rad/s, where the maximum is) of that metric, and the same two of
+        every metric under its name (``complex``, ``magnitude``). The
+        frequency of an error that is zero everywhere is None.
     """
     if not froi > 0:
-        raise UserError(f"magnitude errors: froi = {froi!r} must be a positive frequency in rad/s")
+        raise UserError(f"frequency-response errors: froi = {froi!r} must be a positive frequency in rad/s")
+    if metric not in METRICS:
+        raise UserError(f"frequency-response errors: unknown metric {metric!r}; use {' or '.join(METRICS)}")
     errors = []
     for (input, output), (full_siso, deduced_siso) in (systems or pairs(full, deduced)).items():
-        largest, frequency = pair_error(full_siso, deduced_siso, froi)
-        errors.append({"input": input, "output": output, "max_relative_error": largest, "frequency": frequency})
+        found = {name: {"max_relative_error": largest, "frequency": frequency}
+                 for name, (largest, frequency) in pair_errors(full_siso, deduced_siso, froi).items()}
+        errors.append({"input": input, "output": output, "metric": metric, **found[metric], **found})
     return errors
 
 
-def pair_error(full, deduced, froi: float) -> tuple[float, float]:
-    """sup over the FROI of the relative magnitude error of two SISO systems, and where."""
+def pair_errors(full, deduced, froi: float, metrics=METRICS) -> dict[str, tuple[float, float | None]]:
+    """sup over the FROI of each of ``metrics`` for two SISO systems, and
+    where (None where the error is zero everywhere): the responses on the
+    grid are computed once for all."""
     low = froi / 10 ** ERROR_DECADES
     omega = response_frequencies((full, deduced), low, froi)
-    error = relative_error(response(full, omega), response(deduced, omega))
-    return _supremum(full, deduced, omega, error)
+    g_full, g_deduced = response(full, omega), response(deduced, omega)
+    found = {}
+    for metric in metrics:
+        def error_at(logarithms, metric=metric):
+            w = np.exp(logarithms)
+            return relative_error(response(full, w), response(deduced, w), metric)
+
+        found[metric] = _supremum(error_at, omega, relative_error(g_full, g_deduced, metric))
+    return found
 
 
-def largest_error(full: LinearModel, deduced: LinearModel, froi: float) -> float:
-    """The largest of :func:`magnitude_errors` over every input-output pair."""
-    return max(item["max_relative_error"] for item in magnitude_errors(full, deduced, froi))
+def pair_error(full, deduced, froi: float, metric: str = "complex") -> tuple[float, float | None]:
+    """sup over the FROI of one metric's relative error of two SISO systems, and where."""
+    return pair_errors(full, deduced, froi, (metric,))[metric]
+
+
+def largest_error(full: LinearModel, deduced: LinearModel, froi: float, metric: str = "complex") -> float:
+    """The largest error by ``metric`` over every input-output pair (what
+    ``epsilon: auto`` measures a model by)."""
+    if metric not in METRICS:
+        raise UserError(f"frequency-response errors: unknown metric {metric!r}; use {' or '.join(METRICS)}")
+    if not froi > 0:
+        raise UserError(f"frequency-response errors: froi = {froi!r} must be a positive frequency in rad/s")
+    return max(pair_error(full_siso, deduced_siso, froi, metric)[0]
+               for full_siso, deduced_siso in pairs(full, deduced).values())

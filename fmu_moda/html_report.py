@@ -47,6 +47,11 @@ def _percent(value) -> str:
     return _number(value) if isinstance(value, str) or value is None else f"{100 * value:.3g} %"
 
 
+def _error(value) -> str:
+    """A relative error: "0 (exact)" where the models agree exactly."""
+    return "0 (exact)" if value == 0 else _percent(value)
+
+
 def _eigenvalue(pair) -> str:
     real, imaginary = pair
     if isinstance(real, str) or isinstance(imaginary, str):  # not finite
@@ -99,7 +104,7 @@ def _template() -> jinja2.Template:
         _environment = jinja2.Environment(
             loader=jinja2.PackageLoader("fmu_moda", "templates"), autoescape=True, undefined=jinja2.StrictUndefined,
             trim_blocks=True, lstrip_blocks=True, bytecode_cache=_bytecode_cache())
-        _environment.filters.update(number=_number, percent=_percent, eigenvalue=_eigenvalue, modulus=_modulus, ranks=_ranks,
+        _environment.filters.update(number=_number, percent=_percent, error=_error, eigenvalue=_eigenvalue, modulus=_modulus, ranks=_ranks,
                                     interval=_interval, verdict=_verdict, ratios=_ratios)
     return _environment.get_template("report.html.jinja")
 

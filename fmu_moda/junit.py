@@ -10,7 +10,9 @@ deduction (``deduce --junit``; ``batch --junit``: one per case) with
   target of ``epsilon: auto``), failed where the gate failed, with its value
   and its threshold in the message;
 - one test case per input-output pair of the frequency-response check,
-  failed where the pair's error exceeds ``--max-frf-error``;
+  failed where the pair's error (by the workflow's metric,
+  ``criteria.frf_error``) exceeds ``--max-frf-error``, its message giving
+  both metrics;
 
 and the ranks and criteria as the suite's properties. A deduction that
 could not be done (bad input) is one test case with an ``<error>``.
@@ -48,10 +50,34 @@ def _case(classname: str, name: str, failure: str | None = None, output: str = "
 
 
 def _gate_message(gate: dict) -> str:
+    metric = f" ({gate['metric']} error)" if "metric" in gate else ""
     if gate["gate"] == "epsilon-auto":
-        return (f"epsilon: auto found no epsilon with a frequency-response error of at most {gate['limit']:g}; "
-                f"the smallest is {gate['value']:.4g}")
-    return f"{gate['gate']} {gate['value']:.4g} > threshold {gate['limit']:g}"
+        return (f"epsilon: auto found no epsilon with a frequency-response error{metric} of at most "
+                f"{gate['limit']:g}; the smallest is {gate['value']:.4g}")
+    return f"{gate['gate']}{metric} {gate['value']:.4g} > threshold {gate['limit']:g}"
+
+
+def _said_error(value, frequency) -> str:
+    """A pair's largest error over the FROI and where; "0 (exact)" for none at all."""
+    if value == 0:
+        return "0 (exact)"
+    return f"{100 * float(value):.4g} % at {float(frequency):.4g} rad/s"
+
+
+def _pair_message(error: dict, limit: float | None) -> tuple[str, bool]:
+    """What a pair's test case says, and whether it failed: the metric the
+    gate uses first (against the limit, if set), then the other (a report
+    from before the complex error has the magnitude's only)."""
+    metric = error.get("metric", "magnitude")
+    words = {"complex": "complex relative error", "magnitude": "relative magnitude error"}
+    value = error["max_relative_error"]
+    failed = limit is not None and (value == "inf" or value > limit)
+    said = f"largest {words[metric]} over the FROI {_said_error(value, error['frequency'])}"
+    if failed:
+        said += f" > threshold {100 * limit:g} %"
+    for other in (name for name in words if name != metric and name in error):
+        said += f"; {words[other]} {_said_error(error[other]['max_relative_error'], error[other]['frequency'])}"
+    return said, failed
 
 
 def _suite(name: str, cases: list[ElementTree.Element], properties: dict, seconds: float,
@@ -96,12 +122,9 @@ def deduction_suite(report: dict, name: str | None = None, seconds: float = 0.0)
                            f"{gate['gate']}: value {gate['value']:.6g}, threshold {gate['limit']:g}"))
     limit = next((gate["limit"] for gate in report["gates"] if gate["gate"] == "max-frf-error"), None)
     for error in report["frequency_response_error"]:
-        value = error["max_relative_error"]
-        said = (f"largest relative magnitude error over the FROI {100 * value:.4g} % "
-                f"at {error['frequency']:.4g} rad/s")
-        failed = limit is not None and value > limit
+        said, failed = _pair_message(error, limit)
         cases.append(_case(f"{classname}.frf-error", f"{error['input']} -> {error['output']}",
-                           f"{said} > threshold {100 * limit:g} %" if failed else None,
+                           said if failed else None,
                            said + ("" if limit is not None else " (no --max-frf-error set)")))
     criteria = report["criteria"]
     properties = {"system_rank": report["system_rank"],

@@ -23,7 +23,11 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
 ``criteria``
     ``froi`` (rad/s), ``froi_as_written`` (value and unit), ``alpha``,
     ``epsilon`` (as run), ``epsilon_as_written`` (a number or ``"auto"``)
-    and ``max_frf_error`` (the target of ``epsilon: auto``, or null).
+    ``max_frf_error`` (the target of ``epsilon: auto``, or null) and
+    ``frf_error``: the metric of the frequency-response error that
+    ``max_frf_error``, the gates and the search use, ``"complex"`` (the
+    default) or ``"magnitude"`` (absent from reports before it existed,
+    which used the magnitude).
 ``epsilon_window``, ``alpha_window``
     The interval (``interval``: [low, high]) of ε, α fixed, and of α, ε
     fixed, over which the same ranks result; each end (``low``, ``high``;
@@ -33,9 +37,10 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     ε, the estimated rounding ``error`` of that ratio; ``warnings`` where
     the result is fragile. ``epsilon_window`` is null for Extended MODA.
 ``epsilon_search``
-    With ``epsilon: auto``: the ``target``, whether it was ``met``, the
-    ``chosen`` row and every ``rows`` entry (``epsilon`` interval,
-    ``ranks``, ``system_rank``, ``frf_error``); else null.
+    With ``epsilon: auto``: the ``target``, the ``metric`` of its error,
+    whether it was ``met``, the ``chosen`` row and every ``rows`` entry
+    (``epsilon`` interval, ``ranks``, ``system_rank``, ``frf_error``); else
+    null.
 ``options``
     The readings of the paper and the order used (engine ``Options``).
 ``critical_eigenvalues``
@@ -50,9 +55,15 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     model and of the full model (every component at its highest rank, whose
     ``ranks`` are given too).
 ``frequency_response_error``
-    Per input-output pair: ``input``, ``output``, ``max_relative_error``
-    (max over the FROI of | |G_d| - |G_f| | / |G_f|) and ``frequency``
-    (where it is largest); see :func:`fmu_moda.frequency_response.magnitude_errors`.
+    Per input-output pair: ``input``, ``output``; ``complex`` and
+    ``magnitude``, each with its ``max_relative_error`` (the supremum over
+    the FROI of |G_d - G_f| / |G_f|, and of | |G_d| - |G_f| | / |G_f|) and
+    its ``frequency`` (where it is attained; null where the error is 0
+    everywhere, the models agreeing exactly); and ``metric`` (the
+    criteria's ``frf_error``) with its ``max_relative_error`` and
+    ``frequency`` again at the top level, as reports before the complex
+    error had them (of the magnitude); see
+    :func:`fmu_moda.frequency_response.frf_errors`.
 ``trace``
     Every iteration of both stages: ``stage``, ``iteration``, ``baseline``,
     ``candidates`` (each with ``component``, ``ranks``, ``sigma``,
@@ -71,7 +82,9 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
     ``container`` (or null) and ``figures``; and ``ssp_simulation``, whether
     fmpy's SSP master can simulate the SSP and why.
 ``gates``
-    Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``.
+    Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``;
+    ``max-frf-error`` and ``epsilon-auto`` also the ``metric`` of their
+    value.
 ``operating_point``
     Where the deduced model's components are linearised: ``trim``
     (``"start"`` or ``"equilibrium"``), the ``values`` set, the
@@ -102,6 +115,7 @@ import numpy as np
 from . import __version__
 from .deduction import ALGORITHM_NAMES, Deduction
 from .fmu.archive import content_digest
+from .frequency_response import METRICS
 
 SCHEMA, SCHEMA_VERSION = "fmu-moda.deduction", 1
 
@@ -113,8 +127,9 @@ class Gates:
     Parameters
     ----------
     max_frf_error : float, optional
-        The largest acceptable relative magnitude error over the FROI, of any
-        input-output pair.
+        The largest acceptable relative error of the frequency response over
+        the FROI, of any input-output pair, by the workflow's metric
+        (``criteria.frf_error``).
     max_rank : int, optional
         The largest acceptable system rank.
     """
@@ -136,25 +151,40 @@ def _model_facts(model, eigenvalues: np.ndarray | None = None) -> dict:
 
 
 def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[dict]:
-    """The outcome of each gate that is set."""
+    """The outcome of each gate that is set; the FRF gate takes each pair's
+    ``max_relative_error``, of its ``metric``."""
     outcomes = []
     if gates.max_frf_error is not None:
         worst = max((e["max_relative_error"] for e in errors), default=0.0)
         outcomes.append({"gate": "max-frf-error", "limit": gates.max_frf_error, "value": worst,
-                         "passed": bool(worst <= gates.max_frf_error)})
+                         "passed": bool(worst <= gates.max_frf_error),
+                         "metric": next((e["metric"] for e in errors), METRICS[0])})
     if gates.max_rank is not None:
         outcomes.append({"gate": "max-rank", "limit": gates.max_rank, "value": system_rank,
                          "passed": bool(system_rank <= gates.max_rank)})
     return outcomes
 
 
-def epsilon_search_gate(search) -> list[dict]:
-    """The gate ``epsilon: auto`` sets itself: some ε meets its accuracy target."""
+def epsilon_search_gate(search, metric: str = METRICS[0]) -> list[dict]:
+    """The gate ``epsilon: auto`` sets itself: some ε meets its accuracy
+    target, its error measured by ``metric``."""
     if search is None:
         return []
     best = min(row.frf_error for row in search.rows)
     value = search.rows[search.chosen].frf_error if search.met else best
-    return [{"gate": "epsilon-auto", "limit": search.target, "value": value, "passed": search.met}]
+    return [{"gate": "epsilon-auto", "limit": search.target, "value": value, "passed": search.met,
+             "metric": metric}]
+
+
+def said_error(value, frequency=None, digits: int = 2) -> str:
+    """A relative error for people: ``"0 (exact)"`` where it is zero (and no
+    frequency), ``"inf"``, or a percentage with the frequency where it is
+    attained."""
+    if value == 0:
+        return "0 (exact)"
+    if isinstance(value, str) or not np.isfinite(value):  # strict JSON's "inf", or a float
+        return "inf" + (f" at {float(frequency):.3g} rad/s" if frequency is not None else "")
+    return f"{100 * value:.{digits}f} %" + (f" at {frequency:.3g} rad/s" if frequency is not None else "")
 
 
 def _chosen(deduction, name: str, rank: int) -> dict:
@@ -202,11 +232,12 @@ def build_report(deduction: Deduction, errors: list[dict], bundle: dict, gates: 
         "criteria": {"froi": spec.criteria.froi, "froi_unit": "rad/s",
                      "froi_as_written": {"value": spec.froi_as_written[0], "unit": spec.froi_as_written[1]},
                      "alpha": spec.criteria.alpha, "epsilon": result.criteria.epsilon,
-                     "epsilon_as_written": spec.criteria.epsilon, "max_frf_error": spec.criteria.max_frf_error},
+                     "epsilon_as_written": spec.criteria.epsilon, "max_frf_error": spec.criteria.max_frf_error,
+                     "frf_error": spec.frf_metric},
         "options": asdict(spec.options),
         "epsilon_window": engine["epsilon_window"],
         "alpha_window": engine["alpha_window"],
-        "epsilon_search": engine["epsilon_search"],
+        "epsilon_search": engine["epsilon_search"] and {"metric": spec.frf_metric, **engine["epsilon_search"]},
         "critical_eigenvalues": engine["critical_eigenvalues"],
         "chosen_variants": {name: _chosen(deduction, name, rank) for name, rank in result.ranks.items()},
         "deduced_model": _model_facts(deduction.model, eigenvalues.get("deduced")),
@@ -249,20 +280,25 @@ def summary(report: dict, outdir) -> str:
                          f"{closing}" + "".join(f"\n  warning: {warning}" for warning in window["warnings"]))
     search = report["epsilon_search"]
     if search:
-        lines.append(f"  epsilon searched for a frequency-response error of at most {search['target']:g}: "
-                     + ("met" if search["met"] else "NO epsilon meets it"))
+        lines.append(f"  epsilon searched for a frequency-response error ({search.get('metric', 'magnitude')}) "
+                     f"of at most {search['target']:g}: " + ("met" if search["met"] else "NO epsilon meets it"))
         for number, row in enumerate(search["rows"]):
             mark = "*" if number == search["chosen"] else " "
-            error = row["frf_error"] if row["frf_error"] == "inf" else f"{100 * row['frf_error']:.2f} %"
             lines.append(f"   {mark} epsilon ({row['epsilon'][0]:.4g}, {row['epsilon'][1]:.4g}]  ranks "
                          f"{' '.join(str(r) for r in row['ranks'].values())}  system rank "
-                         f"{row['system_rank']}  error {error}")
+                         f"{row['system_rank']}  error {said_error(row['frf_error'])}")
     for error in report["frequency_response_error"]:
-        lines.append(f"  {error['input']} -> {error['output']}: largest magnitude error over the FROI "
-                     f"{100 * error['max_relative_error']:.2f} % at {error['frequency']:.3g} rad/s")
+        metric = error.get("metric", "magnitude")
+        others = [name for name in METRICS if name != metric and name in error]
+        lines.append(f"  {error['input']} -> {error['output']}: largest {metric} error over the FROI "
+                     f"{said_error(error['max_relative_error'], error['frequency'])}"
+                     + "".join(f"; {name} {said_error(error[name]['max_relative_error'], error[name]['frequency'])}"
+                               for name in others))
     for gate in report["gates"]:
         verdict = "passed" if gate["passed"] else "FAILED"
-        lines.append(f"  gate {gate['gate']} <= {gate['limit']:g}: {gate['value']:.4g} {verdict}")
+        metric = f" ({gate['metric']} error)" if "metric" in gate else ""
+        value = "0 (exact)" if metric and gate["value"] == 0 else f"{gate['value']:.4g}"
+        lines.append(f"  gate {gate['gate']}{metric} <= {gate['limit']:g}: {value} {verdict}")
     simulation = report["bundle"]["ssp_simulation"]
     verdict = {True: "simulates with fmpy's SSP master", False: "does not simulate with fmpy's SSP master",
                None: "may not simulate with fmpy's SSP master"}[simulation["fmpy_master"]]

@@ -9,6 +9,7 @@ A workflow is a YAML file. FMU paths are relative to the workflow file::
       froi: 100                        # rad/s; or {value: 15.9, unit: Hz}
       alpha: 0.1
       epsilon: 0.12                    # or auto, with max_frf_error: 0.05
+      frf_error: complex               # or magnitude: how the FRF error is measured
     options:                           # optional; the engine's Options
       order: reverse                   # unstable: separate keeps rigid-body modes
     components:                        # in order; variants by rank 0, 1, ...
@@ -54,6 +55,7 @@ from typing import Callable, Mapping
 from .assembly import Interconnection
 from .engine import ComponentVariants, Criteria, Options
 from .errors import UserError
+from .frequency_response import METRICS
 from .fmu import FmuInterface, read_interface
 from .workflow_schema import ALGORITHMS, FROI_UNITS, MAX_COMPONENTS, check_structure, schema  # noqa: F401
 from .yaml_source import (MAX_QUOTE, MAX_WORKFLOW_BYTES, Validator, closest, item_line, key_line,  # noqa: F401
@@ -186,6 +188,10 @@ class WorkflowSpec:
     warnings : tuple of str
         The warnings of the validation, one line each.
     operating_point : OperatingPoint
+    frf_metric : {"complex", "magnitude"}
+        ``criteria.frf_error``: how the frequency-response error is measured
+        for ``max_frf_error``, the gates and ``epsilon: auto``
+        (:data:`fmu_moda.frequency_response.METRICS`).
     """
 
     source: str
@@ -203,6 +209,7 @@ class WorkflowSpec:
     options: Options
     warnings: tuple[str, ...] = ()
     operating_point: OperatingPoint = field(default_factory=OperatingPoint)
+    frf_metric: str = METRICS[0]
 
     def component(self, name: str) -> Component:
         """The component called ``name``."""
@@ -227,7 +234,7 @@ class WorkflowSpec:
             "criteria": {"froi": self.criteria.froi, "froi_unit": "rad/s",
                          "froi_as_written": {"value": self.froi_as_written[0], "unit": self.froi_as_written[1]},
                          "alpha": self.criteria.alpha, "epsilon": self.criteria.epsilon,
-                         "max_frf_error": self.criteria.max_frf_error},
+                         "max_frf_error": self.criteria.max_frf_error, "frf_error": self.frf_metric},
             "options": dataclasses.asdict(self.options),
             "components": [{"name": c.name, "inputs": list(c.inputs), "outputs": list(c.outputs),
                             "variants": [{"rank": v.rank, "fmu": v.fmu_as_written, "path": str(v.fmu),
@@ -372,7 +379,8 @@ def _hold(check: Validator, items, components) -> list:
             for i, item in enumerate(items or [])]
 
 
-def _criteria(check: Validator, mapping) -> tuple[Criteria, tuple]:
+def _criteria(check: Validator, mapping) -> tuple[Criteria, tuple, str]:
+    """The engine's criteria, the FROI as written, and the metric of the FRF error."""
     froi, froi_line, unit = mapping["froi"], key_line(mapping, "froi"), "rad/s"
     if isinstance(froi, dict):
         unit = "Hz" if froi.get("unit", unit).lower() == "hz" else "rad/s"
@@ -388,7 +396,9 @@ def _criteria(check: Validator, mapping) -> tuple[Criteria, tuple]:
                           "auto needs the accuracy to meet: add max_frf_error, e.g. max_frf_error: 0.05")
     if epsilon != "auto":
         epsilon = check.number(epsilon, key_line(mapping, "epsilon"), "criteria.epsilon")
-    return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon, target), (froi, unit)
+    # The schema has checked the metric's value.
+    metric = mapping.get("frf_error", METRICS[0])
+    return Criteria(froi * FROI_UNITS[unit.lower()], alpha, epsilon, target), (froi, unit), metric
 
 
 def _options(check: Validator, mapping, line, algorithm: str) -> Options:
@@ -671,7 +681,7 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
     at = lambda key: key_line(data, key)
     system, description = data["system"].strip(), (data.get("description") or "").strip()
     algorithm = data.get("algorithm", "io-moda")
-    criteria, froi_as_written = _criteria(check, data["criteria"])
+    criteria, froi_as_written, frf_metric = _criteria(check, data["criteria"])
     options = _options(check, data.get("options"), at("options"), algorithm)
     drafts = _components(check, data["components"])
     by_name = {draft.name: draft for draft in drafts}
@@ -741,4 +751,4 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
                         inputs=resolved_inputs, outputs=resolved_outputs, hold=tuple(held),
                         undriven=tuple(undriven), criteria=criteria, froi_as_written=froi_as_written,
                         algorithm=algorithm, options=options, warnings=tuple(check.warnings),
-                        operating_point=operating_point)
+                        operating_point=operating_point, frf_metric=frf_metric)

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from . import atomic, controllability, engine
 from .errors import UserError
+from .frequency_response import METRICS
 from .yaml_source import closest, item_line, key_line, kind, node_line, quote, short
 
 ALGORITHMS = ("io-moda", "extended-moda")
@@ -116,7 +117,14 @@ def schema() -> dict:
                                        "system rank that meets max_frf_error."},
             "max_frf_error": {"type": "number", "title": "a number", "minimum": 0,
                               "description": "The accuracy epsilon: auto must meet: the largest relative "
-                                             "magnitude error over the FROI, e.g. 0.05."},
+                                             "error of the frequency response over the FROI (measured as "
+                                             "frf_error says), e.g. 0.05."},
+            "frf_error": {"enum": list(METRICS), "title": "a metric of the frequency-response error",
+                          "default": METRICS[0],
+                          "description": "How max_frf_error, the --max-frf-error gate and epsilon: auto "
+                                         "measure the error over the FROI: complex, |G_d - G_f| / |G_f| "
+                                         "(magnitude and phase), or magnitude, | |G_d| - |G_f| | / |G_f| "
+                                         "(blind to the phase). The report gives both."},
         },
     }
     variant = {

@@ -86,6 +86,11 @@ def test_frequency_response_errors_are_recorded_per_pair(bundles):
     assert pairs == {("road_velocity", "tire_deflection"), ("road_velocity", "head_acceleration")}
     for error in report["frequency_response_error"]:
         assert 0 <= error["max_relative_error"] < 0.25 and 0 < error["frequency"] <= 100
+        # Both metrics, the complex one the default and never below the magnitude's.
+        assert error["metric"] == report["criteria"]["frf_error"] == "complex"
+        assert error["max_relative_error"] == error["complex"]["max_relative_error"]
+        assert error["complex"]["max_relative_error"] >= error["magnitude"]["max_relative_error"] > 0
+        assert 0 < error["magnitude"]["frequency"] <= 100
     full = json.loads((bundles["quarter_car_extended_moda.yaml"][3] / "deduction.json").read_text())
     # Extended MODA deduces the full model: no error at all.
     assert all(e["max_relative_error"] < 1e-9 for e in full["frequency_response_error"])
@@ -97,7 +102,7 @@ def test_pictures_are_nonempty_pngs_of_the_expected_size(bundles):
     figures = report["bundle"]["figures"]
     files = [figures["progression"]] + [f["file"] for f in figures["pole_zero"] + figures["bode"]]
     assert len(files) == 5
-    sizes = {"progression": (960, 1200), "pole_zero": (750, 1440), "bode": (840, 1200)}
+    sizes = {"progression": (960, 1200), "pole_zero": (750, 1440), "bode": (1110, 1200)}
     for file in files:
         image = matplotlib.image.imread(folder / file)
         kind = Path(file).stem.split("_road")[0]
@@ -143,7 +148,7 @@ def test_epsilon_auto_from_the_command_line(project, tmp_path, capsys):
     assert chosen["frf_error"] <= 0.05 and report["system_rank"] == chosen["system_rank"]
     assert all(row["frf_error"] > 0.05 for row in search["rows"] if row["system_rank"] < chosen["system_rank"])
     assert (tmp_path / "a" / "figures" / "epsilon.png").stat().st_size > 0
-    assert "epsilon searched for a frequency-response error of at most 0.05: met" in out
+    assert "epsilon searched for a frequency-response error (complex) of at most 0.05: met" in out
     code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "b", "--epsilon", "auto")
     assert code == 2 and "--max-frf-error" in err
 
@@ -154,6 +159,39 @@ def test_quiet_and_json_streams(project, tmp_path, capsys):
     assert (code, out, err) == (0, "", "")
     code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "j", "--json")
     assert code == 0 and json.loads(out)["ranks"]["Tire"] == 1
+
+
+def test_the_frf_gate_uses_the_workflows_metric(project, tmp_path, capsys):
+    # The head acceleration: 22.1 % off by the complex error (the default),
+    # 11.3 % by magnitude. A gate of 15 % fails the first and passes the second.
+    workflow = project / "workflows" / "quarter_car_head_acceleration.yaml"
+    code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "a", "--max-frf-error", "0.15", "--no-figures")
+    assert code == 1 and "fmu-moda: gate failed: max-frf-error (complex error) 0.221 > 0.15" in err
+    assert ("road_velocity -> head_acceleration: largest complex error over the FROI 22.10 % at 100 rad/s; "
+            "magnitude 11.28 % at 83.1 rad/s") in out
+    assert "gate max-frf-error (complex error) <= 0.15: 0.221 FAILED" in out
+    by_magnitude = tmp_path / "magnitude.yaml"
+    by_magnitude.write_text(workflow.read_text().replace("  epsilon: 0.12\n", "  epsilon: 0.12\n  frf_error: magnitude\n")
+                            .replace("../fmus/", f"{project / 'fmus'}/"))
+    code, out, err = run(capsys, "deduce", by_magnitude, "-o", tmp_path / "b", "--max-frf-error", "0.15",
+                         "--no-figures")
+    assert code == 0, err
+    assert "gate max-frf-error (magnitude error) <= 0.15: 0.1128 passed" in out
+    report = json.loads((tmp_path / "b" / "deduction.json").read_text())
+    assert report["criteria"]["frf_error"] == "magnitude" and report["gates"][0]["metric"] == "magnitude"
+
+
+def test_a_bad_frf_error_metric_names_the_line_and_exits_2(project, tmp_path):
+    workflow = tmp_path / "bad.yaml"
+    text = (project / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
+    workflow.write_text(text.replace("  epsilon: 0.12\n", "  epsilon: 0.12\n  frf_error: phase\n"))
+    line = next(n for n, l in enumerate(workflow.read_text().splitlines(), 1) if "frf_error: phase" in l)
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", str(workflow), "-o",
+                             str(tmp_path / "out")], capture_output=True, text=True)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr == (f"fmu-moda: error: {workflow}:{line}: criteria.frf_error: the text 'phase' is not a "
+                             "metric of the frequency-response error; use complex or magnitude\n")
+    assert not (tmp_path / "out").exists()
 
 
 def test_bad_workflow_names_the_line_and_exits_2(project, tmp_path):
@@ -338,14 +376,14 @@ def test_junit_results_name_each_gate_and_replace_only_their_own_file(project, t
     results = tmp_path / "results.xml"
     code, _, err = run(capsys, "deduce", workflow, "-o", tmp_path / "out", "--no-figures", "--quiet",
                        "--max-frf-error", "0.05", "--junit", results)
-    assert code == 1  # 9.36 % > 5 %
+    assert code == 1  # the complex error 11.3 % > 5 %
     schema.validate(str(results))
     suite = next(iter(junitparser.JUnitXml.fromfile(str(results))))
     assert (suite.name, suite.tests, suite.failures) == ("quarter car with driver", 2, 2)
     assert {case.name: case.result[0].message for case in suite} == {
-        "max-frf-error": "max-frf-error 0.09361 > threshold 0.05",
-        "road_velocity -> tire_deflection": "largest relative magnitude error over the FROI 9.361 % at 49.54 rad/s "
-                                            "> threshold 5 %"}
+        "max-frf-error": "max-frf-error (complex error) 0.1132 > threshold 0.05",
+        "road_velocity -> tire_deflection": "largest complex relative error over the FROI 11.32 % at 59.58 rad/s "
+                                            "> threshold 5 %; relative magnitude error 9.361 % at 49.54 rad/s"}
     # A run that cannot be done replaces it with one error, so no earlier result stays behind.
     code, _, err = run(capsys, "deduce", tmp_path / "missing.yaml", "-o", tmp_path / "out2", "--junit", results)
     assert code == 2 and err.count("\n") == 1

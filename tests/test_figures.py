@@ -13,8 +13,8 @@ import pytest
 
 from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
 from fmu_moda.errors import UserError
-from fmu_moda.figures import DPI, bode_figure, pole_zero_figure, progression_figure
-from fmu_moda.frequency_response import magnitude_errors
+from fmu_moda.figures import DPI, pole_zero_figure, progression_figure
+from fmu_moda.frequency_response import frf_errors
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
 
@@ -84,92 +84,34 @@ def test_progression_figure_names_a_missing_component(tmp_path):
 
 
 @pytest.mark.parametrize("output", ["tire_deflection", "head_acceleration"])
-def test_pole_zero_and_bode_figures_are_pngs_of_the_stated_size(tmp_path, output):
+def test_pole_zero_figures_are_pngs_of_the_stated_size(tmp_path, output):
     result, wiring = deduction((output,))
     full = quarter_car(FULL_RANKS, wiring)
     assert_png(pole_zero_figure(full, result.model, "road_velocity", output, tmp_path / "pz.png", froi=100.0),
                round(9.6 * DPI), round(5.0 * DPI))
     assert_png(pole_zero_figure(full, result.model, "road_velocity", output, tmp_path / "pz_plain.png"),
                round(9.6 * DPI), round(5.0 * DPI))
-    assert_png(bode_figure(full, result.model, "road_velocity", output, 100.0, tmp_path / "bode.png"),
-               round(8.0 * DPI), round(5.6 * DPI))
 
 
-def test_figures_of_a_static_deduced_model(tmp_path):
+def test_the_pole_zero_figure_of_a_static_deduced_model(tmp_path):
     # A model without states (all rigid) has no poles and a flat response.
     full = first_order(2.0, 1.0, "full")
     static = LinearModel(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[2.0]], [], ["u"], ["y"], name="static")
     assert_png(pole_zero_figure(full, static, "u", "y", tmp_path / "pz.png", froi=10.0), 1440, 750)
-    assert_png(bode_figure(full, static, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda f, d, p: magnitude_errors(f, d, 0.0), "froi"),
-    (lambda f, d, p: bode_figure(f, d, "u", "y", -1.0, p), "froi"),
+    (lambda f, d, p: frf_errors(f, d, 0.0), "froi"),
     (lambda f, d, p: pole_zero_figure(f, d, "u", "y", p, froi=0.0), "froi"),
-    (lambda f, d, p: bode_figure(f, d, "u", "z", 10.0, p), "no output 'z'"),
     (lambda f, d, p: pole_zero_figure(f, d, "w", "y", p), "no input 'w'"),
-    (lambda f, d, p: magnitude_errors(f, LinearModel([[-1.0]], [[1.0]], [[1.0]], [[0.0]], ["x"], ["v"], ["y"]), 1.0),
+    (lambda f, d, p: frf_errors(f, LinearModel([[-1.0]], [[1.0]], [[1.0]], [[0.0]], ["x"], ["v"], ["y"]), 1.0),
      "different inputs or outputs"),
+    (lambda f, d, p: frf_errors(f, d, 1.0, metric="phase"), "unknown metric 'phase'"),
 ])
 def test_bad_requests_are_user_errors(tmp_path, call, message):
     with pytest.raises(UserError, match=message):
         call(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), tmp_path / "f.png")
     assert not (tmp_path / "f.png").exists()
-
-
-def test_bode_figure_of_identical_models_draws_without_warnings(tmp_path, recwarn):
-    # The error panel is logarithmic: an error that is zero everywhere has
-    # nothing to draw there, and must not make matplotlib complain.
-    model = first_order(1.0, 1.0, "same")
-    assert_png(bode_figure(model, model, "u", "y", 10.0, tmp_path / "bode.png", size=(4.0, 3.0), dpi=100), 400, 300)
-    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
-
-
-# --------------------------------------------------------------------------- the error as a true supremum
-
-def test_a_bode_figure_of_a_response_below_the_smallest_float_draws(tmp_path):
-    # 120 lags 1/(s+1) in series: |G| = (1 + w^2)^-60 is 1e-240 at w = 100 and
-    # underflows to 0 beyond, while the one-lag model stays near 1/w. The
-    # axes keep to finite decades (a chain of 300 components once crashed
-    # matplotlib's tick locator this way) and the error panel's note gives
-    # the true largest error.
-    n = 120
-    A = -np.eye(n) + np.diag(np.ones(n - 1), -1)
-    B, C = np.eye(n)[:, :1], np.eye(n)[-1:, :]
-    full = LinearModel(A, B, C, [[0.0]], [f"x{k}" for k in range(n)], ["u"], ["y"], name="lags " + "1 " * 80)
-    path = bode_figure(full, first_order(1.0, 1.0, "one lag"), "u", "y", 100.0, tmp_path / "bode.png")
-    assert_png(path, int(8.0 * DPI), int(5.6 * DPI))
-
-
-def test_the_froi_label_is_never_under_the_legend(tmp_path, monkeypatch):
-    # Eight lightly damped resonators in series, against a one-lag model far
-    # below them: the resonances crowd the magnitude's left, the plunge its
-    # bottom, so matplotlib puts the legend at its upper right, where the
-    # FROI's label once was, hidden.
-    from fmu_moda import figures
-
-    drawn = []
-    real_save = figures._save
-    monkeypatch.setattr(figures, "_save", lambda figure, path, dpi: drawn.append(figure) or real_save(figure, path, dpi))
-    frequencies = np.geomspace(0.4, 2.0, 8)
-    n = 2 * frequencies.size
-    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
-    for i, w in enumerate(frequencies):  # x_i'' + 2 ζ w x_i' + w² x_i = w² x_(i-1), ζ = 0.05
-        A[2 * i, 2 * i + 1], A[2 * i + 1, 2 * i], A[2 * i + 1, 2 * i + 1] = 1.0, -w ** 2, -0.1 * w
-        if i:
-            A[2 * i + 1, 2 * i - 2] = w ** 2
-    B[1, 0], C[0, n - 2] = frequencies[0] ** 2, 1.0
-    long = " ranks" + " 1" * 30  # as many components' ranks make the legend wide
-    full = LinearModel(A, B, C, [[0.0]], [f"x{k}" for k in range(n)], ["u"], ["y"], name="resonators" + long)
-    bode_figure(full, first_order(0.01, 1.0, "one lag" + long), "u", "y", 30.0, tmp_path / "bode.png")
-    (figure,) = drawn
-    renderer = figure.canvas.get_renderer()
-    legends = [axes.get_legend() for axes in figure.axes if axes.get_legend() is not None]
-    labels = [text for axes in figure.axes for text in axes.texts if text.get_text().startswith("FROI")]
-    assert legends and len(labels) == 1
-    label = labels[0].get_window_extent(renderer)
-    assert not any(legend.get_window_extent(renderer).overlaps(label) for legend in legends)
 
 
 def test_the_drawn_frequencies_hold_every_peak():
@@ -260,21 +202,6 @@ def test_unlabelled_ticks_drawn_as_markers_are_the_same_picture(decades):
     assert [own(axes.yaxis, "major") for axes in panels] == [True, True]
 
 
-def test_a_bode_figure_makes_few_tick_objects(tmp_path, monkeypatch):
-    # The 3 decades of ω and the log error axis would take 184 Tick objects.
-    import matplotlib.axis
-
-    made = []
-    original = matplotlib.axis.Tick.__init__
-    monkeypatch.setattr(matplotlib.axis.Tick, "__init__",
-                        lambda self, *a, **k: (made.append(1), original(self, *a, **k))[1])
-    (result, wiring) = deduction(["tire_deflection"])
-    ranks = result.ranks
-    full = quarter_car(FULL_RANKS, wiring)
-    bode_figure(full, quarter_car(ranks, wiring), "road_velocity", "tire_deflection", 100.0, tmp_path / "b.png")
-    assert 0 < len(made) <= 40
-
-
 def test_the_math_parser_is_built_once_and_kept_for_the_figures(tmp_path):
     # In a fresh interpreter, as the drawers' parent is before it forks.
     script = f"""
@@ -294,3 +221,28 @@ assert MathTextParser._parser is built  # the log axes' labels used it, not a pa
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "bode.png").stat().st_size > 0
+
+
+def test_an_exact_error_in_the_epsilon_search_is_drawn_on_a_floor_marked_0_exact(tmp_path, monkeypatch):
+    # Rows of error 0.12, 0.3 and 0 (the full model, exact): the 0 is drawn
+    # on a floor a decade below every other value, whose tick says
+    # "0 (exact)", not a number the error never had.
+    from fmu_moda import figures
+    from fmu_moda.figures import epsilon_figure
+
+    drawn = []
+    real_save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda figure, path, dpi: drawn.append(figure) or real_save(figure, path, dpi))
+    rows = [{"epsilon": [0.1, 1.0], "ranks": {"A": 1}, "system_rank": 1, "frf_error": 0.3},
+            {"epsilon": [0.01, 0.1], "ranks": {"A": 2}, "system_rank": 2, "frf_error": 0.12},
+            {"epsilon": [0.0, 0.01], "ranks": {"A": 3}, "system_rank": 3, "frf_error": 0.0}]
+    search = {"target": 0.05, "met": True, "chosen": 2, "rows": rows, "metric": "complex"}
+    assert_png(epsilon_figure(search, 0.005, tmp_path / "epsilon.png"), round(8.0 * DPI), round(4.8 * DPI))
+    errors = drawn[0].axes[1]
+    heights = sorted(line.get_ydata()[0] for line in errors.get_lines() if line.get_linewidth() == 2.4)  # the rows
+    # The floor: the power of ten a decade below the smallest positive value (the target 0.05).
+    assert heights == [pytest.approx(1e-3), 0.12, 0.3]
+    drawn[0].canvas.draw()
+    labels = {tick.get_text() for tick in errors.get_yticklabels()}
+    assert "0 (exact)" in labels
+    assert errors.get_ylabel() == "largest complex\nrelative error"

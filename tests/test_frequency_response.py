@@ -1,16 +1,19 @@
 """Tests of the frequency-response error of a deduced model.
 
 Checked against hand-computed transfer functions, against
-G(jω) = C (jωI - A)^-1 B + D evaluated directly with numpy, and against
-analytic resonance and anti-resonance peaks.
+G(jω) = C (jωI - A)^-1 B + D evaluated directly with numpy, against
+analytic resonance and anti-resonance peaks, and against dense evaluations
+of analytic transfer functions (the complex error of shifted resonances, a
+pure phase lag).
 """
 
 import numpy as np
 import pytest
 
 from fmu_moda.engine import ComponentVariants, Criteria, deduce
-from fmu_moda.frequency_response import (FREQUENCY_POINTS, _golden_section_maxima, error_frequencies, largest_error,
-                                          magnitude_errors)
+from fmu_moda.errors import UserError
+from fmu_moda.frequency_response import (FREQUENCY_POINTS, METRICS, _golden_section_maxima, error_frequencies,
+                                          frf_errors, largest_error)
 from fmu_moda.linear_model import LinearModel
 from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
 
@@ -27,12 +30,20 @@ def first_order(gain, pole, name):
     return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)
 
 
-def test_identical_models_have_no_magnitude_error():
+def magnitude_errors(full, deduced, froi):
+    """Each pair's magnitude error alone, as the tests below check it."""
+    return [{"input": e["input"], "output": e["output"], **e["magnitude"]} for e in frf_errors(full, deduced, froi)]
+
+
+def test_identical_models_have_no_error_and_no_frequency_of_it():
     result, wiring = deduction(("tire_deflection", "head_acceleration"))
-    errors = magnitude_errors(result.model, result.model, 100.0)
+    errors = frf_errors(result.model, result.model, 100.0)
     assert [(e["input"], e["output"]) for e in errors] == [("road_velocity", "tire_deflection"),
                                                            ("road_velocity", "head_acceleration")]
-    assert all(e["max_relative_error"] == 0.0 for e in errors)
+    # Exactly zero, by both metrics: no frequency where "the largest" is.
+    for e in errors:
+        assert e["metric"] == "complex" and (e["max_relative_error"], e["frequency"]) == (0.0, None)
+        assert all(e[metric] == {"max_relative_error": 0.0, "frequency": None} for metric in METRICS)
 
 
 def test_only_sharp_peaks_get_samples_of_their_own():
@@ -75,9 +86,17 @@ def test_magnitude_error_of_two_first_order_lags():
     # |G_f| = 1/sqrt(w^2 + 1), |G_d| = 2/sqrt(w^2 + 4): the relative error
     # 2 sqrt(w^2 + 1)/sqrt(w^2 + 4) - 1 grows with w, so on [FROI/1000, FROI]
     # with FROI = 2 it is largest at w = 2: sqrt(10)/2 - 1.
-    (error,) = magnitude_errors(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), 2.0)
-    assert error["max_relative_error"] == pytest.approx(np.sqrt(10) / 2 - 1, rel=1e-12)
-    assert error["frequency"] == pytest.approx(2.0, rel=1e-12)
+    # The complex error |G_d/G_f - 1| = |jw / (jw + 2)| = w / sqrt(w^2 + 4)
+    # also grows with w: 1/sqrt(2) at w = 2. Both to rounding (1e-12), the
+    # supremum at the grid's end, which is the FROI.
+    (error,) = frf_errors(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), 2.0)
+    assert error["magnitude"]["max_relative_error"] == pytest.approx(np.sqrt(10) / 2 - 1, rel=1e-12)
+    assert error["magnitude"]["frequency"] == pytest.approx(2.0, rel=1e-12)
+    assert error["complex"]["max_relative_error"] == pytest.approx(1 / np.sqrt(2), rel=1e-12)
+    assert error["complex"]["frequency"] == pytest.approx(2.0, rel=1e-12)
+    assert (error["max_relative_error"], error["frequency"]) == tuple(error["complex"].values())  # the default
+    (chosen,) = frf_errors(first_order(1.0, 1.0, "full"), first_order(2.0, 2.0, "deduced"), 2.0, metric="magnitude")
+    assert chosen["metric"] == "magnitude" and chosen["max_relative_error"] == error["magnitude"]["max_relative_error"]
 
 
 def test_magnitude_errors_of_every_pair_of_a_two_by_two_model():
@@ -87,8 +106,11 @@ def test_magnitude_errors_of_every_pair_of_a_two_by_two_model():
     def model(g22):
         return LinearModel([[-1.0]], [[1.0, 0.0]], [[1.0], [0.0]], [[0.0, 0.0], [0.0, g22]], ["x"], ["u1", "u2"],
                            ["y1", "y2"])
-    errors = {(e["input"], e["output"]): e["max_relative_error"] for e in magnitude_errors(model(2.0), model(3.0), 5.0)}
-    assert errors == {("u1", "y1"): 0.0, ("u2", "y1"): 0.0, ("u1", "y2"): 0.0, ("u2", "y2"): pytest.approx(0.5, rel=1e-15)}
+    for metric in METRICS:  # a static gain has no phase: both metrics agree
+        errors = {(e["input"], e["output"]): e[metric]["max_relative_error"]
+                  for e in frf_errors(model(2.0), model(3.0), 5.0)}
+        assert errors == {("u1", "y1"): 0.0, ("u2", "y1"): 0.0, ("u1", "y2"): 0.0,
+                          ("u2", "y2"): pytest.approx(0.5, rel=1e-15)}
 
 
 def test_magnitude_error_of_the_quarter_car_against_a_direct_evaluation():
@@ -166,8 +188,13 @@ def test_a_lightly_damped_anti_resonance_of_the_full_model_is_found():
 def test_largest_error_is_the_worst_pair():
     result, wiring = deduction(("tire_deflection", "head_acceleration"))
     full = quarter_car(FULL_RANKS, wiring)
-    errors = magnitude_errors(full, result.model, 100.0)
-    assert largest_error(full, result.model, 100.0) == max(e["max_relative_error"] for e in errors) > 0
+    errors = frf_errors(full, result.model, 100.0)
+    for metric in METRICS:
+        assert largest_error(full, result.model, 100.0, metric) == max(e[metric]["max_relative_error"]
+                                                                        for e in errors) > 0
+    assert largest_error(full, result.model, 100.0) == largest_error(full, result.model, 100.0, "complex")
+    with pytest.raises(UserError, match="unknown metric 'phase'; use complex or magnitude"):
+        largest_error(full, result.model, 100.0, "phase")
 
 
 @pytest.mark.parametrize("n", [65, 150])
@@ -346,3 +373,144 @@ def test_a_frequency_at_an_undamped_pole_of_a_banded_system_is_infinite():
     for k, w in ((0, 0.5), (2, 2.0)):
         direct = (C @ np.linalg.solve(1j * w * np.eye(n + 2) - A, B))[0, 0]
         np.testing.assert_allclose(values[k], direct, rtol=1e-12)
+
+
+# --------------------------------------------------------------------------- the complex error
+
+
+def _dense_max(error, froi, centres=(), width=0.0):
+    """The oracle's supremum of ``error(ω)`` over [FROI/1000, FROI]: 20,001
+    log-spaced frequencies, and around each of ``centres`` a window of ±20
+    half-widths ``width`` sampled at 1e-4 of it."""
+    omega = [np.logspace(np.log10(froi) - 3, np.log10(froi), 20_001)]
+    omega += [centre + np.linspace(-20, 20, 400_001) * width for centre in centres]
+    omega = np.concatenate(omega)
+    omega = omega[(omega >= froi / 1000) & (omega <= froi)]
+    values = error(omega)
+    k = int(np.argmax(values))
+    return float(values[k]), float(omega[k])
+
+
+def _resonance(wn, zeta):
+    """wn² / (s² + 2ζ wn s + wn²) in companion form."""
+    return LinearModel([[0.0, 1.0], [-wn ** 2, -2 * zeta * wn]], [[0.0], [1.0]], [[wn ** 2, 0.0]], [[0.0]],
+                       ["x", "v"], ["u"], ["y"])
+
+
+@pytest.mark.parametrize("zeta", [1e-2, 1e-4, 1e-6, 1e-8])
+def test_the_complex_error_of_a_shifted_sharp_resonance_is_found(zeta):
+    # Full and deduced: the same resonance, the deduced one a half-width
+    # higher, wn (1 + ζ). Near it the two responses turn their phase by 180°
+    # a half-width apart: the complex error rises to about 1 there, the
+    # magnitude error to about 0.62, both between grid points. Oracle: the
+    # analytic transfer functions on a dense grid and a window of 1e-4
+    # half-widths around the resonances. The search stops at 1e-9 in log ω,
+    # a tenth of a half-width at ζ = 1e-8, on a flat maximum: 1 % holds it,
+    # as it does the magnitude's (test above).
+    wn, froi = 5.0, 100.0
+    wd = wn * (1 + zeta)
+    full, deduced = _resonance(wn, zeta), _resonance(wd, zeta)
+
+    def g(w0, w):
+        return w0 ** 2 / (w0 ** 2 - w ** 2 + 2j * zeta * w0 * w)
+
+    def complex_error(w):
+        return np.abs(g(wd, w) - g(wn, w)) / np.abs(g(wn, w))
+
+    def magnitude_error(w):
+        return np.abs(np.abs(g(wd, w)) - np.abs(g(wn, w))) / np.abs(g(wn, w))
+
+    (error,) = frf_errors(full, deduced, froi)
+    for metric, oracle in (("complex", complex_error), ("magnitude", magnitude_error)):
+        reference, where = _dense_max(oracle, froi, (wn, wd), zeta * wn)
+        assert error[metric]["max_relative_error"] == pytest.approx(reference, rel=1e-2), metric
+        # Where: within a few half-widths of the resonances, as the oracle's.
+        assert abs(error[metric]["frequency"] - where) < 5 * zeta * wn, metric
+    assert error["complex"]["max_relative_error"] == pytest.approx(1.0, rel=0.1)  # the analysis above, roughly
+    assert error["magnitude"]["max_relative_error"] < 0.7 * error["complex"]["max_relative_error"]
+
+
+def _with_phase_lag(a):
+    """(a - s) / ((s + a)(s + 1)): an all-pass (1 - s/a)/(1 + s/a) times 1/(s + 1)."""
+    return LinearModel([[0.0, 1.0], [-a, -(1 + a)]], [[0.0], [1.0]], [[a, -1.0]], [[0.0]], ["x", "v"], ["u"], ["y"])
+
+
+@pytest.mark.parametrize("a", [100.0, 10.0, 1.0])
+def test_a_pure_phase_lag_has_no_magnitude_error_and_its_complex_error(a):
+    # Full: the lag 1/(s + 1) behind an all-pass, deduced: the lag alone.
+    # |G_d| = |G_f| at every ω, so the magnitude error is rounding; the
+    # complex one is |1 - allpass| = 2 sin(φ/2), φ = 2 atan(ω/a) the phase
+    # lag, largest at the FROI: 2 sin(atan(FROI/a)) (11°, 90° and 169° of
+    # lag here). Both models are 2 and 1 states solved by LU: rounding of a
+    # few eps, so 1e-12 holds both.
+    froi = 10.0
+    (error,) = frf_errors(_with_phase_lag(a), first_order(1.0, 1.0, "lag"), froi)
+    assert error["magnitude"]["max_relative_error"] < 1e-12
+    lag = 2 * np.arctan(froi / a)
+    assert error["complex"]["max_relative_error"] == pytest.approx(2 * np.sin(lag / 2), rel=1e-12)
+    assert error["complex"]["frequency"] == pytest.approx(froi, rel=1e-12)
+    assert error["max_relative_error"] == error["complex"]["max_relative_error"]  # the default metric
+
+
+def test_the_complex_error_of_the_quarter_car_against_a_direct_evaluation():
+    # Oracle: G(jω) = C (jωI - A)^-1 B + D by numpy's dense solve, on a
+    # dense grid of 20,001 frequencies (the quarter car's modes have ζ of
+    # 0.05 or more: a half-width spans 70 steps of it, so its maximum is
+    # within 1e-4 of the true one). The supremum is at least that maximum
+    # (less rounding) and no more than 1e-3 above it.
+    for outputs in (("tire_deflection",), ("head_acceleration",)):
+        result, wiring = deduction(outputs)
+        full = quarter_car(FULL_RANKS, wiring)
+        (error,) = frf_errors(full, result.model, 100.0)
+
+        def values(model, omega):
+            n = len(model.states)
+            return np.array([(model.C @ np.linalg.solve(1j * w * np.eye(n) - model.A, model.B) + model.D)[0, 0]
+                             for w in omega])
+
+        def complex_error(omega):
+            reference = values(full, omega)
+            return np.abs(values(result.model, omega) - reference) / np.abs(reference)
+
+        reference, _ = _dense_max(complex_error, 100.0)
+        assert reference * (1 - 1e-9) <= error["complex"]["max_relative_error"] <= reference * (1 + 1e-3)
+        assert error["complex"]["max_relative_error"] == pytest.approx(
+            complex_error([error["complex"]["frequency"]])[0], rel=1e-9)
+        # Never below the magnitude error (|a - b| >= | |a| - |b| |); here well above it.
+        assert error["complex"]["max_relative_error"] > 1.1 * error["magnitude"]["max_relative_error"]
+
+
+def test_the_complex_error_of_a_long_chain_is_taken_with_the_banded_solve():
+    # 60 masses, 120 states (above BATCHED_STATES): solved as a band. The
+    # deduced chain has one spring 5 % stiffer. Oracle: the hand-derived
+    # impedance recursion of both chains on a dense grid of 20,001
+    # frequencies (ζ of 0.05 or more, as above: within 1e-4 of the true
+    # maximum); the supremum is at least that (less the solvers' 1e-9) and
+    # at most 1e-3 above it.
+    from fmu_moda.frequency_response import pair_errors
+
+    rng = np.random.default_rng(11)
+    count = 60
+    masses = rng.uniform(1.0, 10.0, count)
+    natural = np.exp(rng.uniform(0.0, np.log(30.0), count))
+    zeta = rng.uniform(0.05, 0.3, count)
+    stiffness, damping = masses * natural ** 2, 2 * zeta * masses * natural
+    changed = stiffness.copy()
+    changed[count // 2] *= 1.05
+    full = _mass_chain(masses, stiffness, damping, np.random.default_rng(1))
+    deduced = _mass_chain(masses, changed, damping, np.random.default_rng(2))
+    found = pair_errors(full, deduced, 30.0)
+    assert full.band is not None and "hessenberg" not in full.__dict__  # the banded solve, not the Hessenberg one
+
+    def oracle(metric):
+        def error(omega):
+            g_full = _mass_chain_response(masses, stiffness, damping, omega)
+            g_deduced = _mass_chain_response(masses, changed, damping, omega)
+            difference = g_deduced - g_full if metric == "complex" else np.abs(g_deduced) - np.abs(g_full)
+            return np.abs(difference) / np.abs(g_full)
+        return error
+
+    for metric in METRICS:
+        reference, _ = _dense_max(oracle(metric), 30.0)
+        assert reference * (1 - 1e-9) <= found[metric][0] <= reference * (1 + 1e-3), metric
+    assert found["complex"][0] >= found["magnitude"][0]

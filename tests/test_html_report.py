@@ -77,9 +77,11 @@ def test_the_page_shows_the_outcome_every_iteration_and_the_provenance(project, 
     page = _Page(html)
     words = page.words
     assert f"System rank {report['system_rank']} of 6" in words
-    # Each gate with its value, its threshold and its verdict (max-frf-error fails, 11.3 % > 10 %).
+    # Each gate with its value, its threshold and its verdict (max-frf-error
+    # fails, its complex error 22.1 % > 10 %), and the metric it used.
     assert not report["passed"]
-    assert "max-frf-error 0.1128 ≤ 0.1 failed" in words
+    assert "max-frf-error (complex error) 0.221 ≤ 0.1 failed" in words
+    assert "FRF error complex the metric of max_frf_error, the gates and the ε search" in words
     assert "max-rank 5 ≤ 6 passed" in words
     assert "gates FAILED" in words
     # The windows, with the warning of a nearby breakpoint.
@@ -99,8 +101,11 @@ def test_the_page_shows_the_outcome_every_iteration_and_the_provenance(project, 
     # The critical eigenvalues and the error of each pair.
     for real, imaginary in report["critical_eigenvalues"]:
         assert f"{real:.5g} {'+' if imaginary > 0 else '−'} {abs(imaginary):.5g} i" in words
-    error = report["frequency_response_error"][0]
-    assert f"road_velocity head_acceleration {100 * error['max_relative_error']:.3g} %" in words
+    # Both metrics of each pair, each with its frequency; the gates' one marked.
+    (error,) = report["frequency_response_error"]
+    assert (error["complex"]["max_relative_error"], error["frequency"]) == (error["max_relative_error"], 100.0)
+    assert ("largest complex error (gates) at (rad/s) largest magnitude error at (rad/s) "
+            "road_velocity head_acceleration 22.1 % 100 11.3 % 83.07") in words
     # What the SSP holds, and every FMU with its SHA-256.
     with zipfile.ZipFile(tmp_path / "out" / report["bundle"]["ssp"]) as archive:
         for name in archive.namelist():
@@ -141,13 +146,32 @@ def test_the_epsilon_search_is_a_table_with_the_chosen_row_marked(project, tmp_p
     search = report["epsilon_search"]
     page = _Page(html)
     assert search["met"] and "no ε meets it" not in page.words
-    assert "Target: a frequency-response error of at most 10 %: met" in page.words
+    assert "Target: a frequency-response error (complex) of at most 10 %: met" in page.words
     marked = html.split('<tr class="chosen">')
     row = search["rows"][search["chosen"]]
-    assert f"{100 * row['frf_error']:.3g} %" in marked[1].split("</tr>")[0]
+    said = "0 (exact)" if row["frf_error"] == 0 else f"{100 * row['frf_error']:.3g} %"
+    assert f'<td class="number">{said}</td>' in marked[1].split("</tr>")[0]
     chosen_candidates = sum(candidate["chosen"] for iteration in report["trace"]
                             for candidate in iteration["candidates"])
     assert len(marked) - 1 == 1 + chosen_candidates  # the search's row first, then the iterations' 
+
+
+def test_the_epsilon_search_measures_by_the_workflows_metric(project, tmp_path):
+    # The tire deflection's ranks 1 1 0 0 0 are 9.4 % off by magnitude and
+    # 11.3 % by the complex error: a target of 10 % takes them by magnitude,
+    # and a higher rank by the complex error; the full model's row, exact,
+    # says so.
+    chosen = {}
+    for metric in ("complex", "magnitude"):
+        report, html = _bundle(project, tmp_path / f"by_{metric}_search", "quarter_car_tire_deflection.yaml",
+                               **{"criteria.epsilon": "auto", "criteria.max_frf_error": 0.1,
+                                  "criteria.frf_error": metric})
+        search = report["epsilon_search"]
+        assert search["metric"] == report["criteria"]["frf_error"] == metric
+        assert f"Target: a frequency-response error ({metric}) of at most 10 %: met" in _Page(html).words
+        assert any(row["frf_error"] == 0 for row in search["rows"]) and "0 (exact)" in html
+        chosen[metric] = search["rows"][search["chosen"]]["system_rank"]
+    assert chosen["magnitude"] == 2 < chosen["complex"]
 
 
 # --------------------------------------------------------------------------- in the browser

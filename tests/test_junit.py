@@ -4,6 +4,7 @@ read back by an independent reader, junitparser."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import junitparser
@@ -22,14 +23,20 @@ SCHEMA = xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd")
 @pytest.fixture(scope="module")
 def reports(project, tmp_path_factory):
     """Reports of the head-acceleration workflow: with both gates set (the
-    FRF gate fails at 11.3 % > 10 %), and with none."""
+    FRF gate fails: its complex error is 22.1 % > 10 %), with none, and with
+    the FRF gate of 15 % by the complex error (fails) and by the magnitude
+    error (11.3 %: passes)."""
     folder = tmp_path_factory.mktemp("junit")
     deduction = deduce_workflow(project / "workflows" / "quarter_car_head_acceleration.yaml",
                                 progress=lambda line: None)
     made = {}
-    for name, gates in {"gated": Gates(max_frf_error=0.1, max_rank=6), "ungated": Gates()}.items():
+    for name, gates in {"gated": Gates(max_frf_error=0.1, max_rank=6), "ungated": Gates(),
+                        "complex": Gates(max_frf_error=0.15)}.items():
         made[name] = write_bundle(deduction, folder / name, gates, progress=lambda line: None,
                                   draw_figures=False).report
+    by_magnitude = dataclasses.replace(deduction, spec=dataclasses.replace(deduction.spec, frf_metric="magnitude"))
+    made["magnitude"] = write_bundle(by_magnitude, folder / "magnitude", Gates(max_frf_error=0.15),
+                                     progress=lambda line: None, draw_figures=False).report
     return made
 
 
@@ -51,10 +58,12 @@ def test_each_gate_and_each_pair_is_a_test_case_failed_where_the_gate_failed(rep
     cases = _read_back(path)
     system = "quarter car with driver"
     assert cases == {
-        (system, f"fmu-moda.{system}.gates", "max-frf-error"): ("failure", "max-frf-error 0.1128 > threshold 0.1"),
+        (system, f"fmu-moda.{system}.gates", "max-frf-error"):
+            ("failure", "max-frf-error (complex error) 0.221 > threshold 0.1"),
         (system, f"fmu-moda.{system}.gates", "max-rank"): ("passed", None),
         (system, f"fmu-moda.{system}.frf-error", "road_velocity -> head_acceleration"):
-            ("failure", "largest relative magnitude error over the FROI 11.28 % at 83.07 rad/s > threshold 10 %"),
+            ("failure", "largest complex relative error over the FROI 22.1 % at 100 rad/s > threshold 10 %; "
+                        "relative magnitude error 11.28 % at 83.07 rad/s"),
     }
     suite = next(iter(junitparser.JUnitXml.fromfile(str(path))))
     assert (suite.tests, suite.failures, suite.errors, suite.time) == (3, 2, 0, 1.25)
@@ -67,7 +76,37 @@ def test_without_gates_every_pair_passes_and_says_its_error(reports, tmp_path):
     path = write_junit(tmp_path / "results.xml", [deduction_suite(reports["ungated"], name="head")])
     assert _read_back(path) == {("head", "fmu-moda.quarter car with driver.frf-error",
                                  "road_velocity -> head_acceleration"): ("passed", None)}
-    assert "11.28 % at 83.07 rad/s (no --max-frf-error set)" in path.read_text()
+    assert ("largest complex relative error over the FROI 22.1 % at 100 rad/s; relative magnitude error "
+            "11.28 % at 83.07 rad/s (no --max-frf-error set)") in path.read_text()
+
+
+def test_the_frf_gate_uses_the_workflows_metric(reports, tmp_path):
+    # 15 %: above the magnitude error (11.3 %), below the complex one (22.1 %).
+    system = "quarter car with driver"
+    for metric, expected in (("complex", "failure"), ("magnitude", "passed")):
+        report = reports[metric]
+        (gate,) = report["gates"]
+        assert gate["metric"] == metric and gate["passed"] is (expected == "passed")
+        path = write_junit(tmp_path / f"{metric}.xml", [deduction_suite(report)])
+        cases = _read_back(path)
+        assert cases[system, f"fmu-moda.{system}.gates", "max-frf-error"][0] == expected
+        kind, _ = cases[system, f"fmu-moda.{system}.frf-error", "road_velocity -> head_acceleration"]
+        assert kind == expected
+        if expected == "failure":
+            assert cases[system, f"fmu-moda.{system}.gates", "max-frf-error"][1] == (
+                "max-frf-error (complex error) 0.221 > threshold 0.15")
+    assert ("largest relative magnitude error over the FROI 11.28 % at 83.07 rad/s; complex relative error "
+            "22.1 % at 100 rad/s") in (tmp_path / "magnitude.xml").read_text()
+
+
+def test_an_exact_pair_says_0_exact_without_a_frequency(reports, tmp_path):
+    exact = {"max_relative_error": 0.0, "frequency": None}
+    report = {**reports["ungated"], "frequency_response_error": [
+        {"input": "u", "output": "y", "metric": "complex", **exact, "complex": exact, "magnitude": exact}]}
+    text = write_junit(tmp_path / "results.xml", [deduction_suite(report)]).read_text()
+    assert ("largest complex relative error over the FROI 0 (exact); relative magnitude error 0 (exact) "
+            "(no --max-frf-error set)") in text
+    assert "rad/s" not in text.split("frf-error")[1]
 
 
 def test_the_epsilon_search_target_is_a_gate(reports, tmp_path):

@@ -3,10 +3,17 @@ end in test_cli_deduce.py)."""
 
 from __future__ import annotations
 
-from fmu_moda.report import Gates, evaluate_gates, summary
+from fmu_moda.report import Gates, evaluate_gates, said_error, summary
 
-ERRORS = [{"input": "u", "output": "y1", "max_relative_error": 0.05, "frequency": 10.0},
-          {"input": "u", "output": "y2", "max_relative_error": 0.12, "frequency": 80.0}]
+
+def pair(output, complex_error, complex_at, magnitude_error, magnitude_at, metric="complex"):
+    """A pair's entry of deduction.json's frequency_response_error."""
+    found = {"complex": {"max_relative_error": complex_error, "frequency": complex_at},
+             "magnitude": {"max_relative_error": magnitude_error, "frequency": magnitude_at}}
+    return {"input": "u", "output": output, "metric": metric, **found[metric], **found}
+
+
+ERRORS = [pair("y1", 0.05, 10.0, 0.03, 12.0), pair("y2", 0.12, 80.0, 0.02, 70.0)]
 
 
 def test_no_gate_set_means_nothing_to_fail():
@@ -15,8 +22,24 @@ def test_no_gate_set_means_nothing_to_fail():
 
 def test_frf_gate_takes_the_worst_pair_and_the_limit_itself_passes():
     assert evaluate_gates(Gates(max_frf_error=0.12), 3, ERRORS) == [
-        {"gate": "max-frf-error", "limit": 0.12, "value": 0.12, "passed": True}]
+        {"gate": "max-frf-error", "limit": 0.12, "value": 0.12, "passed": True, "metric": "complex"}]
     assert evaluate_gates(Gates(max_frf_error=0.1), 3, ERRORS)[0]["passed"] is False
+
+
+def test_the_frf_gate_uses_the_chosen_metric():
+    # The same pairs measured by magnitude (3 % and 2 %): a gate of 10 %
+    # that the complex error (12 %) fails passes, and says its metric.
+    by_magnitude = [pair("y1", 0.05, 10.0, 0.03, 12.0, "magnitude"), pair("y2", 0.12, 80.0, 0.02, 70.0, "magnitude")]
+    assert evaluate_gates(Gates(max_frf_error=0.1), 3, ERRORS)[0]["passed"] is False
+    assert evaluate_gates(Gates(max_frf_error=0.1), 3, by_magnitude) == [
+        {"gate": "max-frf-error", "limit": 0.1, "value": 0.03, "passed": True, "metric": "magnitude"}]
+
+
+def test_an_exact_error_is_said_without_a_frequency():
+    assert said_error(0.0, None) == "0 (exact)"
+    assert said_error(0.0, 0.0999) == "0 (exact)"  # whatever frequency an old report gives
+    assert said_error(0.1128, 83.07) == "11.28 % at 83.1 rad/s"
+    assert said_error("inf") == said_error(float("inf")) == "inf"
 
 
 def test_rank_gate():
@@ -35,8 +58,8 @@ def test_summary_lists_ranks_errors_gates_and_the_ssp_verdict():
         "ranks": {"Lower": 1, "Upper": 0},
         "full_model": {"ranks": {"Lower": 1, "Upper": 1}},
         "chosen_variants": {"Lower": {"fmu": "lib/LowerR1.fmu"}, "Upper": {"fmu": "lib/UpperR0.fmu"}},
-        "frequency_response_error": ERRORS[:1],
-        "gates": evaluate_gates(Gates(max_rank=0), 1, ERRORS[:1]),
+        "frequency_response_error": ERRORS[:1] + [pair("y3", 0.0, None, 0.0, None)],
+        "gates": evaluate_gates(Gates(max_rank=0, max_frf_error=0.1), 1, ERRORS[:1]),
         "bundle": {"ssp": "two_masses.ssp", "container": None,
                    "ssp_simulation": {"fmpy_master": False, "reason": "a loop diverges"}},
     }
@@ -46,9 +69,13 @@ def test_summary_lists_ranks_errors_gates_and_the_ssp_verdict():
     assert lines[1] == "  Lower  rank 1 of 1  lib/LowerR1.fmu"
     assert lines[3:6] == ["  same ranks for epsilon in (0.1001, 0.5]", "  warning: near a breakpoint",
                           "  same ranks for alpha in (0.05, inf)"]
-    assert lines[6] == "  u -> y1: largest magnitude error over the FROI 5.00 % at 10 rad/s"
-    assert lines[7] == "  gate max-rank <= 0: 1 FAILED"
-    assert lines[8] == "  two_masses.ssp does not simulate with fmpy's SSP master: a loop diverges"
+    # Both metrics, the gates' first; an exact pair says so, with no frequency.
+    assert lines[6] == ("  u -> y1: largest complex error over the FROI 5.00 % at 10 rad/s; "
+                        "magnitude 3.00 % at 12 rad/s")
+    assert lines[7] == "  u -> y3: largest complex error over the FROI 0 (exact); magnitude 0 (exact)"
+    assert lines[8] == "  gate max-frf-error (complex error) <= 0.1: 0.05 passed"
+    assert lines[9] == "  gate max-rank <= 0: 1 FAILED"
+    assert lines[10] == "  two_masses.ssp does not simulate with fmpy's SSP master: a loop diverges"
     assert lines[-1] == "  bundle: out/two"
 
 
@@ -59,7 +86,7 @@ def test_the_epsilon_search_is_a_gate_of_its_own():
     rows = (EpsilonRow(0.1, 1.0, {"A": 1}, 1, 0.2), EpsilonRow(0.0, 0.1, {"A": 2}, 2, 0.08))
     assert epsilon_search_gate(None) == []
     assert epsilon_search_gate(EpsilonSearch(0.1, rows, 1)) == [
-        {"gate": "epsilon-auto", "limit": 0.1, "value": 0.08, "passed": True}]
+        {"gate": "epsilon-auto", "limit": 0.1, "value": 0.08, "passed": True, "metric": "complex"}]
     # Unmet: the best error found is reported, and the gate fails (exit 1).
-    assert epsilon_search_gate(EpsilonSearch(0.01, rows, None)) == [
-        {"gate": "epsilon-auto", "limit": 0.01, "value": 0.08, "passed": False}]
+    assert epsilon_search_gate(EpsilonSearch(0.01, rows, None), "magnitude") == [
+        {"gate": "epsilon-auto", "limit": 0.01, "value": 0.08, "passed": False, "metric": "magnitude"}]

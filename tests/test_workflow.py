@@ -188,6 +188,15 @@ def test_epsilon_auto_with_a_target_and_rigid_body_modes_separated(load):
     assert spec.to_dict()["criteria"]["epsilon"] == "auto"
 
 
+def test_the_frf_error_metric_is_complex_unless_the_workflow_says_magnitude(load):
+    spec = load(BASE)
+    assert spec.frf_metric == "complex" and spec.to_dict()["criteria"]["frf_error"] == "complex"
+    for metric in ("complex", "magnitude"):
+        text, _ = edited("  epsilon: 0.12\n", f"  epsilon: 0.12\n  frf_error: {metric}\n")
+        spec = load(text)
+        assert spec.frf_metric == metric and spec.to_dict()["criteria"]["frf_error"] == metric
+
+
 def test_an_undriven_input_is_held_with_a_warning(load):
     text, line = edited("hold: [Tire.a_base, Suspension.F_top]\n", "hold: [Tire.a_base]\n")
     with pytest.warns(WorkflowWarning) as caught:
@@ -287,6 +296,13 @@ ERRORS = {
                                       ["auto needs the accuracy to meet", "max_frf_error: 0.05"]),
     "negative target": (("  epsilon: 0.12\n", "  max_frf_error: -1\n  epsilon: auto\n"),
                         "criteria.max_frf_error", ["must be at least 0"]),
+    "unknown frf error metric": (("  epsilon: 0.12\n", "\n  frf_error: phase\n  epsilon: 0.12\n"),
+                                 "criteria.frf_error", ["the text 'phase' is not a metric of the frequency-response "
+                                                        "error", "use complex or magnitude"]),
+    "misspelt frf error metric": (("  epsilon: 0.12\n", "\n  frf_error: complx\n  epsilon: 0.12\n"),
+                                  "criteria.frf_error", ["(did you mean complex?)"]),
+    "frf error metric as a number": (("  epsilon: 0.12\n", "\n  frf_error: 1\n  epsilon: 0.12\n"),
+                                     "criteria.frf_error", ["is not a metric of the frequency-response error"]),
     "unknown treatment of unstable modes": (("criteria:\n", "options: {unstable: ignore}\ncriteria:\n"),
                                             "options.unstable", ["'ignore' is not one of refuse, separate"]),
     "unknown order": (("criteria:\n", "options: {order: backward}\ncriteria:\n"),
