@@ -262,22 +262,43 @@ def exact_redundancy(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectr
         Empty if every mode is controllable and observable, else which
         mode is not, in words.
     """
+    return pbh_test(A, B, C, values)[0]
+
+
+def pbh_test(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectrum | None = None) -> tuple[str, bool]:
+    """:func:`exact_redundancy`, and whether float64 decides it.
+
+    A coupling at most n eps κ_i (the rounding of computing it) is zero to
+    working precision. One between that and the tolerance, 1e3 times
+    higher, may be a weak coupling that Eq. 9 would keep: float64 does not
+    decide it (a coupling of 5.2e-7 judged below its tolerance 1.2e-6 in a
+    basis of condition 1.7e6 belonged to a mode with σ_n/σ_1 = 1.65e-5).
+
+    Returns
+    -------
+    description : str
+        As :func:`exact_redundancy`.
+    uncertain : bool
+        True if a mode was found redundant with a coupling above the
+        rounding level.
+    """
     n = A.shape[0]
     if n == 0:
-        return ""
+        return "", False
     values = values if values is not None else spectrum(A)
     # In the balanced basis of the spectrum, so that the units of the states
     # do not make an eigenvector's coupling look small.
     B, C = B / values.scaling[:, None], C * values.scaling[None, :]
     scale_b, scale_c = _spectral_norm(B), _spectral_norm(C)
     if scale_b == 0 or scale_c == 0:
-        return "no input reaches the states" if scale_b == 0 else "no output sees the states"
+        return ("no input reaches the states" if scale_b == 0 else "no output sees the states"), False
     tolerance = REDUNDANCY_FACTOR * n * _EPS * np.minimum(values.condition, _EPS ** -0.5)
 
-    def describe(what: str, i: int, measure: float, limit: float) -> str:
+    def describe(what: str, i: int, measure: float, limit: float) -> tuple[str, bool]:
         value = values.eigenvalues[i]
         return (f"{what} the mode at {value.real + 0.0:.6g}{value.imag + 0.0:+.6g}j (PBH test: eigenvector "
-                f"coupling {measure:.2g} <= {limit:.2g}, zero to working precision)")
+                f"coupling {measure:.2g} <= {limit:.2g}, zero to working precision)",
+                bool(measure > limit / REDUNDANCY_FACTOR))
 
     # The couplings of every eigenvector at once, for the simple eigenvalues.
     seen = np.linalg.norm(C @ values.right, axis=0) / scale_c
@@ -301,7 +322,7 @@ def exact_redundancy(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectr
             coupled = np.concatenate([coupled, np.zeros(dimension - coupled.size)])
             if coupled.min(initial=np.inf) <= limit:
                 return describe(what + " a combination of", members[0], float(coupled.min()), limit)
-    return ""
+    return "", False
 
 
 @dataclass(frozen=True, eq=False)
@@ -331,6 +352,19 @@ class COCheck:
         eliminate the candidate unless no input reaches or no output sees them.
     epsilon : float
         The ε of the verdict.
+    sigma_error : float
+        float64: an estimate of the absolute rounding error of every Hankel
+        singular value (:func:`sigma_error`); 0 where none were computed.
+    ratio_low, ratio_high : ndarray or None
+        Bounds of each ratio within the rounding errors: from
+        ``sigma_error`` in float64 (``inf`` above where σ_(k+1) is not above
+        its error), the ratio ± the difference between the last two
+        precisions in extended precision; None where not estimated.
+    bits : int
+        The precision of the σ: 53 (float64) or the extended precision's.
+    pbh_uncertain : bool
+        The PBH test found a mode redundant with a coupling above the
+        rounding level (:func:`pbh_test`): float64 does not decide it.
     """
 
     sigma: np.ndarray
@@ -341,6 +375,53 @@ class COCheck:
     redundant: str = ""
     separated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
     epsilon: float = 1.0
+    sigma_error: float = 0.0
+    ratio_low: np.ndarray | None = None
+    ratio_high: np.ndarray | None = None
+    bits: int = 53
+    pbh_uncertain: bool = False
+
+    @property
+    def precision(self) -> str:
+        """``"float64"`` or ``"extended (N bits)"``."""
+        return "float64" if self.bits == 53 else f"extended ({self.bits} bits)"
+
+    @property
+    def ratio_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of each ratio σ_k/σ_(k+1) within the
+        rounding errors (the ratios themselves where none were estimated)."""
+        if self.ratio_low is None:
+            return self.ratios, self.ratios
+        return self.ratio_low, self.ratio_high
+
+    def decided(self, epsilon: float) -> bool:
+        """Whether the verdict at ``epsilon`` holds whatever the rounding
+        errors: every ratio's upper bound at most 1/ε (passes), or one
+        ratio's lower bound above it (fails), or a redundancy the PBH test
+        found at the rounding level."""
+        if self.redundant:
+            return not self.pbh_uncertain
+        if not self.ratios.size:
+            return True
+        low, high = self.ratio_bounds
+        return bool(low.max() > 1.0 / epsilon or high.max() <= 1.0 / epsilon)
+
+    def unresolved(self, epsilon: float) -> bool:
+        """Not decided at ``epsilon`` because a σ lies below what float64
+        resolves, or the PBH coupling within its tolerance's uncertainty
+        (not merely a ratio close to 1/ε)."""
+        if self.decided(epsilon):
+            return False
+        return self.redundant != "" or bool(np.isinf(self.ratio_bounds[1]).any())
+
+    def margin(self, epsilon: float) -> float | None:
+        """How far the deciding ratio is from 1/ε, relative to 1/ε: the
+        largest ratio's distance below it (passed) or above it (failed).
+        None where ε does not decide (exact redundancy, fewer than two σ)."""
+        if self.redundant or not self.ratios.size:
+            return None
+        threshold = 1.0 / epsilon
+        return float(abs(self.largest_ratio - threshold) / threshold) if np.isfinite(self.largest_ratio) else np.inf
 
     @property
     def largest_ratio(self) -> float:
@@ -371,13 +452,16 @@ class COCheck:
 
     def verdict(self, epsilon: float) -> tuple[bool, str]:
         """Whether the check passes at ``epsilon``, and why (Eq. 9)."""
-        return _verdict(self.ratios, self.redundant, epsilon, self.separated)
+        passed, reason = _verdict(self.ratios, self.redundant, epsilon, self.separated)
+        return passed, reason + (f" ({self.bits}-bit arithmetic)" if self.bits != 53 else "")
 
     def to_dict(self) -> dict:
         """JSON-ready data (``inf`` ratios as the string ``"inf"``)."""
         finite = lambda values: [float(v) if np.isfinite(v) else "inf" for v in values]
         data = {"sigma": finite(self.sigma), "ratios": finite(self.ratios),
-                "passed": self.passed, "reason": self.reason, "balanced": self.balanced}
+                "passed": self.passed, "reason": self.reason, "balanced": self.balanced,
+                "precision": self.precision, "decided": self.decided(self.epsilon),
+                "margin": self.margin(self.epsilon)}
         if self.separated.size:
             data["separated"] = [[float(v.real), float(v.imag)] for v in self.separated]
         return data
@@ -557,15 +641,23 @@ def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarr
     ndarray
         The Hankel singular values of the stable part, non-increasing.
     """
+    return _stable_part(A, B, C, separated, eigenvalues)[0]
+
+
+def _stable_part(A, B, C, separated, eigenvalues=None) -> tuple[np.ndarray, float]:
+    """:func:`stable_part_hankel_singular_values` and ‖Lo‖ ‖Lc‖ (σ_1 where
+    AB09MD separated modes and gives no factors), for :func:`sigma_error`."""
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if not separated.any():
-        return hankel_singular_values(A, B, C)
+        _require_finite(A=A, B=B, C=C)
+        Lc, Lo = gramian_factors(A, B, C)
+        return scipy.linalg.svdvals(Lo @ Lc), float(np.linalg.norm(Lc) * np.linalg.norm(Lo))
     if separated.all():
-        return np.zeros(0)
+        return np.zeros(0), 0.0
     real = np.sort((np.linalg.eigvals(A) if eigenvalues is None else eigenvalues).real)
     kept = n - int(separated.sum())
     # The kept modes are the `kept` leftmost; the boundary lies between.
-    alpha = min(0.5 * (real[kept - 1] + real[kept]), 0.0)
+    alpha = separation_boundary(real, kept)
     if not real[kept - 1] < alpha <= real[kept]:
         raise UserError(f"the rigid-body or undamped modes cannot be told apart from the stable ones "
                         f"(real parts {real[kept - 1]:.3g} and {real[kept]:.3g}); set options.unstable_margin "
@@ -576,7 +668,54 @@ def stable_part_hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarr
                                          alpha=alpha, nr=n)
     if stable != kept:
         raise AssertionError(f"AB09MD split {stable} stable states where {kept} were expected")
-    return np.asarray(hsv[:stable], dtype=float)
+    hankel = np.asarray(hsv[:stable], dtype=float)
+    return hankel, float(hankel[0]) if hankel.size else 0.0
+
+
+def separation_boundary(real: np.ndarray, kept: int) -> float:
+    """The real part between the ``kept`` leftmost modes and the rest
+    (AB09MD's α), from the sorted real parts of the eigenvalues."""
+    return min(0.5 * (real[kept - 1] + real[kept]), 0.0)
+
+
+def sigma_error(A: np.ndarray, values: Spectrum, factors_norm: float) -> float:
+    """An estimate of the absolute float64 error of every Hankel singular value.
+
+    The gramians solve Lyapunov equations whose operator X ↦ A X + X Aᴴ has
+    the eigenvalues λ_i + conj λ_j: a backward-stable solve (Hammarling's,
+    SB03OD) leaves a relative error of about n eps ‖A‖ / min|λ_i + conj λ_j|
+    in them (‖A‖ of A balanced by diagonal scaling, which the units of the
+    states do not inflate), and by Weyl's inequality every singular value of
+    Lo Lc moves by at most that times ‖Lo‖ ‖Lc‖. It is a first-order
+    estimate, not a bound: over the quarter car's candidates, uniform chains
+    of 5 to 40 masses and balanced systems of ratio 5 (10 and 20 states),
+    the error against 192- and 256-bit arithmetic was at most 0.2 of it
+    (on the quarter car), and below 1e-2 of it on the others.
+
+    Parameters
+    ----------
+    A : ndarray
+        The candidate's A.
+    values : Spectrum
+        :func:`spectrum` of A.
+    factors_norm : float
+        ‖Lo‖ ‖Lc‖ (Frobenius norms, at least the 2-norms), or σ_1 where
+        there are no factors (the stable part of ``unstable: separate``).
+
+    Returns
+    -------
+    float
+        ``inf`` where some λ_i + conj λ_j is 0 (the gramians do not exist).
+    """
+    n = A.shape[0]
+    if n == 0:
+        return 0.0
+    eigenvalues = values.eigenvalues
+    separation = float(np.abs(eigenvalues[:, None] + eigenvalues.conj()[None, :]).min())
+    if separation == 0:
+        return np.inf
+    balanced = A * (values.scaling[None, :] / values.scaling[:, None])  # S⁻¹ A S, entry by entry
+    return n * _EPS * factors_norm * max(1.0, float(np.abs(balanced).sum(axis=0).max()) / separation)
 
 
 def _ratios(values: np.ndarray) -> np.ndarray:
@@ -666,8 +805,8 @@ def check_controllability_observability(
     A, B, C = prepare(model) if normalise else (model.A, model.B, model.C)
     if A.shape[0] == 0:
         return COCheck(empty, empty, True, "no states to check", False, "", kept_modes, epsilon)
-    redundant = exact_redundancy(A, B, C, values) if redundancy == "basis_free" else ""
-    hankel = stable_part_hankel_singular_values(A, B, C, separated, values.eigenvalues)
+    redundant, uncertain = pbh_test(A, B, C, values) if redundancy == "basis_free" else ("", False)
+    hankel, factors_norm = _stable_part(A, B, C, separated, values.eigenvalues)
     if redundancy == "gramian_rank":
         if separated.any():
             raise UserError("options: redundancy = 'gramian_rank' needs unstable = 'refuse'; the rank of "
@@ -680,8 +819,35 @@ def check_controllability_observability(
             redundant = f"gramian ranks {rank_c} (controllability) and {rank_o} (observability) of {n}"
     sigma_values = np.sqrt(hankel) if sigma == "sqrt_hankel" else hankel
     ratios = _ratios(sigma_values)
+    delta = sigma_error(A, values, factors_norm) if not separated.any() else _separated_error(hankel, values,
+                                                                                            separated)
+    low, high = _ratio_bounds(hankel, delta, sigma == "sqrt_hankel")
     passed, reason = _verdict(ratios, redundant, epsilon, kept_modes)
-    return COCheck(sigma_values, ratios, passed, reason, True, redundant, kept_modes, epsilon)
+    return COCheck(sigma_values, ratios, passed, reason, True, redundant, kept_modes, epsilon, delta, low, high,
+                   pbh_uncertain=uncertain)
+
+
+def _separated_error(hankel: np.ndarray, values: Spectrum, separated: np.ndarray) -> float:
+    """:func:`sigma_error` of a stable part: σ_1 for the factors' norm
+    (AB09MD gives none), ‖A‖ estimated by the spectral radius, and the
+    separation of the kept modes."""
+    if not hankel.size:
+        return 0.0
+    kept = values.eigenvalues[~separated]
+    separation = float(np.abs(kept[:, None] + kept.conj()[None, :]).min())
+    radius = float(np.abs(values.eigenvalues).max())
+    return hankel.size * _EPS * float(hankel[0]) * max(1.0, radius / separation)
+
+
+def _ratio_bounds(hankel: np.ndarray, delta: float, square_roots: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of σ_k/σ_(k+1) with every Hankel singular value within ±delta:
+    ``inf`` above where σ_(k+1) is not above delta."""
+    upper, lower = hankel[:-1], hankel[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        low = np.where(lower + delta > 0, np.maximum(upper - delta, 0.0) / np.maximum(lower + delta, 1e-300), np.inf)
+        high = np.where(lower > delta, (upper + delta) / np.where(lower > delta, lower - delta, 1.0), np.inf)
+    low = np.where(lower > 0, low, np.inf)  # an exactly zero σ: the ratio is infinite however small delta is
+    return (np.sqrt(low), np.sqrt(high)) if square_roots else (low, high)
 
 
 def ratio_errors(model: LinearModel, *, sigma: str = "hankel", normalise: bool = True, unstable: str = "refuse",

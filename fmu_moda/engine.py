@@ -214,6 +214,14 @@ class CandidateTrace:
         Stage 2: the largest change of a CSE (Eq. 14).
     chosen : bool
         True if it became the next baseline.
+    precision : str or None
+        What decided the c/o verdict: ``"float64"`` or ``"extended (N
+        bits)"``; None if not checked.
+    decided : bool or None
+        Whether that precision decides the verdict whatever its rounding
+        errors (:meth:`~fmu_moda.controllability.COCheck.decided`).
+    margin : float or None
+        The deciding ratio's distance from 1/ε, relative to 1/ε.
     """
 
     component: str
@@ -227,14 +235,19 @@ class CandidateTrace:
     eigenvalues: np.ndarray | None = None
     delta_cse: float | None = None
     chosen: bool = False
+    precision: str | None = None
+    decided: bool | None = None
+    margin: float | None = None
 
     def to_dict(self) -> dict:
+        margin = self.margin if self.margin is None or np.isfinite(self.margin) else "inf"
         return {"component": self.component, "ranks": dict(self.ranks),
                 "sigma": None if self.sigma is None else _floats(self.sigma),
                 "ratios": None if self.ratios is None else _floats(self.ratios),
                 "passed": self.passed, "reason": self.reason, "breakpoint": self.breakpoint, "rho": self.rho,
                 "eigenvalues": None if self.eigenvalues is None else _complex_list(self.eigenvalues),
-                "delta_cse": self.delta_cse, "chosen": self.chosen}
+                "delta_cse": self.delta_cse, "chosen": self.chosen, "precision": self.precision,
+                "decided": self.decided, "margin": margin}
 
 
 @dataclass
@@ -289,6 +302,9 @@ class Counters:
         without it.
     eigendecompositions : int
         Eigenvalue computations for ρ and ΔCSE.
+    extended_precision : int
+        Candidates whose c/o verdict float64 did not decide, checked again
+        in extended precision (:mod:`fmu_moda.extended_precision`).
     window_runs : int
         Further runs of both stages, to find the ε window or search ε;
         the counts above are of the deduction itself, except after an ε
@@ -306,6 +322,8 @@ class Counters:
     seconds_eigenvalues: float = 0.0
     seconds_stage1: float = 0.0
     seconds_stage2: float = 0.0
+    extended_precision: int = 0
+    seconds_extended: float = 0.0
     window_runs: int = 0
     seconds_windows: float = 0.0
 
@@ -373,15 +391,31 @@ class Window:
                 self.high.value if self.high else (1.0 if self.name == "epsilon" else np.inf))
 
     def describe(self) -> str:
-        """One line, e.g. ``epsilon 0.12 in (0.1001, 0.1238]``, four digits."""
+        """One line, e.g. ``epsilon 0.12 in (0.1001, 0.1238]``, four digits
+        (:func:`interval_text`)."""
         low, high = self.interval
-        return f"{self.name} {self.value:g} in ({low:.4g}, " + (f"{high:.4g}]" if np.isfinite(high) else "inf)")
+        return f"{self.name} {self.value:g} in {interval_text(low, high)}"
 
     def to_dict(self) -> dict:
         low, high = self.interval
         return {"name": self.name, "value": self.value, "interval": [low, high if np.isfinite(high) else "inf"],
                 "low": self.low.to_dict() if self.low else None,
                 "high": self.high.to_dict() if self.high else None, "warnings": list(self.warnings)}
+
+
+def interval_text(low: float, high: float, digits: int = 4) -> str:
+    """``(low, high]`` in ``digits`` significant digits, more where the two
+    ends would print alike (a row of the ε search one float64 step wide,
+    ``(0.9999999999999999, 1]``, not ``(1, 1]``). A high end below 1 that
+    prints as 1 is ``1)``: the ranks change at ε = 1 itself. ``inf)`` for
+    no high end."""
+    if not np.isfinite(high):
+        return f"({low:.{digits}g}, inf)"
+    while digits < 17 and f"{low:.{digits}g}" == f"{high:.{digits}g}":
+        digits += 1
+    text = f"{high:.{digits}g}"
+    closing = ")" if high < 1.0 and text == "1" else "]"
+    return f"({low:.{digits}g}, {text}{closing}"
 
 
 @dataclass(frozen=True)
@@ -588,6 +622,7 @@ class _Candidates:
         self.spectra: dict[tuple, object] = {}
         self.checks: dict[tuple, COCheck] = {}
         self.cse_changes: dict[tuple, tuple[float, np.ndarray]] = {}
+        self.undecidable: set[tuple] = set()  # candidates extended precision could not decide
         self.incremental = _takes_baseline(assemble)
 
     def label(self, ranks: Mapping[str, int]) -> str:
@@ -636,8 +671,15 @@ class _Candidates:
             self.spectra[key] = values
         return self.spectra[key]
 
-    def check(self, candidate: CandidateTrace, epsilon: float) -> bool:
-        """Run the c/o check (Eq. 3-9) on a candidate and record it."""
+    def check(self, candidate: CandidateTrace, epsilon: float, certify: bool = False) -> bool:
+        """Run the c/o check (Eq. 3-9) on a candidate and record it.
+
+        A verdict that float64 does not decide is decided again in
+        extended precision where it rests on a σ below what float64
+        resolves, or on a PBH coupling within its tolerance's uncertainty;
+        with ``certify`` (the deduction's own run, not the windows' runs
+        just past each breakpoint) also where the deciding ratio lies
+        within its rounding error of 1/ε."""
         key = tuple(candidate.ranks.values())
         if key not in self.checks:
             model, options = self.model(candidate.ranks, candidate.component), self.options
@@ -654,9 +696,32 @@ class _Candidates:
                 self.counters.balanced_realizations += 1
             self.checks[key] = outcome
         outcome = self.checks[key]
+        if (outcome.balanced and not outcome.decided(epsilon) and (certify or outcome.unresolved(epsilon))
+                and key not in self.undecidable):
+            outcome = self.referee(candidate.ranks, outcome, epsilon)
         candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
         candidate.passed, candidate.reason = outcome.verdict(epsilon)
+        candidate.precision, candidate.decided = outcome.precision, outcome.decided(epsilon)
+        candidate.margin = outcome.margin(epsilon)
         return candidate.passed
+
+    def referee(self, ranks: Mapping[str, int], outcome: COCheck, epsilon: float) -> COCheck:
+        """The c/o check of a candidate again in extended precision, kept
+        for every later run; the float64 check where that cannot decide."""
+        from .extended_precision import NotDecided, referee
+
+        start = time.perf_counter()
+        try:
+            outcome = referee(outcome, self.model(ranks), epsilon, sigma=self.options.sigma,
+                              normalise=self.options.normalise)
+        except NotDecided:
+            self.undecidable.add(tuple(ranks.values()))
+            return outcome  # its verdict stays float64's, marked as not decided
+        finally:
+            self.counters.seconds_extended += time.perf_counter() - start
+            self.counters.extended_precision += 1
+        self.checks[tuple(ranks.values())] = outcome
+        return outcome
 
     def cse_change(self, cses: np.ndarray, candidate: CandidateTrace, floor: float) -> tuple[float, np.ndarray]:
         """ΔCSE of a candidate against ``cses`` (Eq. 13-14), remembered: the
@@ -680,6 +745,9 @@ class _Candidates:
     def ratio_error(self, ranks: Mapping[str, int]) -> float:
         """Estimated rounding error of a checked candidate's largest σ ratio."""
         options, check = self.options, self.checks[tuple(ranks.values())]
+        if check.bits != 53:  # extended precision: the difference of its last two precisions
+            k = int(np.argmax(check.ratios))
+            return float(check.ratio_high[k] - check.ratios[k])
         errors = ratio_errors(self.model(ranks), sigma=options.sigma, normalise=options.normalise,
                               unstable=options.unstable, unstable_margin=options.unstable_margin, froi=self.froi)
         return float(errors[int(np.argmax(check.ratios))])
@@ -709,7 +777,8 @@ def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) 
     return grown
 
 
-def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates, epsilon: float) -> CandidateTrace | None:
+def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates, epsilon: float,
+                   certify: bool = False) -> CandidateTrace | None:
     """Steps 4-8 of stage 1: the c/o check and the smallest spectral radius."""
     options = engine.options
     if not options.co_check:  # Extended MODA
@@ -718,7 +787,7 @@ def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates, epsilo
             engine.spectral_radius(candidate)
         return min(candidates, key=lambda c: c.rho)
     if options.order == "forward":
-        passing = [candidate for candidate in candidates if engine.check(candidate, epsilon)]
+        passing = [candidate for candidate in candidates if engine.check(candidate, epsilon, certify)]
         for candidate in passing:
             engine.spectral_radius(candidate)
         return min(passing, key=lambda c: c.rho) if passing else None
@@ -726,7 +795,7 @@ def _stage1_select(candidates: list[CandidateTrace], engine: _Candidates, epsilo
     for candidate in candidates:
         engine.spectral_radius(candidate)
     for candidate in sorted(candidates, key=lambda c: c.rho):
-        if engine.check(candidate, epsilon):
+        if engine.check(candidate, epsilon, certify):
             return candidate
     return None
 
@@ -768,12 +837,14 @@ class _Run:
 
 
 def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria: Criteria,
-         ceiling: Mapping[str, int] | None = None) -> _Run | None:
+         ceiling: Mapping[str, int] | None = None, certify: bool = False) -> _Run | None:
     """Both stages at one (ε, α).
 
     With ``ceiling``, a run whose baseline rises above it in any component
     stops there and returns None: ranks only rise, so it cannot end at the
-    ceiling's ranks (what a run of the ε window asks).
+    ceiling's ranks (what a run of the ε window asks). With ``certify``
+    (the deduction's run), every c/o verdict that float64 does not decide
+    is decided in extended precision.
     """
     options, counters = engine.options, engine.counters
     epsilon = criteria.epsilon
@@ -792,7 +863,7 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
         if not iteration.candidates:
             iteration.outcome = "every component is at its maximum rank: stage 1 ends"
             break
-        selected = _stage1_select(iteration.candidates, engine, epsilon)
+        selected = _stage1_select(iteration.candidates, engine, epsilon, certify)
         if selected is not None:
             deciding.add(tuple(selected.ranks.values()))
         if selected is None:  # Eq. 12
@@ -832,7 +903,7 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
         trace.append(iteration)
         candidates = iteration.candidates
         if options.stage2_co_check and options.co_check:
-            candidates = [candidate for candidate in candidates if engine.check(candidate, epsilon)]
+            candidates = [candidate for candidate in candidates if engine.check(candidate, epsilon, certify)]
         if not candidates:
             iteration.outcome = ("every component is at its maximum rank" if not iteration.candidates
                                  else "no candidate passes the c/o check") + ": the algorithm ends"
@@ -1054,7 +1125,7 @@ def deduce(components: Sequence[ComponentVariants], assemble: Callable[[Mapping[
                         "response error of each model; deduce takes a number")
     with _one_blas_thread():
         engine = _Candidates(assemble, criteria.froi, options, Counters())
-        return _result(_run(components, engine, criteria), engine, criteria, components)
+        return _result(_run(components, engine, criteria, certify=True), engine, criteria, components)
 
 
 def _one_blas_thread():
@@ -1135,6 +1206,6 @@ def _search_epsilon(components, assemble, criteria: Criteria, frf_error, options
     row = rows[shown]
     epsilon = float(np.sqrt(row.low * row.high)) if row.low > 0 else row.high / 2
     run_criteria = replace(criteria, epsilon=epsilon)
-    run = _run(components, engine, run_criteria)
+    run = _run(components, engine, run_criteria, certify=True)
     return _result(run, engine, run_criteria, components,
                    epsilon_search=EpsilonSearch(criteria.max_frf_error, tuple(rows), chosen))

@@ -150,7 +150,8 @@ def test_a_window_run_that_rises_above_the_ranks_stops_with_the_same_window(monk
             patch.setattr(engine_module, "_run", run_counting_stops)
             stopping = deduce(components, counting(assemble, counted, "stopping"), criteria, Options(order=order))
         with monkeypatch.context() as patch:
-            patch.setattr(engine_module, "_run", lambda *arguments, ceiling=None: original(*arguments))
+            patch.setattr(engine_module, "_run", lambda *arguments, ceiling=None, certify=False: original(
+                *arguments, certify=certify))
             to_the_end = deduce(components, counting(assemble, counted, "to the end"), criteria,
                                 Options(order=order))
         assert stopping.to_dict()["epsilon_window"] == to_the_end.to_dict()["epsilon_window"]
@@ -461,7 +462,12 @@ def test_the_ranks_change_just_outside_each_end_of_the_epsilon_window_and_not_in
     outputs, criteria, expected = CASES[case]
     window = run(outputs, criteria).epsilon_window
     low, high = window.interval
-    for inside in (low * (1 + 1e-6) if low else high / 1e3, high):
+    # The ends are float64's breakpoints, known to their recorded errors
+    # (the high ends' at most 3e-12 relative here); at an end itself the
+    # deduction's verdict is decided in extended precision, which may fall
+    # on either side of it, so the closed end is tested 1e-9 inside.
+    assert window.high is None or window.high.error < 1e-9 * window.high.deciding
+    for inside in (low * (1 + 1e-6) if low else high / 1e3, high * (1 - 1e-9)):
         assert ranks_of(run(outputs, Criteria(criteria.froi, criteria.alpha, inside))) == expected
     if window.low:
         assert ranks_of(run(outputs, Criteria(criteria.froi, criteria.alpha, low * (1 - 1e-6)))) != expected
@@ -622,3 +628,51 @@ def test_a_stiff_link_leaves_the_rigid_shaft_from_its_cse():
     assert result.ranks == {"Link": 0}
     assert result.trace[-1].candidates[0].delta_cse == pytest.approx(change, rel=1e-8)
     assert result.alpha_window.interval[0] == pytest.approx(change, rel=1e-8)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_float64_decides_every_verdict_of_the_paper_cases(case):
+    outputs, criteria, _ = CASES[case]
+    result = run(outputs, criteria)
+    checked = [c for iteration in result.trace for c in iteration.candidates if c.passed is not None]
+    assert checked and all(c.precision == "float64" and c.decided for c in checked)
+    assert result.counters.extended_precision == 0
+    # The margin is the deciding ratio's distance from 1/epsilon: the seat
+    # candidate of iteration 3 at epsilon 0.10 sits 0.14 % below it.
+    assert all(c.margin is None or c.margin > 0 for c in checked)
+
+
+def test_a_verdict_float64_does_not_decide_is_decided_in_extended_precision_and_recorded():
+    # One component whose rank 1 is a 40-mass chain (c = 1/8): float64
+    # passes it at epsilon 0.01, the exact ratio 147.5 eliminates it
+    # (test_extended_precision's 800-bit oracle).
+    from test_controllability import chain
+    long_chain = chain(40, c=0.125)
+
+    def assemble(ranks):
+        if ranks["Chain"] == 0:
+            return LinearModel(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[0.0]], [], ["u0"], ["y0"])
+        return long_chain
+    result = deduce([ComponentVariants("Chain", 1)], assemble, Criteria(100.0, 0.1, 0.01))
+    candidate = result.trace[0].candidates[0]
+    assert not candidate.passed and candidate.decided and candidate.precision.startswith("extended")
+    assert result.counters.extended_precision == 1 and result.counters.seconds_extended > 0
+    data = json.loads(json.dumps(result.to_dict()))
+    assert data["trace"][0]["candidates"][0]["precision"] == candidate.precision
+    assert data["trace"][0]["candidates"][0]["margin"] == pytest.approx(0.4747, abs=1e-3)  # 147.47 / 100 - 1
+
+
+def test_interval_text_shows_where_the_ranks_change():
+    from fmu_moda.engine import interval_text
+    assert interval_text(0.10013859, 0.12383516) == "(0.1001, 0.1238]"
+    # Tire deflection: the high end is the tire candidate's breakpoint, one
+    # float64 step below 1, whose ratio exceeds 1: at epsilon = 1 the ranks change.
+    assert interval_text(0.10013859, np.nextafter(1.0, 0.0)) == "(0.1001, 1)"
+    assert interval_text(0.10013859, 1.0) == "(0.1001, 1]"
+    # An epsilon-search row one float64 step wide is not printed empty.
+    assert interval_text(np.nextafter(1.0, 0.0), 1.0) == "(0.9999999999999999, 1]"
+    assert interval_text(0.05, np.inf) == "(0.05, inf)"
+
+
+def test_the_tire_deflection_window_is_open_at_1():
+    assert run(TIRE).epsilon_window.describe() == "epsilon 0.12 in (0.1001, 1)"

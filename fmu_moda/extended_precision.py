@@ -1,0 +1,273 @@
+"""The Hankel singular values of a candidate in extended precision: the referee.
+
+float64 decides most c/o verdicts (Eq. 9) with a wide margin. Where it does
+not, because the deciding ratio lies within its rounding error of 1/ε or
+rests on a σ below what float64 resolves, the verdict is taken from the
+Hankel singular values of the same float64 matrices computed again with
+hundreds of bits (python-flint's Arb, in C). Arb has no Lyapunov solver and
+no SVD, so the gramians are formed in modal coordinates (Eq. 7 solved there):
+with A = V Λ V⁻¹, b̃ = V⁻¹ B and c̃ = C V,
+
+    W̃c_ij = -(b̃ b̃ᴴ)_ij / (λ_i + conj λ_j),   W̃o_ij = -(c̃ᴴ c̃)_ij / (conj λ_i + λ_j),
+
+and σ_k² are the eigenvalues of W̃c W̃o, which are those of Wc Wo in any
+basis. Separated modes (``unstable: separate``) are left out, which is the
+additive decomposition G = G_stable + G_separated in modal form.
+
+The eigendecompositions are Arb's approximate QR iterations, so a result is
+trusted only when two precisions agree: the precision rises (128, 192, 288,
+… bits) until consecutive results agree to :data:`AGREEMENT` relative in
+every σ, and the difference is reported as the error.
+
+Measured (``benchmarks/bench_extended_precision.py``), one Hankel
+computation of a uniform mass chain: n = 20 states 0.03 s with python-flint
+against 1.4 s for mpmath's eigendecomposition alone (80 digits), n = 80
+1.0 s against 49 s; so python-flint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Two precisions agree when every σ differs by at most this, relatively:
+#: far below any margin of Eq. 9 that matters (a closer one is asked for
+#: with ``need``), and far above the last bits of the precisions compared.
+AGREEMENT = 1e-9
+
+#: The precisions tried, in bits, until two consecutive ones agree: each
+#: 1.5 times the last, from the first that can hold the σ's span.
+PRECISIONS = (128, 192, 288, 432, 648, 972, 1458)
+
+
+def first_precision(span: float) -> int:
+    """The first of :data:`PRECISIONS` for σ spanning ``span`` = σ_1/σ_n:
+    σ² are computed (the eigenvalues of Wc Wo), so twice its bits, and 64
+    more for the eigenvectors' conditioning and the agreement."""
+    wanted = 64 + 2 * np.log2(max(span, 1.0)) if np.isfinite(span) else PRECISIONS[-2]
+    return next((bits for bits in PRECISIONS if bits >= wanted), PRECISIONS[-2])
+
+
+class NotDecided(Exception):
+    """Extended precision could not compute the σ (a defective A, or no two
+    precisions agreeing up to the largest)."""
+
+
+@dataclass(frozen=True)
+class ExtendedHankel:
+    """Hankel singular values computed again in extended precision.
+
+    Attributes
+    ----------
+    sigma : ndarray
+        σ_1 ≥ … ≥ σ_n, rounded to float64.
+    ratios : ndarray
+        σ_k / σ_(k+1), computed in extended precision and rounded upwards to
+        float64, so that Eq. 9's ``ratio > 1/ε`` in float64 fails wherever
+        the exact ratio exceeds a float64 1/ε (a ratio 1 + 2.5e-21 stays
+        above 1). ``inf`` where σ_(k+1) is zero to the precision.
+    ratio_errors : ndarray
+        The difference of each ratio between the last two precisions: an
+        upper estimate of the error of the lower one, and so of this one.
+    bits : int
+        The precision of the values kept.
+    """
+
+    sigma: np.ndarray
+    ratios: np.ndarray
+    ratio_errors: np.ndarray
+    bits: int
+
+
+def hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, boundary: float = 0.0,
+                           sigma: str = "hankel", need: float = 0.0, span: float = 1.0) -> ExtendedHankel:
+    """The Hankel singular values of (A, B, C) in extended precision.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        The float64 system (B and C as Eq. 4 normalised them), taken as exact.
+    boundary : float, optional
+        Only the modes with Re λ < boundary count (the stable part, where
+        ``unstable: separate`` split modes off); default 0.
+    sigma : {"hankel", "sqrt_hankel"}
+        Reading 1: σ are the Hankel singular values or their square roots.
+    need : float, optional
+        Raise the precision until every ratio's error is at most this too
+        (the distance of the deciding ratio from 1/ε), as far as
+        :data:`PRECISIONS` go.
+    span : float, optional
+        σ_1/σ_n as far as float64 knows (at least its resolution): where
+        to start (:func:`first_precision`).
+
+    Returns
+    -------
+    ExtendedHankel
+
+    Raises
+    ------
+    NotDecided
+        If no two precisions agree, or A's eigenvectors are singular.
+
+    Examples
+    --------
+    >>> hankel_singular_values(np.array([[-2.0]]), np.array([[1.0]]), np.array([[1.0]])).sigma
+    array([0.25])
+    """
+    import flint
+
+    previous = None
+    saved = flint.ctx.prec
+    try:
+        for bits in PRECISIONS[PRECISIONS.index(first_precision(span)):]:
+            flint.ctx.prec = bits
+            current = _squares(flint, A, B, C, float(boundary))
+            if previous is not None and len(current) == len(previous):
+                agree, errors = _compare(flint, previous, current, sigma)
+                if agree and (not need or np.all(errors <= need) or bits == PRECISIONS[-1]):
+                    sigma_values, ratios = _rounded(flint, current, sigma)
+                    return ExtendedHankel(sigma_values, ratios, errors, bits)
+            previous = current
+    finally:
+        flint.ctx.prec = saved
+    raise NotDecided(f"no two precisions up to {PRECISIONS[-1]} bits agree on the Hankel singular values")
+
+
+def _squares(flint, A, B, C, boundary: float) -> list:
+    """σ_k² (Arb reals, largest first) of the modes with Re λ < boundary."""
+    n = A.shape[0]
+    values, vectors = flint.acb_mat(flint.arb_mat(A.tolist())).eig(right=True, algorithm="approx")
+    try:
+        b = vectors.solve(flint.acb_mat(B.tolist()))  # b̃ = V⁻¹ B
+    except ZeroDivisionError:
+        raise NotDecided("the eigenvectors of A are singular to working precision (a defective A)") from None
+    c = flint.acb_mat(C.tolist()) * vectors  # c̃ = C V
+    modes = [i for i in range(n) if float(values[i].real.mid()) < boundary]
+    m, p, size = B.shape[1], C.shape[0], len(modes)
+    if size == 0:
+        return []
+    controllability, observability = flint.acb_mat(size, size), flint.acb_mat(size, size)
+    zero = flint.acb(0)
+    for row, i in enumerate(modes):
+        for column, j in enumerate(modes):
+            # Eq. 7 in modal coordinates: A W + W Aᴴ + b̃ b̃ᴴ = 0, elementwise.
+            reach = sum((b[i, k] * b[j, k].conjugate() for k in range(m)), zero)
+            controllability[row, column] = -reach / (values[i] + values[j].conjugate())
+            seen = sum((c[k, i].conjugate() * c[k, j] for k in range(p)), zero)
+            observability[row, column] = -seen / (values[i].conjugate() + values[j])
+    squares = (controllability * observability).eig(algorithm="approx")
+    # Hermitian positive semidefinite products' eigenvalues: real, ≥ 0;
+    # what QR leaves of the imaginary parts and of negative zeros is rounding.
+    reals = [abs(value.real.mid()) for value in squares]
+    return sorted(reals, key=lambda x: -float(x))
+
+
+def _sigma(flint, squares: list, reading: str) -> list:
+    roots = [square.sqrt() for square in squares]
+    return [root.sqrt() for root in roots] if reading == "sqrt_hankel" else roots
+
+
+def _compare(flint, previous: list, current: list, reading: str) -> tuple[bool, np.ndarray]:
+    """Whether two precisions agree on every σ, and the ratios' differences."""
+    low, high = _sigma(flint, previous, reading), _sigma(flint, current, reading)
+    agree = all(abs(a - b) <= AGREEMENT * abs(b) for a, b in zip(low, high))
+    errors = []
+    for k in range(len(high) - 1):
+        if high[k + 1] == 0 or low[k + 1] == 0:
+            errors.append(np.inf if (high[k + 1] == 0) != (low[k + 1] == 0) else 0.0)
+        else:
+            errors.append(float(abs(low[k] / low[k + 1] - high[k] / high[k + 1]).mid()))
+    return agree, np.asarray(errors, dtype=float)
+
+
+def _rounded(flint, squares: list, reading: str) -> tuple[np.ndarray, np.ndarray]:
+    """σ to float64 (nearest) and their ratios rounded upwards to float64."""
+    roots = _sigma(flint, squares, reading)
+    sigma = np.array([float(root.mid()) for root in roots], dtype=float)
+    ratios = []
+    for k in range(len(roots) - 1):
+        if roots[k + 1] == 0:
+            ratios.append(np.inf)
+            continue
+        exact = roots[k] / roots[k + 1]
+        ratio = float(exact.mid())
+        if exact.mid() > flint.arb(ratio):
+            ratio = float(np.nextafter(ratio, np.inf))
+        ratios.append(ratio)
+    return sigma, np.asarray(ratios, dtype=float)
+
+
+def referee(check, model, epsilon: float, *, sigma: str = "hankel", normalise: bool = True):
+    """The c/o check of a candidate decided again in extended precision.
+
+    Parameters
+    ----------
+    check : COCheck
+        The float64 check, which float64 did not decide at ``epsilon``.
+    model : LinearModel
+        The candidate.
+    epsilon : float
+        The ε whose verdict is wanted; the precision rises until the
+        deciding ratio is decided there, as far as :data:`PRECISIONS` go.
+    sigma, normalise
+        As for :func:`~fmu_moda.controllability.check_controllability_observability`.
+
+    Returns
+    -------
+    COCheck
+        With the extended σ and ratios, their bounds, and ``bits``. A mode
+        the PBH test called redundant within its tolerance's uncertainty is
+        then judged by Eq. 9 on these σ; it stays redundant only if its σ is
+        zero at this precision.
+
+    Raises
+    ------
+    NotDecided
+        If extended precision cannot compute the σ.
+    """
+    from dataclasses import replace
+
+    from .controllability import prepare, separation_boundary
+
+    A, B, C = prepare(model) if normalise else (model.A, model.B, model.C)
+    boundary = 0.0
+    if check.separated.size:
+        real = np.sort(np.linalg.eigvals(A).real)
+        boundary = separation_boundary(real, A.shape[0] - check.separated.size)
+    threshold = 1.0 / epsilon
+    hankel = check.sigma ** 2 if sigma == "sqrt_hankel" else check.sigma
+    span = hankel[0] / max(hankel[-1], check.sigma_error, np.finfo(float).tiny) if hankel.size else 1.0
+    result = hankel_singular_values(A, B, C, boundary, sigma, span=span)
+    if result.ratios.size and not _decided(result, threshold):
+        # The largest ratio decides either way; its error must be below its distance from 1/ε.
+        distance = abs(float(result.ratios.max()) - threshold)
+        result = hankel_singular_values(A, B, C, boundary, sigma, need=0.5 * distance, span=span)
+    redundant = check.redundant if check.redundant and np.isinf(result.ratios).any() else ""
+    if redundant:
+        redundant += f" (sigma zero in {result.bits}-bit arithmetic)"
+    extended = replace(check, sigma=result.sigma, ratios=result.ratios, redundant=redundant, sigma_error=0.0,
+                       ratio_low=result.ratios - result.ratio_errors, ratio_high=result.ratios + result.ratio_errors,
+                       bits=result.bits, pbh_uncertain=False)
+    return extended.at(epsilon)
+
+
+def _decided(result: ExtendedHankel, threshold: float) -> bool:
+    low, high = result.ratios - result.ratio_errors, result.ratios + result.ratio_errors
+    return bool(low.max() > threshold or high.max() <= threshold)
+
+
+def certified_check(model, epsilon: float, **options):
+    """:func:`~fmu_moda.controllability.check_controllability_observability`,
+    its verdict decided again in extended precision where float64 does not
+    decide it (:func:`referee`). Options as for that function."""
+    from .controllability import check_controllability_observability
+
+    check = check_controllability_observability(model, epsilon, **options)
+    if not check.balanced or check.decided(epsilon):
+        return check
+    try:
+        return referee(check, model, epsilon, sigma=options.get("sigma", "hankel"),
+                       normalise=options.get("normalise", True))
+    except NotDecided:
+        return check
