@@ -28,8 +28,9 @@ many Eq. 9 eliminates anyway ("near", nearly redundant). Conversely
 ("pbh"), how many candidates the PBH test eliminates although Eq. 9 alone
 would keep them: a chain driven at one end and seen at the other has no
 exactly redundant mode, so these would be the new rule's own wrong
-eliminations. Then the number of window runs and the epsilon window, the
-interval of epsilon with the same ranks.
+eliminations. Then the number of window runs, the candidates whose c/o verdict float64
+did not decide (decided again in extended precision) and their time, and
+the epsilon window, the interval of epsilon with the same ranks.
 
 Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilons 0.01 0.12]
 (1.5-2.5 minutes on two shared cores for the three sizes, N = 100 most of it; ``--sizes 10 30``
@@ -148,7 +149,9 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                              assembly=c.seconds_assembling, lyapunov=clock.seconds["lyapunov"],
                              eigenvalues=clock.seconds["eigenvalues"], solver=clock.total, engine=engine,
                              ranks=result.ranks, flagged=flagged, kept=kept, near=near, overruled=overruled,
-                             window_runs=getattr(c, "window_runs", 0), window=window))
+                             window_runs=getattr(c, "window_runs", 0), window=window,
+                             extended=getattr(c, "extended_precision", 0),
+                             extended_seconds=getattr(c, "seconds_extended", 0.0)))
     return rows
 
 
@@ -177,12 +180,14 @@ def main(argv=None):
           "solver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = engine total - assembly\n"
           f"old = checked candidates with sigma_n <= {OLD_RULE:g} sigma_1, the old rule's exact redundancy; "
           "of those not exactly redundant by the PBH test,\nwrong = kept by Eq. 9, near = eliminated by Eq. 9 "
-          "anyway; pbh = eliminated by the PBH test where Eq. 9 alone keeps them; w.runs = window runs")
+          "anyway; pbh = eliminated by the PBH test where Eq. 9 alone keeps them; w.runs = window runs;\n"
+          "ext. = checked candidates whose verdict float64 did not decide, decided in extended precision, "
+          "and their seconds")
     header = ("N", "epsilon", "order", "rank", "valid.", "linear.", "stage1", "stage2", "cand.", "c/o", "balanced",
               "eig", "assembly", "lyapunov", "eigvals", "engine", "1.5xsolver", "engine/solver", "old", "wrong",
-              "near", "pbh", "w.runs", "epsilon window")
+              "near", "pbh", "w.runs", "ext.", "ext. s", "epsilon window")
     line = ("{:>4} {:>7} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
-            "{:>10} {:>13} {:>5} {:>5} {:>5} {:>5} {:>6}  {}")
+            "{:>10} {:>13} {:>5} {:>5} {:>5} {:>5} {:>6} {:>4} {:>6}  {}")
     print(line.format(*header))
     every = []
     for size in arguments.sizes:
@@ -196,7 +201,7 @@ def main(argv=None):
                               f"{row['engine']:.3f}", f"{1.5 * row['solver']:.3f}",
                               f"{row['engine'] / row['solver']:.2f}" if row["solver"] else "-",
                               row["flagged"], row["kept"], row["near"], row["overruled"], row["window_runs"],
-                              row["window"]))
+                              row["extended"], f"{row['extended_seconds']:.3f}", row["window"]))
         print(f"{size:>4} {2 * size} variants linearised as {rows[0]['linearizations']} distinct FMU "
               f"linearisations in {rows[0]['linearize']:.2f} s")
         for forward, reverse in zip(rows[::2], rows[1::2]):

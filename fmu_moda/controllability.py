@@ -399,11 +399,11 @@ class COCheck:
         errors: every ratio's upper bound at most 1/ε (passes), or one
         ratio's lower bound above it (fails), or a redundancy the PBH test
         found at the rounding level."""
-        if self.redundant:
-            return not self.pbh_uncertain
         if not self.ratios.size:
-            return True
+            return not (self.redundant and self.pbh_uncertain)
         low, high = self.ratio_bounds
+        if self.redundant:  # eliminated: by the PBH test for certain, or by Eq. 9 for certain
+            return not self.pbh_uncertain or bool(low.max() > 1.0 / epsilon)
         return bool(low.max() > 1.0 / epsilon or high.max() <= 1.0 / epsilon)
 
     def unresolved(self, epsilon: float) -> bool:

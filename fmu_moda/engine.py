@@ -68,7 +68,9 @@ class Criteria:
         model that meets ``max_frf_error`` (:func:`search_epsilon`).
     max_frf_error : float, optional
         With ``epsilon="auto"``, the accuracy target: the largest relative
-        magnitude error of the frequency response over the FROI.
+        error of the frequency response over the FROI, by the caller's
+        metric (the workflow's ``criteria.frf_error``: the complex
+        |G_d - G_f| / |G_f| by default, or the magnitude's).
     """
 
     froi: float
@@ -674,12 +676,13 @@ class _Candidates:
     def check(self, candidate: CandidateTrace, epsilon: float, certify: bool = False) -> bool:
         """Run the c/o check (Eq. 3-9) on a candidate and record it.
 
-        A verdict that float64 does not decide is decided again in
-        extended precision where it rests on a σ below what float64
-        resolves, or on a PBH coupling within its tolerance's uncertainty;
-        with ``certify`` (the deduction's own run, not the windows' runs
-        just past each breakpoint) also where the deciding ratio lies
-        within its rounding error of 1/ε."""
+        With ``certify`` (the deduction's own run), a verdict that float64
+        does not decide (a deciding ratio within its rounding error of 1/ε,
+        a σ below what float64 resolves, a PBH coupling within its
+        tolerance's uncertainty) is decided again in extended precision,
+        and kept for later runs. The windows' runs, just past each
+        breakpoint, take float64's verdicts where none was computed: on
+        the chain of 100 at ε = 0.01 they would have asked for 190."""
         key = tuple(candidate.ranks.values())
         if key not in self.checks:
             model, options = self.model(candidate.ranks, candidate.component), self.options
@@ -696,8 +699,7 @@ class _Candidates:
                 self.counters.balanced_realizations += 1
             self.checks[key] = outcome
         outcome = self.checks[key]
-        if (outcome.balanced and not outcome.decided(epsilon) and (certify or outcome.unresolved(epsilon))
-                and key not in self.undecidable):
+        if outcome.balanced and certify and not outcome.decided(epsilon) and key not in self.undecidable:
             outcome = self.referee(candidate.ranks, outcome, epsilon)
         candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
         candidate.passed, candidate.reason = outcome.verdict(epsilon)
@@ -889,7 +891,9 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
         # Stage 2 starts from the CSEs of the model stage 1 ends with
         # (Section 3.2.2), even the rank 0 one: a rigid shaft between two
         # inertias is a state, and its eigenvalue a CSE.
-        baseline_eigenvalues = engine.spectrum(baseline).eigenvalues
+        # Its eigenvalues only: whether the rank 0 model is Hurwitz is the
+        # business of the candidates that are checked (Eq. 1).
+        baseline_eigenvalues = spectrum(engine.model(baseline).A).eigenvalues
     counters.seconds_stage1 += time.perf_counter() - start
 
     # Stage 2: converge the critical system eigenvalues (Section 3.2.2).
@@ -1160,8 +1164,8 @@ def search_epsilon(components: Sequence[ComponentVariants], assemble: Callable[[
     criteria : Criteria
         FROI, α, and the target ``max_frf_error``; ε is ignored.
     frf_error : callable
-        ``frf_error(model) -> float``: the largest relative magnitude error
-        of a deduced model over the FROI.
+        ``frf_error(model) -> float``: the largest relative error of a
+        deduced model over the FROI, by the caller's metric.
 
     Returns
     -------

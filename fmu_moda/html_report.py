@@ -71,12 +71,22 @@ def _ranks(ranks: dict) -> str:
 
 
 def _interval(window) -> str:
+    from .engine import interval_text
+
     low, high = window["interval"]
-    return f"({_number(low)}, {_number(high)}{')' if high == 'inf' else ']'}"
+    return interval_text(low, float("inf") if high == "inf" else high).replace("inf)", "∞)")
 
 
 def _verdict(candidate: dict) -> str:
-    return {True: "kept", False: "eliminated", None: "not checked"}[candidate["passed"]]
+    """Kept or eliminated, and where float64 did not decide it, in what
+    precision it was decided (or that it was not)."""
+    text = {True: "kept", False: "eliminated", None: "not checked"}[candidate["passed"]]
+    precision = candidate.get("precision")
+    if precision and precision != "float64":
+        text += f", decided in {precision.replace('(', '').replace(')', '')}"
+    elif candidate.get("decided") is False:
+        text += ", not decided by float64"
+    return text
 
 
 def _ratios(candidate: dict) -> str:

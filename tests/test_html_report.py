@@ -253,3 +253,15 @@ def test_the_cross_check_is_shown_with_its_verdicts(project, tmp_path):
     page = _Page(render_page({**report, "verification": failed}, figures, [], None))
     assert "Not simulated: the FMUs are not at rest at the operating point: der(Tire.v) = -9.81" in page.words
     assert page.all("td", **{"class": "number verdict-failed"}) and "∞" in page.words
+
+
+def test_a_verdict_decided_in_extended_precision_says_so():
+    from fmu_moda.html_report import _interval, _verdict
+    assert _verdict({"passed": False, "precision": "extended (432 bits)", "decided": True}) == (
+        "eliminated, decided in extended 432 bits")
+    assert _verdict({"passed": True, "precision": "float64", "decided": True}) == "kept"
+    assert _verdict({"passed": True, "precision": "float64", "decided": False}) == "kept, not decided by float64"
+    assert _verdict({"passed": None}) == "not checked"
+    # The windows as the engine prints them: open at 1 where the ranks change there.
+    assert _interval({"interval": [0.10013859, 0.9999999999999999]}) == "(0.1001, 1)"
+    assert _interval({"interval": [0.05, "inf"]}) == "(0.05, ∞)"
