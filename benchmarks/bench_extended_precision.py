@@ -4,8 +4,10 @@
    n = 20, 50 and 100 states (10, 25 and 50 unit masses, damping 1/8, the
    chains of ``tests/test_extended_precision.py``): fmu-moda's referee
    (python-flint, modal gramians, precisions rising until two agree)
-   against mpmath's eigendecomposition of A alone at 80 digits (the first of
-   the O(n³) steps any mpmath referee needs), and the float64 check.
+   to the agreement of two precisions on every σ, against mpmath's
+   eigendecomposition of A alone at 80 digits (the first of the O(n³) steps
+   any mpmath referee needs), and the float64 check with what decided its
+   verdict at epsilon 0.01.
 2. The share of the c/o checks whose verdict float64 does not decide, and
    their cost, in the engine on the paper's four cases (hand-derived quarter
    car models) and on random oscillator chains of N = 10, 30 and 100
@@ -28,9 +30,9 @@ import numpy as np
 REPOSITORY = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPOSITORY / "tests"))
 
-from fmu_moda.controllability import check_controllability_observability  # noqa: E402
+from fmu_moda.controllability import check_controllability_observability, prepare  # noqa: E402
 from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce  # noqa: E402
-from fmu_moda.extended_precision import certified_check  # noqa: E402
+from fmu_moda.extended_precision import certified_check, hankel_singular_values  # noqa: E402
 from quarter_car_models import (QUARTER_CAR_COMPONENTS, oscillator_chain, quarter_car,  # noqa: E402
                                 quarter_car_interconnection)
 from test_controllability import chain  # noqa: E402
@@ -40,14 +42,18 @@ from fmu_moda.assembly import connect  # noqa: E402
 def one_computation(mpmath_sizes: list[int]) -> None:
     print("1. One computation of a chain's Hankel singular values (seconds)")
     print(f"{'n':>4} {'float64 check':>14} {'referee':>9} {'bits':>5} {'mpmath eig (80 digits)':>23} "
-          f"{'mpmath / referee':>17} {'float64 ratio':>14} {'exact ratio':>12}")
+          f"{'mpmath / referee':>17} {'float64 ratio':>14} {'exact ratio':>12} {'verdict at 0.01 by':>20}")
     for states in (20, 50, 100):
         model = chain(states // 2, c=0.125)
         start = time.perf_counter()
         plain = check_controllability_observability(model, 0.01)
         seconds_plain = time.perf_counter() - start
-        start = time.perf_counter()
         certified = certified_check(model, 0.01)
+        # The referee itself, whether or not float64 decided: to the
+        # agreement of two precisions on every σ (no verdict to stop at).
+        A, B, C = prepare(model)
+        start = time.perf_counter()
+        full = hankel_singular_values(A, B, C)
         seconds_referee = time.perf_counter() - start
         mp = "-"
         ratio = "-"
@@ -59,9 +65,9 @@ def one_computation(mpmath_sizes: list[int]) -> None:
             mpmath.eig(mpmath.matrix(model.A.tolist()))
             seconds_mp = time.perf_counter() - start
             mp, ratio = f"{seconds_mp:.2f}", f"{seconds_mp / seconds_referee:.1f}"
-        bits = certified.bits if certified.bits != 53 else "-"
-        print(f"{states:>4} {seconds_plain:>14.4f} {seconds_referee if bits != '-' else 0.0:>9.2f} {bits:>5} "
-              f"{mp:>23} {ratio:>17} {plain.largest_ratio:>14.4g} {certified.largest_ratio:>12.4g}")
+        print(f"{states:>4} {seconds_plain:>14.4f} {seconds_referee:>9.2f} {full.bits:>5} "
+              f"{mp:>23} {ratio:>17} {plain.largest_ratio:>14.4g} {full.ratios.max():>12.4g} "
+              f"{certified.precision:>20}")
 
 
 def quarter_car_cases():

@@ -15,14 +15,17 @@ basis. Separated modes (``unstable: separate``) are left out, which is the
 additive decomposition G = G_stable + G_separated in modal form.
 
 The eigendecompositions are Arb's approximate QR iterations, so a result is
-trusted only when two precisions agree: the precision rises (128, 192, 288,
-… bits) until consecutive results agree to :data:`AGREEMENT` relative in
-every σ, and the difference is reported as the error.
+trusted only as far as two precisions agree: the precision rises (128, 192,
+288, … bits) and each σ² of the higher precision is taken within ± its
+difference from the lower one's. A verdict is decided once these bounds put
+the deciding ratio on one side of 1/ε: a candidate eliminated by one ratio
+needs that ratio's σ resolved, not the smaller ones below it.
 
-Measured (``benchmarks/bench_extended_precision.py``), one Hankel
-computation of a uniform mass chain: n = 20 states 0.03 s with python-flint
-against 1.4 s for mpmath's eigendecomposition alone (80 digits), n = 80
-1.0 s against 49 s; so python-flint.
+Measured (``benchmarks/bench_extended_precision.py``, one Hankel computation
+of a uniform mass chain): n = 20 states 0.03 s with python-flint against
+0.8-2.0 s for mpmath's eigendecomposition of A alone at 80 digits; n = 50
+(to the same agreement) 0.9-4.6 s against 13-16 s; n = 80, 1.0 s (128 bits)
+against 49 s. So python-flint.
 """
 
 from __future__ import annotations
@@ -31,9 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Two precisions agree when every σ differs by at most this, relatively:
-#: far below any margin of Eq. 9 that matters (a closer one is asked for
-#: with ``need``), and far above the last bits of the precisions compared.
+#: Without a verdict to decide, two precisions agree when every σ differs
+#: by at most this, relatively.
 AGREEMENT = 1e-9
 
 #: The precisions tried, in bits, until two consecutive ones agree: each
@@ -67,21 +69,28 @@ class ExtendedHankel:
         float64, so that Eq. 9's ``ratio > 1/ε`` in float64 fails wherever
         the exact ratio exceeds a float64 1/ε (a ratio 1 + 2.5e-21 stays
         above 1). ``inf`` where σ_(k+1) is zero to the precision.
-    ratio_errors : ndarray
-        The difference of each ratio between the last two precisions: an
-        upper estimate of the error of the lower one, and so of this one.
+    ratio_low, ratio_high : ndarray
+        Bounds of each ratio, rounded upwards to float64 (so that comparing
+        them with a float64 1/ε gives what the exact bounds give): every
+        σ_k² of the higher precision taken
+        within ± its difference from the lower one's (an upper estimate of
+        the lower precision's error, and so of the higher's). A σ too small
+        for either precision has an upper bound but no lower one: its ratio
+        is bounded below, not above (``inf``).
     bits : int
         The precision of the values kept.
     """
 
     sigma: np.ndarray
     ratios: np.ndarray
-    ratio_errors: np.ndarray
+    ratio_low: np.ndarray
+    ratio_high: np.ndarray
     bits: int
 
 
 def hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, boundary: float = 0.0,
-                           sigma: str = "hankel", need: float = 0.0, span: float = 1.0) -> ExtendedHankel:
+                           sigma: str = "hankel", threshold: float | None = None,
+                           span: float = 1.0) -> ExtendedHankel:
     """The Hankel singular values of (A, B, C) in extended precision.
 
     Parameters
@@ -93,10 +102,12 @@ def hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, boundary
         ``unstable: separate`` split modes off); default 0.
     sigma : {"hankel", "sqrt_hankel"}
         Reading 1: σ are the Hankel singular values or their square roots.
-    need : float, optional
-        Raise the precision until every ratio's error is at most this too
-        (the distance of the deciding ratio from 1/ε), as far as
-        :data:`PRECISIONS` go.
+    threshold : float, optional
+        1/ε of the verdict wanted: the precision rises until Eq. 9 is
+        decided there whatever the ratios' errors (:func:`decides`), as far
+        as :data:`PRECISIONS` go. A candidate eliminated by one ratio needs
+        only that ratio's σ resolved, not the tiny ones below it. Without
+        it, until two precisions agree to :data:`AGREEMENT` on every σ.
     span : float, optional
         σ_1/σ_n as far as float64 knows (at least its resolution): where
         to start (:func:`first_precision`).
@@ -124,10 +135,12 @@ def hankel_singular_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, boundary
             flint.ctx.prec = bits
             current = _squares(flint, A, B, C, float(boundary))
             if previous is not None and len(current) == len(previous):
-                agree, errors = _compare(flint, previous, current, sigma)
-                if agree and (not need or np.all(errors <= need) or bits == PRECISIONS[-1]):
-                    sigma_values, ratios = _rounded(flint, current, sigma)
-                    return ExtendedHankel(sigma_values, ratios, errors, bits)
+                result = _result(flint, previous, current, sigma, bits)
+                if threshold is not None and decides(result, threshold):
+                    return result
+                if _agreement(flint, previous, current) <= AGREEMENT and (threshold is None
+                                                                          or bits == PRECISIONS[-1]):
+                    return result
             previous = current
     finally:
         flint.ctx.prec = saved
@@ -163,39 +176,39 @@ def _squares(flint, A, B, C, boundary: float) -> list:
     return sorted(reals, key=lambda x: -float(x))
 
 
-def _sigma(flint, squares: list, reading: str) -> list:
-    roots = [square.sqrt() for square in squares]
-    return [root.sqrt() for root in roots] if reading == "sqrt_hankel" else roots
+def _agreement(flint, previous: list, current: list) -> float:
+    """The largest relative difference of σ² between two precisions."""
+    return max((float((abs(a - b) / abs(b)).mid()) if b != 0 else (0.0 if a == 0 else np.inf)
+                for a, b in zip(previous, current)), default=0.0)
 
 
-def _compare(flint, previous: list, current: list, reading: str) -> tuple[bool, np.ndarray]:
-    """Whether two precisions agree on every σ, and the ratios' differences."""
-    low, high = _sigma(flint, previous, reading), _sigma(flint, current, reading)
-    agree = all(abs(a - b) <= AGREEMENT * abs(b) for a, b in zip(low, high))
-    errors = []
-    for k in range(len(high) - 1):
-        if high[k + 1] == 0 or low[k + 1] == 0:
-            errors.append(np.inf if (high[k + 1] == 0) != (low[k + 1] == 0) else 0.0)
-        else:
-            errors.append(float(abs(low[k] / low[k + 1] - high[k] / high[k + 1]).mid()))
-    return agree, np.asarray(errors, dtype=float)
+def _result(flint, previous: list, current: list, reading: str, bits: int) -> ExtendedHankel:
+    """σ and their ratios from the higher precision's σ², with bounds from
+    each σ² within ± its difference from the lower precision's."""
+    power = 0.25 if reading == "sqrt_hankel" else 0.5  # ratio of σ from the ratio of σ²
+    sigma = np.array([float(square.sqrt().mid()) ** (2 * power) for square in current], dtype=float)
+    ratios, low, high = [], [], []
+    for k in range(len(current) - 1):
+        upper, lower = current[k], current[k + 1]
+        d_upper, d_lower = abs(upper - previous[k]), abs(lower - previous[k + 1])
+        ratios.append(_float_up((upper / lower) ** power) if lower > 0 else np.inf)
+        smallest = upper - d_upper
+        # Both bounds rounded upwards: for a float64 1/ε, "bound > 1/ε" and
+        # "bound <= 1/ε" then hold of the rounded bound exactly when of the exact one.
+        low.append(_float_up((smallest / (lower + d_lower)) ** power) if smallest > 0 else 0.0)
+        high.append(_float_up(((upper + d_upper) / (lower - d_lower)) ** power) if lower - d_lower > 0 else np.inf)
+    return ExtendedHankel(sigma, np.asarray(ratios, dtype=float), np.asarray(low, dtype=float),
+                          np.asarray(high, dtype=float), bits)
 
 
-def _rounded(flint, squares: list, reading: str) -> tuple[np.ndarray, np.ndarray]:
-    """σ to float64 (nearest) and their ratios rounded upwards to float64."""
-    roots = _sigma(flint, squares, reading)
-    sigma = np.array([float(root.mid()) for root in roots], dtype=float)
-    ratios = []
-    for k in range(len(roots) - 1):
-        if roots[k + 1] == 0:
-            ratios.append(np.inf)
-            continue
-        exact = roots[k] / roots[k + 1]
-        ratio = float(exact.mid())
-        if exact.mid() > flint.arb(ratio):
-            ratio = float(np.nextafter(ratio, np.inf))
-        ratios.append(ratio)
-    return sigma, np.asarray(ratios, dtype=float)
+def _float_up(value) -> float:
+    """An Arb value's midpoint rounded upwards to float64: Eq. 9's ``ratio >
+    1/ε`` then fails in float64 wherever the exact ratio exceeds a float64
+    1/ε (a ratio 1 + 6e-17 stays above 1)."""
+    import flint
+
+    rounded = float(value.mid())
+    return float(np.nextafter(rounded, np.inf)) if value.mid() > flint.arb(rounded) else rounded
 
 
 def referee(check, model, epsilon: float, *, sigma: str = "hankel", normalise: bool = True):
@@ -235,26 +248,24 @@ def referee(check, model, epsilon: float, *, sigma: str = "hankel", normalise: b
     if check.separated.size:
         real = np.sort(np.linalg.eigvals(A).real)
         boundary = separation_boundary(real, A.shape[0] - check.separated.size)
-    threshold = 1.0 / epsilon
     hankel = check.sigma ** 2 if sigma == "sqrt_hankel" else check.sigma
     span = hankel[0] / max(hankel[-1], check.sigma_error, np.finfo(float).tiny) if hankel.size else 1.0
-    result = hankel_singular_values(A, B, C, boundary, sigma, span=span)
-    if result.ratios.size and not _decided(result, threshold):
-        # The largest ratio decides either way; its error must be below its distance from 1/ε.
-        distance = abs(float(result.ratios.max()) - threshold)
-        result = hankel_singular_values(A, B, C, boundary, sigma, need=0.5 * distance, span=span)
+    result = hankel_singular_values(A, B, C, boundary, sigma, threshold=1.0 / epsilon, span=span)
     redundant = check.redundant if check.redundant and np.isinf(result.ratios).any() else ""
     if redundant:
         redundant += f" (sigma zero in {result.bits}-bit arithmetic)"
     extended = replace(check, sigma=result.sigma, ratios=result.ratios, redundant=redundant, sigma_error=0.0,
-                       ratio_low=result.ratios - result.ratio_errors, ratio_high=result.ratios + result.ratio_errors,
-                       bits=result.bits, pbh_uncertain=False)
+                       ratio_low=result.ratio_low, ratio_high=result.ratio_high, bits=result.bits,
+                       pbh_uncertain=False)
     return extended.at(epsilon)
 
 
-def _decided(result: ExtendedHankel, threshold: float) -> bool:
-    low, high = result.ratios - result.ratio_errors, result.ratios + result.ratio_errors
-    return bool(low.max() > threshold or high.max() <= threshold)
+def decides(result: ExtendedHankel, threshold: float) -> bool:
+    """Whether Eq. 9 at 1/ε = ``threshold`` is decided whatever the ratios'
+    errors: every ratio's upper end at most 1/ε, or one's lower end above."""
+    if not result.ratios.size:
+        return True
+    return bool(result.ratio_low.max() > threshold or result.ratio_high.max() <= threshold)
 
 
 def certified_check(model, epsilon: float, **options):
