@@ -37,6 +37,7 @@ from .controllability import (REDUNDANCY_TESTS, SIGMA_READINGS, UNSTABLE_MARGIN,
                               NotHurwitz, check_controllability_observability, ratio_errors, require_hurwitz,
                               separation_floor, spectrum)
 from .errors import UserError
+from .intervals import interval_text
 from .linear_model import LinearModel
 
 ORDERS = ("forward", "reverse")
@@ -403,21 +404,6 @@ class Window:
         return {"name": self.name, "value": self.value, "interval": [low, high if np.isfinite(high) else "inf"],
                 "low": self.low.to_dict() if self.low else None,
                 "high": self.high.to_dict() if self.high else None, "warnings": list(self.warnings)}
-
-
-def interval_text(low: float, high: float, digits: int = 4) -> str:
-    """``(low, high]`` in ``digits`` significant digits, more where the two
-    ends would print alike (a row of the ε search one float64 step wide,
-    ``(0.9999999999999999, 1]``, not ``(1, 1]``). A high end below 1 that
-    prints as 1 is ``1)``: the ranks change at ε = 1 itself. ``inf)`` for
-    no high end."""
-    if not np.isfinite(high):
-        return f"({low:.{digits}g}, inf)"
-    while digits < 17 and f"{low:.{digits}g}" == f"{high:.{digits}g}":
-        digits += 1
-    text = f"{high:.{digits}g}"
-    closing = ")" if high < 1.0 and text == "1" else "]"
-    return f"({low:.{digits}g}, {text}{closing}"
 
 
 @dataclass(frozen=True)

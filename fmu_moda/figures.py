@@ -30,6 +30,7 @@ from matplotlib.ticker import FuncFormatter
 
 from . import atomic
 from .errors import UserError
+from .intervals import interval_text
 from .frequency_response import Siso, check_pair, siso
 from .linear_model import LinearModel
 
@@ -335,9 +336,8 @@ def progression_figure(trace, component_order: Sequence[str], path: str | Path, 
 
 
 def _window_text(window: Mapping) -> str:
-    low, high = window["interval"]
     symbol = {"epsilon": "ε", "alpha": "α"}[window["name"]]
-    return f"{symbol} in ({low:.4g}, " + ("∞)" if high == "inf" else f"{high:.4g}]")
+    return f"{symbol} in {interval_text(*window['interval'], infinity='∞')}"
 
 
 def epsilon_figure(search: Mapping, epsilon: float, path: str | Path, title: str = "",

@@ -27,6 +27,7 @@ import jinja2
 
 from . import atomic
 from .fmu.cache import cache_root
+from .intervals import interval_text
 
 PAGE_FILE = "report.html"
 #: The σ ratios shown per candidate; the rest are counted.
@@ -71,10 +72,7 @@ def _ranks(ranks: dict) -> str:
 
 
 def _interval(window) -> str:
-    from .engine import interval_text
-
-    low, high = window["interval"]
-    return interval_text(low, float("inf") if high == "inf" else high).replace("inf)", "∞)")
+    return interval_text(*window["interval"], infinity="∞")
 
 
 def _verdict(candidate: dict) -> str:

@@ -116,6 +116,7 @@ from . import __version__
 from .deduction import ALGORITHM_NAMES, Deduction
 from .fmu.archive import content_digest
 from .frequency_response import METRICS
+from .intervals import interval_text
 
 SCHEMA, SCHEMA_VERSION = "fmu-moda.deduction", 1
 
@@ -274,17 +275,15 @@ def summary(report: dict, outdir) -> str:
         lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}{identified}")
     for window in (report["epsilon_window"], report["alpha_window"]):
         if window:
-            low, high = window["interval"]
-            closing = ")" if high == "inf" else "]"
-            lines.append(f"  same ranks for {window['name']} in ({low:.4g}, {high if high == 'inf' else f'{high:.4g}'}"
-                         f"{closing}" + "".join(f"\n  warning: {warning}" for warning in window["warnings"]))
+            lines.append(f"  same ranks for {window['name']} in {interval_text(*window['interval'])}"
+                         + "".join(f"\n  warning: {warning}" for warning in window["warnings"]))
     search = report["epsilon_search"]
     if search:
         lines.append(f"  epsilon searched for a frequency-response error ({search.get('metric', 'magnitude')}) "
                      f"of at most {search['target']:g}: " + ("met" if search["met"] else "NO epsilon meets it"))
         for number, row in enumerate(search["rows"]):
             mark = "*" if number == search["chosen"] else " "
-            lines.append(f"   {mark} epsilon ({row['epsilon'][0]:.4g}, {row['epsilon'][1]:.4g}]  ranks "
+            lines.append(f"   {mark} epsilon {interval_text(*row['epsilon'])}  ranks "
                          f"{' '.join(str(r) for r in row['ranks'].values())}  system rank "
                          f"{row['system_rank']}  error {said_error(row['frf_error'])}")
     for error in report["frequency_response_error"]:

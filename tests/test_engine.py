@@ -662,17 +662,5 @@ def test_a_verdict_float64_does_not_decide_is_decided_in_extended_precision_and_
     assert data["trace"][0]["candidates"][0]["margin"] == pytest.approx(0.4747, abs=1e-3)  # 147.47 / 100 - 1
 
 
-def test_interval_text_shows_where_the_ranks_change():
-    from fmu_moda.engine import interval_text
-    assert interval_text(0.10013859, 0.12383516) == "(0.1001, 0.1238]"
-    # Tire deflection: the high end is the tire candidate's breakpoint, one
-    # float64 step below 1, whose ratio exceeds 1: at epsilon = 1 the ranks change.
-    assert interval_text(0.10013859, np.nextafter(1.0, 0.0)) == "(0.1001, 1)"
-    assert interval_text(0.10013859, 1.0) == "(0.1001, 1]"
-    # An epsilon-search row one float64 step wide is not printed empty.
-    assert interval_text(np.nextafter(1.0, 0.0), 1.0) == "(0.9999999999999999, 1]"
-    assert interval_text(0.05, np.inf) == "(0.05, inf)"
-
-
 def test_the_tire_deflection_window_is_open_at_1():
     assert run(TIRE).epsilon_window.describe() == "epsilon 0.12 in (0.1001, 1)"
