@@ -31,7 +31,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import atomic, drawing, frequency_response
+from . import atomic, drawing, frequency_response, provenance
 from .deduction import Deduction
 from .errors import UserError
 from .frequency_response import METRICS
@@ -174,6 +174,9 @@ def write_manifest(folder: Path) -> dict:
     files = {name: {"bytes": entry.stat(follow_symlinks=False).st_size, "sha256": _file_digest(Path(entry.path))}
              for name, entry in _entries(folder) if entry.is_file(follow_symlinks=False)}
     manifest = {"schema": MANIFEST_SCHEMA, "schema_version": 1, "files": files}
+    # The keyed digest proves fmu-moda wrote it: a hand-written manifest
+    # must not make a user's folder replaceable.
+    manifest["signature"] = provenance.sign(manifest)
     atomic.write_text(folder / MANIFEST_FILE, json.dumps(manifest, indent=1, sort_keys=True))
     return manifest
 
@@ -193,6 +196,9 @@ def _read_manifest(folder: Path) -> dict | None:
             isinstance(record, dict) and isinstance(record.get("bytes"), int)
             and isinstance(record.get("sha256"), str) for record in files.values()):
         return None
+    signature = manifest.pop("signature", None)
+    if not provenance.verify(manifest, signature):
+        return None
     return files
 
 
@@ -206,7 +212,8 @@ def foreign_entry(folder: str | Path) -> str | None:
     files = _read_manifest(folder)
     if files is None:
         first = next((name for name, _ in entries if name != MANIFEST_FILE), entries[0][0])
-        return f"holds '{first}' and is not an fmu-moda bundle (it has no valid {MANIFEST_FILE})"
+        return (f"holds '{first}' and is not an fmu-moda bundle (it has no {MANIFEST_FILE} signed with this "
+                "cache folder's key)")
     folders = {parent for name in files for parent in Path(name).parents if str(parent) != "."}
     for name, entry in entries:
         if name == MANIFEST_FILE:

@@ -86,7 +86,7 @@ def test_a_deduction_json_alone_does_not_make_a_bundle(tmp_path):
     (lambda b: (b / "data").mkdir(), r"the folder 'data', which fmu-moda did not write"),
     (lambda b: (b / "deduction.json").write_text('{"edited": 1}'), r"'deduction.json', changed since"),
     (lambda b: (b / "link").symlink_to("/"), r"'link', a symbolic link"),
-    (lambda b: (b / MANIFEST_FILE).write_text("{}"), r"no valid \.fmu-moda-bundle\.json"),
+    (lambda b: (b / MANIFEST_FILE).write_text("{}"), r"no \.fmu-moda-bundle\.json signed"),
 ])
 def test_anything_a_bundle_did_not_write_is_refused(tmp_path, change, expected):
     bundle = _bundle(tmp_path / "bundle")
@@ -121,3 +121,43 @@ def test_the_current_folder_its_parents_home_root_and_the_workflows_folder_are_r
     with pytest.raises(UserError, match="a parent of the workflow"):
         check_outdir(project, workflow)
     check_outdir(project / "out", workflow)
+
+
+def _sha256(path):
+    import hashlib
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_hand_written_manifest_with_the_real_sizes_and_digests_makes_no_bundle(tmp_path):
+    # Defect: a folder of the user's, with a manifest listing its files'
+    # true sizes and SHA-256, was replaced by deduce, the files lost.
+    folder = tmp_path / "home"
+    (folder / "data").mkdir(parents=True)
+    (folder / "thesis.tex").write_text("years of work")
+    (folder / "data" / "measurements.csv").write_text("1,2,3")
+    files = {name: {"bytes": (folder / name).stat().st_size, "sha256": _sha256(folder / name)}
+             for name in ("thesis.tex", "data/measurements.csv")}
+    manifest = {"schema": "fmu-moda.bundle-manifest", "schema_version": 1, "files": files}
+    (folder / MANIFEST_FILE).write_text(json.dumps(manifest))
+    with pytest.raises(UserError, match=r"is not an fmu-moda bundle .*signed with this cache folder's key"):
+        check_outdir(folder)
+    # Nor does a signature made up by hand, or copied from another manifest.
+    manifest["signature"] = "0" * 64
+    (folder / MANIFEST_FILE).write_text(json.dumps(manifest))
+    with pytest.raises(UserError, match="is not an fmu-moda bundle"):
+        check_outdir(folder)
+    assert (folder / "thesis.tex").read_text() == "years of work"
+
+
+def test_a_bundle_signed_with_another_cache_folders_key_is_not_this_ones(tmp_path, monkeypatch):
+    from fmu_moda import provenance
+    from fmu_moda.fmu import cache
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "one cache"))
+    bundle = _bundle(tmp_path / "bundle")
+    check_outdir(bundle)
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "another cache"))
+    with pytest.raises(UserError, match="is not an fmu-moda bundle"):
+        check_outdir(bundle)
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "one cache"))
+    provenance.forget()  # read from the key file again, not remembered
+    check_outdir(bundle)

@@ -444,15 +444,16 @@ def test_each_linearisation_is_computed_once(exported, private_cache):
     np.testing.assert_array_equal(again.A, first.A)
     assert again.states == first.states and again.output_units == first.output_units
     (stored,) = (private_cache / "linearizations").glob("*.json")
-    assert json.loads(stored.read_text())["model"]["states"] == ["delta", "v"]
+    assert json.loads(stored.read_text())["record"]["model"]["states"] == ["delta", "v"]
     cache.clear_memory()
     _, from_disk = linearize(path)
     assert from_disk.cache == "disk"
     cache.clear_memory()
     stored.write_text('{"model": {"A": []}}')  # a damaged entry is computed again
-    repaired, recomputed = linearize(path)
+    with pytest.warns(FmuWarning, match="cached linearisation was not used"):
+        repaired, recomputed = linearize(path)
     assert recomputed.cache == "" and repaired.states == ("delta", "v")
-    assert json.loads(stored.read_text())["model"]["states"] == ["delta", "v"]
+    assert json.loads(stored.read_text())["record"]["model"]["states"] == ["delta", "v"]
     _, other = linearize(path, parameters={"k_s": 1000.0})
     assert other.cache == ""
     _, forced = linearize(path, use_cache=False)
@@ -827,3 +828,25 @@ def test_linearization_stats_to_dict_is_asdict_and_a_copy():
     copy = stats.to_dict()
     copy["fmi_calls"]["fmi2GetReal"] = 0
     assert stats.fmi_calls["fmi2GetReal"] == 7
+
+
+def test_a_hand_edited_linearisation_in_the_cache_is_not_used(exported, private_cache):
+    # Defect: A[1][0] and C[1][0] of a cached record multiplied by 4, still
+    # valid JSON, changed the deduced ranks with exit 0 and no warning.
+    path = component(exported, "TireR1")
+    first, _ = linearize(path)
+    (stored,) = (private_cache / "linearizations").glob("*.json")
+    entry = json.loads(stored.read_text())
+    entry["record"]["model"]["A"][1][0] *= 4
+    entry["record"]["model"]["C"][1][0] *= 4
+    stored.write_text(json.dumps(entry))
+    cache.clear_memory()
+    with pytest.warns(FmuWarning, match="keyed digest does not verify.*computed again"):
+        again, stats = linearize(path)
+    assert stats.cache == ""
+    np.testing.assert_array_equal(again.A, first.A)
+    np.testing.assert_array_equal(again.C, first.C)
+    # The entry is written anew, signed, and used from then on.
+    cache.clear_memory()
+    _, from_disk = linearize(path)
+    assert from_disk.cache == "disk"

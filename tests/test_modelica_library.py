@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from fmu_moda.errors import UserError
 from fmu_moda.modelica import library
 
 pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
@@ -70,8 +71,13 @@ def test_a_foreign_fmu_beside_a_source_of_the_same_name_is_never_overwritten(tmp
     assert library.stale([supplier]) == []
     assert library.ensure_fmu(supplier, progress=lambda line: None)
     assert supplier.read_bytes() == b"the supplier's own FMU"
+    # Not even a forced build replaces it (before anything is built).
+    with pytest.raises(UserError, match=r"OscillatorR1.fmu: is not the FMU fmu-moda built .* move it away"):
+        library.build_folder(folder, progress=lambda line: None, force=True)
+    assert supplier.read_bytes() == b"the supplier's own FMU" and not (folder / "OscillatorR0.fmu").exists()
     # One built here is rebuilt when its source changes.
-    library.build_folder(folder, progress=lambda line: None, force=True)
+    supplier.unlink()
+    library.build_folder(folder, progress=lambda line: None)
     source = folder / "Oscillator.mo"
     source.write_text(source.read_text().replace('m(unit="kg") = 1 "Mass";', 'm(unit="kg") = 3 "Mass";'))
     assert [e.model for e in library.stale([supplier])] == ["OscillatorR1"]
@@ -93,8 +99,6 @@ def test_models_built_in_parallel_are_those_built_one_by_one(tmp_path):
 
 
 def test_a_model_that_fails_in_a_build_process_is_one_user_error(tmp_path):
-    from fmu_moda.errors import UserError
-
     folder = copy_oscillator(tmp_path)
     (folder / "Broken.mo").write_text("model Broken\n  Real x;\nequation\n  der(x) = y;\nend Broken;\n")
     with pytest.raises(UserError, match="y"):
@@ -135,3 +139,36 @@ def test_ctrl_c_during_a_parallel_build_leaves_only_stamped_fmus(tmp_path):
     assert not staging()
     stamps = json.loads((folder / library.STAMP_FILE).read_text())
     assert {fmu.stem for fmu in folder.glob("*.fmu")} <= set(stamps)
+
+
+def test_a_vendor_fmu_copied_over_a_built_one_is_not_rebuilt_over(tmp_path):
+    # Defect: a vendor's FMU copied over the built one, and a comment added
+    # to the source: export rebuilt and replaced it (the stamp named the
+    # model, not the file built), and the automatic build of deduce too.
+    import json
+
+    folder = copy_oscillator(tmp_path)
+    library.build_folder(folder, progress=lambda line: None)
+    built = folder / "OscillatorR1.fmu"
+    vendor = b"PK a vendor's FMU"
+    built.write_bytes(vendor)
+    source = folder / "Oscillator.mo"
+    source.write_text(source.read_text() + "\n// a comment\n")
+    with pytest.raises(UserError, match="is not the FMU fmu-moda built"):
+        library.build_folder(folder, progress=lambda line: None)
+    assert library.stale([built]) == []  # deduce uses it as it is
+    assert library.ensure_fmu(built, progress=lambda line: None)
+    assert built.read_bytes() == vendor
+    # A stamp edited by hand to name the vendor file's digest proves nothing.
+    stamps = json.loads((folder / library.STAMP_FILE).read_text())
+    import hashlib
+    stamps["OscillatorR1"]["fmu_sha256"] = hashlib.sha256(vendor).hexdigest()
+    (folder / library.STAMP_FILE).write_text(json.dumps(stamps))
+    with pytest.raises(UserError, match="is not the FMU fmu-moda built"):
+        library.build_folder(folder, progress=lambda line: None, force=True)
+    assert built.read_bytes() == vendor
+    # The other model, built and unchanged, is still fmu-moda's: rebuilt when asked.
+    assert library.is_current(library.LibraryEntry(source, "OscillatorR0", folder / "OscillatorR0.fmu")) is False
+    built.unlink()
+    library.build_folder(folder, progress=lambda line: None)
+    assert library.stale([built, folder / "OscillatorR0.fmu"]) == []

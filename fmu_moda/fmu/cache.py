@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-from .. import atomic
+from .. import atomic, provenance
 from ..errors import UserError
 from . import archive
 from .build import build_platform_binary, has_platform_binary
@@ -93,28 +93,54 @@ def linearization_key(digest: str, parameters: dict, inputs: dict, time: float, 
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode("utf-8")).hexdigest()
 
 
+#: Largest linearisation record read from the cache folder.
+MAX_RECORD_BYTES = 256 * 2**20
+
+
+class Unverified(Exception):
+    """A cache entry whose keyed digest does not verify: edited by hand,
+    damaged, or written with another cache folder's key."""
+
+
 def load(key: str) -> tuple[dict, str] | None:
-    """The stored record for ``key`` and where it came from ("memory" or "disk"), or None."""
+    """The stored record for ``key`` and where it came from ("memory" or "disk"), or None.
+
+    An entry on disk is used only if its keyed digest verifies
+    (:mod:`fmu_moda.provenance`): a linearisation edited by hand, still
+    valid JSON, would otherwise change the deduced model without a word.
+
+    Raises
+    ------
+    Unverified
+        If the entry exists but does not verify; the caller computes it
+        again, and :func:`store` replaces it.
+    """
     root = str(cache_root())
     text = _memory.get((root, key))
     if text is not None:
         return json.loads(text), "memory"
     path = Path(root) / "linearizations" / f"{key}.json"
     try:
-        text = path.read_text(encoding="utf-8")
-        record = json.loads(text)
-    except (OSError, ValueError):
+        if path.is_symlink() or path.stat().st_size > MAX_RECORD_BYTES:
+            raise Unverified(f"{path}: not a cache entry fmu-moda wrote")
+        entry = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
         return None
-    _memory[(root, key)] = text
+    except (OSError, ValueError):
+        raise Unverified(f"{path}: damaged") from None
+    if not isinstance(entry, dict) or not provenance.verify(entry.get("record"), entry.get("signature")):
+        raise Unverified(f"{path}: its keyed digest does not verify")
+    record = entry["record"]
+    _memory[(root, key)] = json.dumps(record)
     return record, "disk"
 
 
 def store(key: str, record: dict) -> None:
-    """Keep ``record`` (JSON-ready) in memory and on disk under ``key``."""
+    """Keep ``record`` (JSON-ready) in memory and on disk under ``key``, with its keyed digest."""
     root = cache_root()
-    text = json.dumps(record)
-    _memory[(str(root), key)] = text
+    _memory[(str(root), key)] = json.dumps(record)
     try:
+        text = json.dumps({"record": record, "signature": provenance.sign(record)})
         atomic.write_text(root / "linearizations" / f"{key}.json", text)
     except OSError:
         pass  # an unwritable cache folder costs time, not correctness

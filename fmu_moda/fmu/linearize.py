@@ -315,7 +315,12 @@ def scalars(interface: FmuInterface, values: dict | None = None) -> Scalars:
 
 
 def _from_cache(key: str, source: str) -> tuple[LinearModel, LinearizationStats] | None:
-    found = cache.load(key)
+    try:
+        found = cache.load(key)
+    except cache.Unverified as reason:
+        warnings.warn(f"{source}: the cached linearisation was not used ({reason}); it is computed again",
+                      FmuWarning, stacklevel=3)
+        return None
     if found is None:
         return None
     record, where = found

@@ -2,10 +2,12 @@
 
 Every model in every ``.mo`` file under a folder becomes ``<model>.fmu``
 beside its source. A stamp file per folder (``.fmu-moda-build.json``) records
-a content hash of each build: the source text, the model name, the FMI
-version and the exporter itself (its Python and C files, rumoca's and
-sympy's versions). A model whose hash matches and whose FMU exists is not
-rebuilt. Built FMUs are never committed; a fresh clone builds them on first
+a content hash of each build (the source text, the model name, the FMI
+version and the exporter itself: its Python and C files, rumoca's and
+sympy's versions), the built file's SHA-256 and a keyed digest of both
+(:mod:`fmu_moda.provenance`). A model whose hash matches and whose FMU is
+the file built is not rebuilt; an FMU in its place that fmu-moda did not
+build (a supplier's, or one changed since) is never replaced. Built FMUs are never committed; a fresh clone builds them on first
 use.
 """
 
@@ -25,7 +27,7 @@ from importlib import metadata, resources
 from pathlib import Path
 from typing import Callable
 
-from .. import atomic
+from .. import atomic, provenance
 from ..errors import UserError
 
 STAMP_FILE = ".fmu-moda-build.json"
@@ -91,15 +93,57 @@ def build_key(entry: LibraryEntry, fmi_version: str, fingerprint: str) -> str:
 
 def _read_stamps(folder: Path) -> dict:
     try:
-        return json.loads((folder / STAMP_FILE).read_text())
+        stamps = json.loads((folder / STAMP_FILE).read_text())
     except (OSError, ValueError):
         return {}
+    return stamps if isinstance(stamps, dict) else {}
+
+
+def _file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(2**20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _stamp(entry: LibraryEntry, key: str) -> dict:
+    """The stamp of a build just put in place: its build key, the built
+    file's SHA-256, and a keyed digest of both (:mod:`fmu_moda.provenance`)."""
+    stamp = {"key": key, "fmu_sha256": _file_digest(entry.fmu)}
+    return {**stamp, "signature": provenance.sign({"model": entry.model, **stamp})}
+
+
+def built_here(entry: LibraryEntry) -> dict | None:
+    """The stamp of ``entry``'s FMU if fmu-moda built the file that is there
+    now: the stamp's keyed digest verifies and the file's SHA-256 is the one
+    it built. None for a supplier's FMU in its place, an FMU changed since,
+    a stamp written by hand, or none at all: such a file is never replaced."""
+    stamp = _read_stamps(entry.source.parent).get(entry.model)
+    if not isinstance(stamp, dict) or not entry.fmu.is_file() or entry.fmu.is_symlink():
+        return None
+    signed = {"model": entry.model, "key": stamp.get("key"), "fmu_sha256": stamp.get("fmu_sha256")}
+    if not provenance.verify(signed, stamp.get("signature")):
+        return None
+    try:
+        return stamp if _file_digest(entry.fmu) == stamp["fmu_sha256"] else None
+    except OSError:
+        return None
 
 
 def is_current(entry: LibraryEntry, fmi_version: str = "2.0", fingerprint: str | None = None) -> bool:
-    """Whether ``entry``'s FMU exists and was built from its source as it is now."""
+    """Whether ``entry``'s FMU is the one fmu-moda built from its source as it is now."""
     key = build_key(entry, fmi_version, fingerprint or exporter_fingerprint())
-    return entry.fmu.is_file() and _read_stamps(entry.source.parent).get(entry.model) == key
+    stamp = built_here(entry)
+    return stamp is not None and stamp["key"] == key
+
+
+def _refuse_foreign(entry: LibraryEntry) -> None:
+    """A FMU in ``entry``'s place that fmu-moda did not build is not replaced."""
+    if (entry.fmu.exists() or entry.fmu.is_symlink()) and built_here(entry) is None:
+        raise UserError(f"{entry.fmu}: is not the FMU fmu-moda built from {entry.source} (a supplier's FMU, or "
+                        "changed since it was built); fmu-moda does not replace it: move it away to build the "
+                        "model there, or export to another path with -o")
 
 
 def entry_for(fmu: str | Path) -> LibraryEntry | None:
@@ -126,8 +170,8 @@ def stale(fmus) -> list[LibraryEntry]:
         entry = entry_for(fmu)
         if entry is None or entry.fmu in entries:
             continue
-        built_here = entry.model in _read_stamps(entry.source.parent)
-        if not entry.fmu.is_file() or (built_here and not is_current(entry, fingerprint=fingerprint)):
+        missing = not (entry.fmu.exists() or entry.fmu.is_symlink())
+        if missing or (built_here(entry) is not None and not is_current(entry, fingerprint=fingerprint)):
             entries[entry.fmu] = entry
     return list(entries.values())
 
@@ -161,6 +205,8 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
         atomic.remove_stale(entry.fmu)  # what a killed build left beside it
     outcomes: dict[int, BuildOutcome] = {}
     pending = []
+    for entry in selected:
+        _refuse_foreign(entry)  # before anything is built
     for number, entry in enumerate(selected):
         if not force and is_current(entry, fmi_version, fingerprint):
             outcomes[number] = BuildOutcome(entry, False, 0.0)
@@ -172,7 +218,7 @@ def build(selected: list[LibraryEntry], fmi_version: str = "2.0", force: bool = 
     def built(number: int, seconds: float) -> None:
         entry = selected[number]
         stamps = _read_stamps(entry.source.parent)  # written by this process only
-        stamps[entry.model] = build_key(entry, fmi_version, fingerprint)
+        stamps[entry.model] = _stamp(entry, build_key(entry, fmi_version, fingerprint))
         atomic.write_text(entry.source.parent / STAMP_FILE, json.dumps(stamps, indent=1, sort_keys=True))
         outcomes[number] = BuildOutcome(entry, True, seconds)
         report(f"[{number + 1}/{len(selected)}] {entry.model}: built {entry.fmu} in {seconds:.1f} s")
