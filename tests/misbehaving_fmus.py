@@ -23,6 +23,15 @@ BEHAVIOURS = {
     # Kills the process that runs the FMU host: a worker of a batch.
     "kill_parent": "{ extern int kill(int, int); extern int getppid(void); kill(getppid(), 9); "
                    "for (volatile int spin = 1; spin;) { } }",
+    # Forks a daemon once, which writes its pid beside the marker and sleeps
+    # for ten minutes, holding the process's standard streams; the call goes on.
+    "fork_daemon": "{ static int forked = 0; extern int fork(void); extern int getpid(void); "
+                   "extern unsigned sleep(unsigned); extern void _exit(int); "
+                   "if (!forked) { forked = 1; if (fork() == 0) { "
+                   "const char *name = getenv(\"" + MARKER_VARIABLE + "\"); if (name) { char path[4096]; "
+                   "snprintf(path, sizeof path, \"%s.daemon\", name); FILE *out = fopen(path, \"w\"); "
+                   "if (out) { fprintf(out, \"%d\", getpid()); fclose(out); } } "
+                   "sleep(600); _exit(0); } } }",
 }
 
 #: The call patched in each runtime: the first one a linearisation makes

@@ -30,7 +30,7 @@ def broken(example_fmus, tmp_path_factory):
     """behaviour -> a TireR1 whose fmi2GetDerivatives does it."""
     folder = tmp_path_factory.mktemp("broken")
     return {behaviour: misbehaving(example_fmus["TireR1"], folder / f"Tire_{behaviour}.fmu", behaviour)
-            for behaviour in ("segfault", "abort", "exit", "hang")}
+            for behaviour in ("segfault", "abort", "exit", "hang", "fork_daemon")}
 
 
 @pytest.mark.parametrize("behaviour, expected", [
@@ -89,3 +89,39 @@ def test_a_host_that_cannot_start_is_fmu_modas_failure_not_the_fmus(example_fmus
     monkeypatch.undo()
     model, _ = linearize(example_fmus["TireR1"], use_cache=False)  # the next host starts
     assert model.A.shape == (2, 2)
+
+
+def _gone(pid: int) -> bool:
+    """Whether ``pid`` no longer runs (ended, or a zombie waiting for its reaper)."""
+    import os
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="fork and /proc")
+def test_a_daemon_that_the_fmu_forks_ends_with_the_run(broken, private_cache, tmp_path):
+    # Defect: an FMU that forked a daemon left it running, holding
+    # fmu-moda's stderr, so a CI step capturing the output hung.
+    import os
+    import time
+
+    from misbehaving_fmus import MARKER_VARIABLE
+
+    marker = tmp_path / "marker"
+    run = subprocess.Popen([sys.executable, "-m", "fmu_moda.cli", "linearize", str(broken["fork_daemon"])],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           env={**os.environ, MARKER_VARIABLE: str(marker)})
+    # Read to the end of both streams: with the daemon alive this waits ten minutes.
+    out, err = run.communicate(timeout=300)
+    assert run.returncode == 0 and "F_base" in out, err
+    pid = int(Path(f"{marker}.daemon").read_text())
+    deadline = time.monotonic() + 10
+    while not _gone(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(pid)

@@ -12,7 +12,9 @@ starts a new host.
 The host writes the name of each FMI call before making it into a small
 shared file (a memory map), which is how the parent knows the call after a
 crash without a message per call. The host makes no core dump, ignores
-Ctrl-C (the parent handles it), and ends itself when its parent is gone.
+Ctrl-C (the parent handles it), and ends itself when its parent is gone. It
+runs in a process group of its own, killed whole when the host is closed, so
+that no process vendor code forked outlives the run.
 
 Python's multiprocessing would import the parent's ``__main__`` in the
 child, which for a command line or a test runner is not an importable
@@ -64,10 +66,14 @@ class _Host:
         self.board_descriptor = os.open(board, os.O_RDONLY)
         ours, theirs = socket.socketpair()
         try:
+            # A process group (and session) of its own: whatever vendor code
+            # forks ends with the host (see close), and a daemon holding
+            # fmu-moda's stderr cannot make a CI step that captures it hang.
             self.process = subprocess.Popen(
                 [sys.executable, "-c", f"from {__name__} import serve; serve({theirs.fileno()}, "
                                        f"{str(self.board)!r}, {os.getpid()})"],
-                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, stdout=_stderr_descriptor())
+                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, stdout=_stderr_descriptor(),
+                start_new_session=os.name == "posix")
         finally:
             theirs.close()
         self.connection = Connection(ours.detach())
@@ -98,7 +104,7 @@ class _Host:
 
     def close(self, kill: bool = False) -> None:
         if kill and self.alive():
-            self.process.kill()
+            self._kill_group()
         try:
             self.connection.close()
         except OSError:
@@ -108,9 +114,23 @@ class _Host:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
+        self._kill_group()  # what the FMU forked: the host is gone, nothing of its group may stay
         os.close(self.board_descriptor)
         self.board.unlink(missing_ok=True)
         atomic.unregister(self.board)
+
+
+    def _kill_group(self) -> None:
+        """SIGKILL the host's process group: the host and every process
+        vendor code forked in it (one that starts a session of its own
+        escapes, as from any process group)."""
+        if os.name != "posix":
+            self.process.kill()
+            return
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass  # the group is empty (or its pid was reused by another user's process)
 
 
 def _stderr_descriptor():
