@@ -22,6 +22,7 @@ from typing import Callable, Mapping
 
 from .assembly import Assembler
 from .engine import DeductionResult, deduce, search_epsilon
+from .errors import UserError
 from .frequency_response import largest_error
 from .fmu import LinearizationStats, archive, identify, linearize
 from .linear_model import LinearModel
@@ -113,6 +114,23 @@ class Deduction:
                 "chosen_fmus": {name: str(self.variant(name).fmu) for name in self.result.ranks},
                 "linearizations": [item.to_dict() for item in self.linearizations],
                 "seconds_linearizing": self.seconds_linearizing, "seconds_deducing": self.seconds_deducing}
+
+
+def _check_cost(spec: WorkflowSpec, assemble, full_model: LinearModel, report: Callable[[str], None]) -> None:
+    """Refuse a deduction whose first iteration alone would take over an
+    hour, and announce one that may take over ten minutes (:mod:`fmu_moda.cost`)."""
+    from .cost import REFUSE_SECONDS, WARN_SECONDS, estimate
+
+    max_ranks = [c.max_rank for c in spec.components]
+    if not any(max_ranks):
+        return
+    rank0 = assemble({c.name: 0 for c in spec.components})
+    cost = estimate(max_ranks, len(rank0.states), len(full_model.states))
+    if cost.least_seconds > REFUSE_SECONDS:
+        raise UserError(f"{spec.source}: IO-MODA would need {cost.describe()}; that is beyond what the method can "
+                        "do here: give fewer components or variants, or deduce subsystems apart")
+    if cost.most_seconds > WARN_SECONDS:
+        report(f"warning: this deduction may be long: {cost.describe()}")
 
 
 def _stderr(line: str) -> None:
@@ -279,6 +297,7 @@ def deduce_workflow(workflow: str | os.PathLike | Mapping | WorkflowSpec,
            f"alpha {spec.criteria.alpha:g}, epsilon {spec.criteria.epsilon}")
     start = time.perf_counter()
     full_model = assemble({c.name: c.max_rank for c in spec.components})
+    _check_cost(spec, assemble, full_model, report)
     if spec.criteria.automatic:
         report(f"searching epsilon for a frequency-response error ({spec.frf_metric}) of at most "
                f"{spec.criteria.max_frf_error:g}")

@@ -684,6 +684,10 @@ class _Candidates:
                 self.counters.seconds_balancing += time.perf_counter() - start
                 self.counters.balanced_realizations += 1
             self.checks[key] = outcome
+            # Its eigenvectors served the PBH test and nothing after it: kept
+            # for every candidate, they would hold 2 n² complex numbers each
+            # (32 MB per candidate of 1,000 states).
+            self.spectra[key] = replace(values, right=_NO_VECTORS, left=_NO_VECTORS)
         outcome = self.checks[key]
         if outcome.balanced and certify and not outcome.decided(epsilon) and key not in self.undecidable:
             outcome = self.referee(candidate.ranks, outcome, epsilon)
@@ -739,6 +743,9 @@ class _Candidates:
         errors = ratio_errors(self.model(ranks), sigma=options.sigma, normalise=options.normalise,
                               unstable=options.unstable, unstable_margin=options.unstable_margin, froi=self.froi)
         return float(errors[int(np.argmax(check.ratios))])
+
+
+_NO_VECTORS = np.zeros((0, 0), dtype=complex)
 
 
 def _spectral_radius(eigenvalues: np.ndarray) -> float:
