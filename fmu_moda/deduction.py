@@ -22,7 +22,7 @@ from typing import Callable, Mapping
 
 from .assembly import Assembler
 from .engine import DeductionResult, deduce, search_epsilon
-from .errors import UserError
+from .errors import UserError, printable
 from .frequency_response import largest_error
 from .fmu import LinearizationStats, archive, identify, linearize
 from .linear_model import LinearModel
@@ -134,7 +134,7 @@ def _check_cost(spec: WorkflowSpec, assemble, full_model: LinearModel, report: C
 
 
 def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+    print(printable(line), file=sys.stderr, flush=True)
 
 
 def linearization_identity(variant, inputs: Mapping | None = None) -> tuple:

@@ -35,9 +35,20 @@ class UserError(Exception):
     """
 
     def __init__(self, message: str):
-        line = " ".join(str(message).split())
-        # Escape control characters, so that no quoted input can drive the terminal.
-        super().__init__("".join(c if c.isprintable() else repr(c)[1:-1] for c in line))
+        super().__init__(printable(message))
+
+
+def printable(text: str) -> str:
+    r"""``text`` on one line with every control character escaped (``\x1b``),
+    so that no file name or quoted input can drive the terminal.
+
+    Examples
+    --------
+    >>> printable("run\x1b[2J.yaml:\nbad")
+    'run\\x1b[2J.yaml: bad'
+    """
+    line = " ".join(str(text).split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in line)
 
 
 def _detail(error: BaseException) -> str:
@@ -81,7 +92,7 @@ def failure(error: BaseException) -> tuple[int, str]:
     if isinstance(error, UserError):
         return EXIT_BAD_INPUT, str(error)
     if isinstance(error, OSError):
-        return EXIT_BAD_INPUT, _os_error(error)
+        return EXIT_BAD_INPUT, printable(_os_error(error))
     if isinstance(error, RecursionError):
         return EXIT_BAD_INPUT, "the input is nested too deeply to be processed; simplify it"
     if isinstance(error, MemoryError):

@@ -38,3 +38,18 @@ def test_anything_else_is_an_internal_error_that_says_how_to_see_more():
     assert code == EXIT_INTERNAL_ERROR
     assert line.startswith("internal error (KeyError: 'xxx") and "FMU_MODA_DEBUG=1" in line
     assert "\n" not in line and len(line) < 400
+
+
+def test_control_characters_in_an_io_error_are_escaped():
+    # Defect: a file name with ESC in an I/O error reached the terminal raw.
+    import errno
+
+    from fmu_moda.errors import failure
+    code, line = failure(PermissionError(errno.EACCES, "Permission denied", "out/\x1b[2Jreport\n.json"))
+    assert code == 2 and "\x1b" not in line and "\\x1b[2Jreport" in line and "\n" not in line
+
+
+def test_printable_escapes_every_control_character_and_keeps_one_line():
+    from fmu_moda.errors import printable
+    assert printable("a\x07b\x9bc\ttab\nnew") == "a\\x07b\\x9bc tab new"
+    assert printable("ε ≤ 1/ratio") == "ε ≤ 1/ratio"
