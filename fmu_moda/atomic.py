@@ -121,11 +121,25 @@ def _is_stale(name: str) -> bool:
 
 # --------------------------------------------------------------------------- files
 
-def write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
+
+    Parameters
+    ----------
+    path : path-like
+    data : bytes
+    check_previous : callable, optional
+        Called with the path of what ``path`` held (a file, or anything else)
+        at the moment the new file takes its place, once it has been moved
+        aside. If it raises, what ``path`` held is put back unchanged, the new
+        file removed, and the error propagates. Without it, whatever is at
+        ``path`` is replaced. See :func:`_put_file_in_place`.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent)
+    # Whether ``temporary`` holds what this run wrote (and may be removed).
+    ours = [True]
     with _registered_path(Path(temporary)):
         try:
             with os.fdopen(handle, "wb") as stream:
@@ -133,13 +147,72 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
                 stream.flush()
                 os.fsync(stream.fileno())
             _ordinary_mode(Path(temporary))
-            os.replace(temporary, path)
+            if check_previous is None:
+                os.replace(temporary, path)
+            else:
+                with commit_lock:
+                    _put_file_in_place(Path(temporary), path, check_previous, ours)
         except BaseException as problem:
-            Path(temporary).unlink(missing_ok=True)
+            if ours[0]:
+                Path(temporary).unlink(missing_ok=True)
             if isinstance(problem, OSError) and problem.filename is None:
                 problem.filename = os.fspath(path)  # a failed write or fsync names no file
             raise
     return path
+
+
+def _put_file_in_place(staged: Path, path: Path, check_previous, ours: list) -> None:
+    """Rename the complete file ``staged`` onto ``path``, but only over what
+    ``check_previous`` accepts.
+
+    Where ``path`` exists, the two are exchanged in one system call
+    (renameat2), the previous thing is checked where ``staged`` was, and
+    exchanged back if refused: nothing can slip in between the check and
+    the replacement. Where nothing exists, the file is renamed without
+    replacing (renameat2's RENAME_NOREPLACE, else a hard link), so that
+    something that appears meanwhile is checked in turn. Where the system
+    can do neither, the check is made just before a plain rename.
+    ``ours[0]`` says whether ``staged`` still holds the new file. The caller
+    holds :data:`commit_lock`.
+    """
+    for _ in range(10):  # another process may create or replace ``path`` meanwhile
+        if os.path.lexists(path):
+            if _renameat2(staged, path, _RENAME_EXCHANGE):
+                ours[0] = False  # ``staged`` now holds what ``path`` held
+                unregister(staged)  # the signal handler must not remove it
+                try:
+                    check_previous(staged)
+                except BaseException:
+                    try:
+                        back = _renameat2(staged, path, _RENAME_EXCHANGE)  # the new file at ``staged`` again
+                    except OSError:
+                        back = False
+                    if not back:
+                        raise OSError(errno.EIO, f"could not put back what was there; it is now at {staged}",
+                                      os.fspath(path)) from None
+                    ours[0] = True
+                    register(staged)
+                    raise
+                staged.unlink(missing_ok=True)  # the previous file, accepted
+                return
+            check_previous(path)
+            os.replace(staged, path)
+            return
+        try:
+            if _renameat2(staged, path, _RENAME_NOREPLACE):
+                return
+        except FileExistsError:
+            continue
+        try:
+            os.link(staged, path)
+        except FileExistsError:
+            continue
+        except OSError:  # a file system without hard links
+            os.replace(staged, path)
+            return
+        staged.unlink()
+        return
+    raise OSError(errno.EBUSY, "other processes keep replacing it", os.fspath(path))
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -43,6 +43,12 @@ def _export(arguments) -> int:
         models = library.models_in(source) if source.is_file() else []
         raise UserError(f"{source}: say which model to export with --model NAME"
                         + (f" (the file defines {', '.join(models)})" if models else ""))
+    from . import output_paths
+    from .modelica.export import is_exported_fmu
+
+    # Before the model is compiled: never over a file fmu-moda did not write (the write checks again).
+    output_paths.check(arguments.output or source.with_name(f"{arguments.model}.fmu"),
+                       "-o" if arguments.output else None, is_exported_fmu)
     exported = export_fmu(source, arguments.model, arguments.output, arguments.fmi_version)
     print(f"{exported.path}: FMI {exported.fmi_version} ME+CS, {exported.n_states} states, "
           f"{exported.n_inputs} inputs, {exported.n_outputs} outputs, {exported.n_parameters} parameters")
@@ -66,14 +72,15 @@ def _assignments(pairs: list[str], option: str) -> dict[str, object]:
 def _linearize(arguments) -> int:
     import warnings
 
-    from . import atomic
+    from . import output_paths
     from .fmu import FmuWarning, identify, isolation, linearize
     from .linear_model import format_text
 
-    isolation.prestart()
-
-    if arguments.format == "npz" and not arguments.output:
+    if arguments.format == "npz" and arguments.output is None:
         raise UserError("--format npz writes a binary file: name it with -o FILE.npz")
+    if arguments.output is not None:  # before any FMU runs (and once more as the file is put in place)
+        output_paths.check(arguments.output, "-o", output_paths.is_linearize_output)
+    isolation.prestart()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FmuWarning)
         if arguments.identify:
@@ -89,12 +96,15 @@ def _linearize(arguments) -> int:
     for message in dict.fromkeys(str(warning.message) for warning in caught):
         print(f"fmu-moda: warning: {message}", file=sys.stderr)
     if arguments.format == "npz":
-        atomic.write_bytes(arguments.output, model.to_npz_bytes())
+        output_paths.write_bytes(arguments.output, output_paths.mark_zip(model.to_npz_bytes(),
+                                                                         output_paths.LINEARIZE_ZIP_MARK),
+                                 "-o", output_paths.is_linearize_output)
         return EXIT_OK
     if arguments.format == "json":
         import json
 
-        text = json.dumps({**model.to_dict(), "operating_point": {
+        # The tool first: the mark by which a later -o knows the file as fmu-moda's.
+        text = json.dumps({"tool": output_paths.linearize_json_tool(), **model.to_dict(), "operating_point": {
             "time": stats.time, "states": list(stats.state_values), "inputs": list(stats.input_values)},
             "linearization": stats.to_dict()}, indent=2)
     else:
@@ -104,8 +114,9 @@ def _linearize(arguments) -> int:
                               f"{stats.fit_error:.2g}" if stats.method == "identification" else "")
         text = (f"{arguments.fmu} linearised at t = {stats.time:g} ({how}; {stats.evaluations} "
                 f"evaluations, {stats.total_fmi_calls} FMI calls)\n\n" + format_text(model))
-    if arguments.output:
-        atomic.write_text(arguments.output, text + "\n")
+    if arguments.output is not None:
+        head = "" if arguments.format == "json" else output_paths.linearize_text_head()
+        output_paths.write_text(arguments.output, head + text + "\n", "-o", output_paths.is_linearize_output)
     else:
         print(text)
     return EXIT_OK
@@ -477,6 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; return its exit code (see :mod:`fmu_moda.errors`)."""
     arguments = build_parser().parse_args(argv)
     try:
+        _refuse_empty_paths(arguments)
         atomic.remove_stale_scratch()
         code = interrupts.run_interruptible(arguments.run, arguments)
         sys.stdout.flush()
@@ -492,6 +504,15 @@ def main(argv: list[str] | None = None) -> int:
             _silence_stdout()
         _say(f"fmu-moda: error: {line}")
         return code
+
+
+def _refuse_empty_paths(arguments) -> None:
+    """``-o ''`` and ``--junit ''`` are mistakes (an unset variable in a
+    script), never "the default" or "none": one line, exit code 2."""
+    for name, option in (("output", "-o"), ("junit", "--junit")):
+        if getattr(arguments, name, None) == "":
+            what = "folder" if name == "output" and arguments.command in ("deduce", "batch") else "file"
+            raise UserError(f"{option} '': the path is empty; give the name of the {what} to write")
 
 
 def _say(line: str) -> None:

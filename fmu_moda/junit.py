@@ -18,7 +18,8 @@ and the ranks and criteria as the suite's properties. A deduction that
 could not be done (bad input) is one test case with an ``<error>``.
 
 The file is written atomically, and only where nothing is or where an
-earlier ``--junit`` of fmu-moda wrote it (:func:`check_junit_path`).
+earlier ``--junit`` of fmu-moda wrote it (:func:`check_junit_path`, through
+:mod:`fmu_moda.output_paths`, the guard of every single output file).
 
 The XML is built with the standard library's ElementTree: the format is a
 few elements, and the packages that write it (junit-xml, junitparser) would
@@ -31,7 +32,7 @@ import os
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
-from . import atomic
+from . import output_paths
 from .errors import UserError
 
 #: The name of the root element of every file fmu-moda writes: how it knows its own.
@@ -153,8 +154,10 @@ def to_xml(suites: list[ElementTree.Element]) -> bytes:
     return ElementTree.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
 
 
-def _ours(path: Path) -> bool:
-    """Whether ``path`` holds a JUnit file that fmu-moda wrote."""
+def is_junit_output(path: str | Path) -> bool:
+    """Whether ``path`` holds a JUnit file that fmu-moda wrote: its root
+    element is ``<testsuites name="fmu-moda">``."""
+    path = Path(path)
     if path.stat().st_size > MAX_EXISTING_BYTES:
         return False
     try:
@@ -190,12 +193,12 @@ def check_junit_path(path: str | Path, outdir: str | Path | None = None, option:
         if bundle == real or bundle in real.parents:
             raise UserError(f"{option} {path}: is inside the bundle folder {outdir}, which each run replaces "
                             "whole; write it beside the bundle, e.g. results.xml")
-    if path.exists() and not (path.is_file() and _ours(path)):
-        raise UserError(f"{option} {path}: the file exists and fmu-moda did not write it; fmu-moda does not "
-                        "overwrite it: move it away or give another file name")
+    output_paths.check(path, option, is_junit_output)  # a device, a FIFO, a file of another's
     return path
 
 
-def write_junit(path: str | Path, suites: list[ElementTree.Element]) -> Path:
-    """Write the JUnit XML of ``suites`` to ``path``, atomically."""
-    return atomic.write_bytes(path, to_xml(suites))
+def write_junit(path: str | Path, suites: list[ElementTree.Element], option: str = "--junit") -> Path:
+    """Write the JUnit XML of ``suites`` to ``path``, atomically, and only
+    where nothing is or over a JUnit file of fmu-moda's
+    (:func:`fmu_moda.output_paths.write_bytes`)."""
+    return output_paths.write_bytes(path, to_xml(suites), option, is_junit_output)

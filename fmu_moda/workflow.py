@@ -59,7 +59,7 @@ from .frequency_response import METRICS
 from .fmu import FmuInterface, read_interface
 from .workflow_schema import ALGORITHMS, FROI_UNITS, MAX_COMPONENTS, check_structure, schema  # noqa: F401
 from .yaml_source import (MAX_QUOTE, MAX_WORKFLOW_BYTES, Validator, closest, item_line, key_line,  # noqa: F401
-                          kind, quote, parse_yaml, read_yaml_text, short)
+                          kind, quote, parse_yaml, read_yaml_text, short, yaml_1_1_hint)
 
 ARROW = "->"
 
@@ -482,7 +482,8 @@ def _check_value(check: Validator, interface: FmuInterface, variable, value, val
         ok = isinstance(value, int) and not isinstance(value, bool)
         wanted = "an integer"
     if not ok:
-        raise check.error(line, key, f"is a {type_name} parameter of the FMU; give {wanted}, not {kind(value)}")
+        hint = yaml_1_1_hint(value, "boolean" if type_name == "Boolean" else "number")
+        raise check.error(line, key, f"is a {type_name} parameter of the FMU; give {wanted}, not {kind(value)}{hint}")
 
 
 def _array_elements(value) -> list | None:

@@ -29,7 +29,7 @@ from pathlib import Path
 from . import atomic, controllability, engine
 from .errors import UserError
 from .frequency_response import METRICS
-from .yaml_source import closest, item_line, key_line, kind, node_line, quote, short
+from .yaml_source import closest, item_line, key_line, kind, node_line, quote, short, yaml_1_1_hint
 
 ALGORITHMS = ("io-moda", "extended-moda")
 TRIMS = ("equilibrium", "start")
@@ -307,7 +307,9 @@ def _message(error, data) -> tuple[str, int | None, str]:
         expected = node["type"] if isinstance(node["type"], list) else [node["type"]]
         what = what or " or ".join(_JSON_TYPES[name] for name in expected)
         list_hint = " (one '- item' per line)" if expected[0] == "array" else ""
-        return key, line, f"must be {what}{list_hint}, not {kind(value)}"
+        yaml_hint = (yaml_1_1_hint(value, "number") if {"number", "integer"} & set(expected) else
+                     yaml_1_1_hint(value, "boolean") if "boolean" in expected else "")
+        return key, line, f"must be {what}{list_hint}, not {kind(value)}{yaml_hint}"
     if keyword == "enum":
         choices = [str(choice) for choice in node["enum"]]
         if what:

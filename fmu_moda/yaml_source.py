@@ -2,12 +2,13 @@
 and one-line messages about them.
 
 :func:`parse_yaml` builds mappings and lists that remember the line of each
-key and item (PyYAML's safe loader, YAML 1.2 numbers, no duplicate keys, the
-nesting and the values that aliases stand for bounded), so that a message
-can say ``file:line: key: what is wrong; what to do``. :class:`Validator`
-makes such messages; :func:`short`, :func:`quote`, :func:`closest` and
-:func:`kind` word the values they quote: printable, short, and with "did you
-mean" where a name is close to a known one.
+key and item (PyYAML's safe loader, values as YAML 1.2's core schema reads
+them, no duplicate keys, the nesting and the values that aliases stand for
+bounded), so that a message can say ``file:line: key: what is wrong; what
+to do``. :class:`Validator` makes such messages; :func:`short`,
+:func:`quote`, :func:`closest` and :func:`kind` word the values they quote:
+printable, short, and with "did you mean" where a name is close to a known
+one; :func:`yaml_1_1_hint` says what YAML 1.1 made of a text such as 1:40.
 
 The workflow files (:mod:`fmu_moda.workflow`) and the study files
 (:mod:`fmu_moda.study`) are read with it.
@@ -62,10 +63,125 @@ class _TooLarge(Exception):
         self.line, self.message = line, message
 
 
-class _LineLoader(yaml.SafeLoader):
+# YAML 1.2, core schema (https://yaml.org/spec/1.2.2/#1032-tag-resolution).
+# PyYAML has no YAML 1.2 resolver: its Resolver is YAML 1.1's, which reads
+# 0144 as 100 (octal), 1:40 as 100 (sexagesimal), 1_00 and 0b1100100 as 100,
+# yes/no/on/off as booleans and 2024-01-01 as a date. So the tags of plain
+# values are resolved here, by the core schema's regular expressions, and
+# everything else is a text. Merge keys (<<) are no part of YAML 1.2 but stay
+# resolved as PyYAML does, so that a workflow may still use them.
+_CORE_INT = re.compile(r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+")
+_CORE_FLOAT = re.compile(r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                         r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)")
+_CORE_BOOL = {"true": True, "True": True, "TRUE": True, "false": False, "False": False, "FALSE": False}
+_CORE_NULL = ("null", "Null", "NULL", "~", "")
+_CORE_RESOLVERS = (  # in the order the core schema tries them: an int before a float
+    ("tag:yaml.org,2002:null", re.compile(r"\A(?:null|Null|NULL|~|)\Z"), ["~", "n", "N", ""]),
+    ("tag:yaml.org,2002:bool", re.compile(r"\A(?:true|True|TRUE|false|False|FALSE)\Z"), list("tTfF")),
+    ("tag:yaml.org,2002:int", re.compile(rf"\A(?:{_CORE_INT.pattern})\Z"), list("-+0123456789")),
+    ("tag:yaml.org,2002:float", re.compile(rf"\A(?:{_CORE_FLOAT.pattern})\Z"), list("-+0123456789.")),
+    ("tag:yaml.org,2002:merge", re.compile(r"\A<<\Z"), ["<"]),
+)
+#: The most digits of an integer: any integer read can be written in decimal
+#: (Python refuses to beyond 4,300 digits).
+MAX_INT_DIGITS = 1_000
+
+
+class Core12Resolver(yaml.resolver.BaseResolver):
+    """The YAML 1.2 core schema's resolution of plain values, for PyYAML:
+    null, true/false, ints (decimal, 0o octal, 0x hexadecimal) and floats
+    (with .inf and .nan); all else is text."""
+
+    yaml_implicit_resolvers: dict = {}
+
+
+for _tag, _pattern, _first in _CORE_RESOLVERS:
+    Core12Resolver.add_implicit_resolver(_tag, _pattern, _first)
+
+
+def yaml_1_1_reading(text) -> tuple[str, object] | None:
+    """``("number", 100)`` or ``("boolean", True)`` for a text that YAML 1.1
+    (PyYAML's resolver) reads as a number or a boolean and YAML 1.2 does
+    not, such as ``1:40`` or ``yes``; None for any other value."""
+    if not isinstance(text, str) or len(text) > MAX_QUOTE:
+        return None
+    if text in ("y", "Y", "n", "N"):  # booleans of YAML 1.1 that PyYAML reads as text
+        return "boolean", text in ("y", "Y")
+    node = yaml.ScalarNode("", text)
+    if Core12Resolver().resolve(yaml.ScalarNode, text, (True, False)) != Core12Resolver.DEFAULT_SCALAR_TAG:
+        return None
+    tag = yaml.resolver.Resolver().resolve(yaml.ScalarNode, text, (True, False))
+    constructor = yaml.constructor.SafeConstructor()
+    try:
+        if tag == "tag:yaml.org,2002:bool":
+            return "boolean", constructor.construct_yaml_bool(node)
+        if tag == "tag:yaml.org,2002:int":
+            return "number", constructor.construct_yaml_int(node)
+        if tag == "tag:yaml.org,2002:float":
+            return "number", constructor.construct_yaml_float(node)
+    except (ValueError, OverflowError):
+        return None
+    return None
+
+
+def yaml_1_1_hint(value, wanted: str = "number") -> str:
+    """For a text where a number (``wanted="number"``) or a boolean
+    (``"boolean"``) is needed and that YAML 1.1 reads as one: words to
+    append to the message, e.g. `` (1:40 is text in YAML 1.2, not the 100 of
+    YAML 1.1; write 100 if that is meant)``; else ""."""
+    reading = yaml_1_1_reading(value)
+    if reading is None or reading[0] != wanted:
+        return ""
+    old = str(reading[1]).lower() if isinstance(reading[1], bool) else repr(reading[1])
+    return f" ({short(value)} is text in YAML 1.2, not the {old} of YAML 1.1; write {old} if that is meant)"
+
+
+def _core_scalar(loader, node, pattern, what: str) -> str:
+    """The text of a scalar tagged (perhaps explicitly) as ``what``, refused
+    unless the core schema's ``pattern`` matches it."""
+    value = loader.construct_scalar(node)
+    if not pattern(value):
+        raise yaml.constructor.ConstructorError(None, None, f"{quote(value)} is not a YAML 1.2 {what}",
+                                                node.start_mark)
+    return value
+
+
+def _construct_int(loader, node):
+    value = _core_scalar(loader, node, _CORE_INT.fullmatch, "integer")
+    if len(value) > MAX_INT_DIGITS:
+        raise _TooLarge(node.start_mark.line + 1, f"this integer has more than {MAX_INT_DIGITS:,} digits; a "
+                                                  "workflow's numbers need far fewer")
+    if value.startswith(("0o", "0x")):
+        return int(value[2:], 8 if value[1] == "o" else 16)
+    return int(value)  # decimal, leading zeros and all: 0144 is 144
+
+
+def _construct_float(loader, node):
+    value = _core_scalar(loader, node, _CORE_FLOAT.fullmatch, "float")
+    sign = -1.0 if value.startswith("-") else 1.0
+    special = value.lstrip("+-").lower()
+    if special == ".inf":
+        return sign * math.inf
+    if special == ".nan":
+        return math.nan
+    return float(value)
+
+
+def _construct_bool(loader, node):
+    return _CORE_BOOL[_core_scalar(loader, node, _CORE_BOOL.__contains__, "boolean (true or false)")]
+
+
+def _construct_null(loader, node):
+    _core_scalar(loader, node, _CORE_NULL.__contains__, "null")
+    return None
+
+
+class _LineLoader(Core12Resolver, yaml.SafeLoader):
     """PyYAML's safe loader, building :class:`_Mapping` and :class:`_Sequence`
     with the line numbers (1-based) of their nodes, refusing duplicate keys,
-    and bounding the nesting depth and the values that aliases expand to."""
+    and bounding the nesting depth and the values that aliases expand to.
+    Plain values are resolved as YAML 1.2's core schema does
+    (:class:`Core12Resolver`, before SafeLoader's YAML 1.1 resolver)."""
 
     def __init__(self, stream):
         super().__init__(stream)
@@ -99,15 +215,6 @@ class _LineLoader(yaml.SafeLoader):
         return node
 
 
-# YAML 1.2 numbers: PyYAML resolves YAML 1.1, where 1e2 and 2e5 (without a
-# dot) are texts. Added after the YAML 1.1 resolvers, it only decides what
-# they leave as text.
-_LineLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."))
-
-
 def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode):
     data = _Mapping()
     data.line, data.key_lines = node.start_mark.line + 1, {}
@@ -134,8 +241,10 @@ def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode):
     data.extend(loader.construct_object(child, deep=True) for child in node.value)
 
 
-_LineLoader.add_constructor("tag:yaml.org,2002:map", _construct_mapping)
-_LineLoader.add_constructor("tag:yaml.org,2002:seq", _construct_sequence)
+# The core schema's values, also where a tag says the type (!!int 0144 is 144).
+for _tag, _construct in (("map", _construct_mapping), ("seq", _construct_sequence), ("int", _construct_int),
+                         ("float", _construct_float), ("bool", _construct_bool), ("null", _construct_null)):
+    _LineLoader.add_constructor(f"tag:yaml.org,2002:{_tag}", _construct)
 
 
 def parse_yaml(text: str, source: str):
@@ -267,7 +376,7 @@ class Validator:
 
     def number(self, value, line, key) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(line, key, f"must be a number, not {kind(value)}")
+            raise self.error(line, key, f"must be a number, not {kind(value)}{yaml_1_1_hint(value)}")
         if not math.isfinite(value):
             raise self.error(line, key, f"must be a finite number, not {value!r}")
         return float(value)

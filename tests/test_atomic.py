@@ -190,3 +190,28 @@ def test_two_processes_replacing_one_folder_never_race(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no stray .old or .partial
     assert sorted(p.name for p in folder.iterdir()) == ["part2", "who"]
     assert (folder / "who").read_text() == (folder / "part2").read_text()
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "without-renameat2"])
+def test_a_write_with_a_check_keeps_what_the_check_refuses(tmp_path, monkeypatch, exchange):
+    if not exchange:
+        monkeypatch.setattr(atomic, "_renameat2_function", None)
+    target = tmp_path / "out.txt"
+    seen = []
+
+    def only_old(previous):
+        seen.append(previous.read_text())
+        if previous.read_text() != "old":
+            raise ValueError("not mine")
+
+    atomic.write_text(target, "old")
+    atomic.write_bytes(target, b"new", check_previous=only_old)
+    assert target.read_text() == "new" and seen == ["old"]
+    target.write_text("the user's")
+    inode = target.stat().st_ino
+    with pytest.raises(ValueError, match="not mine"):
+        atomic.write_bytes(target, b"newer", check_previous=only_old)
+    assert target.read_text() == "the user's" and target.stat().st_ino == inode
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+    atomic.write_bytes(tmp_path / "absent.txt", b"first", check_previous=only_old)  # nothing to check
+    assert (tmp_path / "absent.txt").read_text() == "first" and seen == ["old", "the user's"]

@@ -207,6 +207,24 @@ def test_bad_workflow_names_the_line_and_exits_2(project, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("written, words", [
+    ("1:40", "must be a frequency in rad/s, or {value, unit}, not the text '1:40' (1:40 is text in YAML 1.2, "
+             "not the 100 of YAML 1.1; write 100 if that is meant)"),
+    ("0b1100100", "must be a frequency in rad/s, or {value, unit}, not the text '0b1100100' (0b1100100 is text "
+                  "in YAML 1.2, not the 100 of YAML 1.1; write 100 if that is meant)"),
+])
+def test_a_yaml_1_1_number_is_text_named_at_its_line_and_exits_2(project, tmp_path, written, words):
+    workflow = tmp_path / "old.yaml"
+    text = (project / "workflows" / "quarter_car_tire_deflection.yaml").read_text()
+    workflow.write_text(text.replace("  froi: 100 ", f"  froi: {written} "))
+    line = next(n for n, l in enumerate(workflow.read_text().splitlines(), 1) if f"froi: {written}" in l)
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "deduce", str(workflow), "-o",
+                             str(tmp_path / "out")], capture_output=True, text=True)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr == f"fmu-moda: error: {workflow}:{line}: criteria.froi: {words}\n"
+    assert not (tmp_path / "out").exists()
+
+
 def test_several_workflows_in_one_command_each_get_their_bundle(project, tmp_path, capsys):
     names = ["quarter_car_tire_deflection.yaml", "quarter_car_head_acceleration.yaml"]
     code, out, err = run(capsys, "deduce", *(project / "workflows" / name for name in names), "-o", tmp_path)

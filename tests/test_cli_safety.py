@@ -410,3 +410,145 @@ def test_the_readme_says_what_the_messages_say(monkeypatch):
     assert "pip install -e '.[container]'" in str(missing.value) and "pip install -e '.[container]'" in readme
     for fact in ("FMU_MODA_CACHE", "FMU_MODA_DEBUG", "| 130 |", "| 2 |", "| 3 |", "1 MiB", MANIFEST_FILE):
         assert fact in readme, fact
+
+
+# --------------------------------------------------------------------------- 9. single output files: -o, --junit
+
+def _vendor_fmu(example: Path, path: Path) -> Path:
+    """An FMU of another tool: the example's files, zipped again by that tool."""
+    import zipfile
+
+    with zipfile.ZipFile(example) as source, zipfile.ZipFile(path, "w") as target:
+        for name in source.namelist():
+            data = source.read(name)
+            if name == "modelDescription.xml":
+                data = data.replace(b'generationTool="fmu-moda', b'generationTool="Vendor tool, not fmu-moda')
+            target.writestr(name, data)
+    return path
+
+
+def _make_target(kind: str, path: Path, example_fmu: Path) -> Path:
+    import stat
+
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "device":
+        if os.geteuid() != 0:
+            pytest.skip("only root can make a device node (os.mknod)")
+        os.mknod(path, stat.S_IFCHR | 0o600, os.makedev(1, 3))
+    elif kind == "link to /dev/null":
+        path.symlink_to(os.devnull)
+    elif kind == "vendor FMU":
+        _vendor_fmu(example_fmu, path)
+    elif kind == "workflow":
+        shutil.copy(REPOSITORY / "workflows" / WORKFLOW, path)
+    elif kind == "folder":
+        path.mkdir()
+        (path / "mine.txt").write_text("kept")
+    return path
+
+
+def _identity(path: Path) -> tuple:
+    import stat
+
+    status = os.lstat(path)
+    return (status.st_ino, stat.S_IFMT(status.st_mode), status.st_rdev,
+            path.read_bytes() if stat.S_ISREG(status.st_mode) else
+            os.readlink(path) if stat.S_ISLNK(status.st_mode) else
+            sorted(p.name for p in path.iterdir()) if stat.S_ISDIR(status.st_mode) else None)
+
+
+TARGETS = {"fifo": "is a named pipe (FIFO), not a file", "device": "is a character device, not a file",
+           "link to /dev/null": f"is a symbolic link to {os.devnull}, which is a character device",
+           "vendor FMU": "exists and fmu-moda did not write it; fmu-moda does not overwrite it",
+           "workflow": "exists and fmu-moda did not write it; fmu-moda does not overwrite it",
+           "folder": "is a folder; give a file name such as"}
+
+
+def _command(name: str, example_fmus, tmp_path: Path) -> list:
+    if name == "export":  # a copy of the source, so that nothing is written beside the project's
+        source = Path(shutil.copy(REPOSITORY / "fmus" / "quarter_car" / "Tire.mo", tmp_path / "Tire.mo"))
+        return ["export", source, "--model", "TireR1"]
+    return ["linearize", example_fmus["TireR1"], "--format", "json"]
+
+
+@pytest.mark.parametrize("kind", list(TARGETS))
+@pytest.mark.parametrize("command", ["linearize", "export"])
+def test_o_never_replaces_a_device_a_fifo_a_folder_or_a_users_file(example_fmus, tmp_path, command, kind):
+    folder = tmp_path / "here"
+    folder.mkdir()
+    target = _make_target(kind, folder / "target", example_fmus["TireR1"])
+    before = _identity(target)
+    code, out, err = run(*_command(command, example_fmus, tmp_path), "-o", target)
+    one_line_error(code, err)
+    assert err.startswith(f"fmu-moda: error: -o {target}: {TARGETS[kind]}"), err
+    assert out == "" and _identity(target) == before
+    assert sorted(p.name for p in folder.iterdir()) == ["target"]  # no temporary file left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Tire.mo", "here"][command == "linearize":]
+
+
+@pytest.mark.parametrize("command", ["linearize", "export"])
+def test_o_empty_is_one_line_and_writes_nothing(example_fmus, tmp_path, monkeypatch, command):
+    monkeypatch.chdir(tmp_path)
+    arguments = _command(command, example_fmus, tmp_path)
+    listing = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = run(*arguments, "-o", "")
+    one_line_error(code, err)
+    assert "-o '': the path is empty; give the name of the file to write" in err and out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == listing
+
+
+@pytest.mark.parametrize("arguments", [["deduce", REPOSITORY / "workflows" / WORKFLOW, "--junit", ""],
+                                       ["deduce", REPOSITORY / "workflows" / WORKFLOW, "-o", ""],
+                                       ["batch", "study.yaml", "--junit", ""]])
+def test_deduce_and_batch_with_an_empty_path_are_one_line(tmp_path, monkeypatch, arguments):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(*arguments)
+    one_line_error(code, err)
+    assert "'': the path is empty" in err and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "link to /dev/null"])
+def test_junit_never_replaces_a_device_or_a_fifo(project, tmp_path, kind):
+    target = _make_target(kind, tmp_path / "results.xml", project / "fmus" / "quarter_car" / "TireR1.fmu")
+    before = _identity(target)
+    code, _, err = run("deduce", project / "workflows" / WORKFLOW, "-o", tmp_path / "out", "--junit", target,
+                       "--quiet", "--no-figures")
+    one_line_error(code, err)
+    assert err.startswith(f"fmu-moda: error: --junit {target}: {TARGETS[kind]}"), err
+    assert _identity(target) == before and sorted(p.name for p in tmp_path.iterdir()) == ["results.xml"]
+
+
+def test_o_replaces_what_fmu_moda_wrote_there_in_every_format(example_fmus, tmp_path):
+    import numpy as np
+
+    output = tmp_path / "tire.out"
+    for form in ("json", "text", "npz", "json"):  # each run replaces the one before, whatever its format
+        code, _, err = run("linearize", example_fmus["TireR1"], "--format", form, "-o", output)
+        assert code == 0, err
+    assert json.loads(output.read_text())["tool"]["command"] == "linearize"
+    (tmp_path / "latest").symlink_to(output)  # a link to one is followed, and kept
+    code, _, err = run("linearize", example_fmus["TireR1"], "--format", "npz", "-o", tmp_path / "latest")
+    assert code == 0, err
+    assert (tmp_path / "latest").is_symlink() and np.load(output)["A"].shape == (2, 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest", "tire.out"]
+
+
+def test_export_replaces_an_fmu_it_exported_itself(tmp_path):
+    source = Path(shutil.copy(REPOSITORY / "fmus" / "fig1" / "Oscillator.mo", tmp_path / "Oscillator.mo"))
+    output = tmp_path / "Oscillator.fmu"
+    for _ in range(2):
+        code, _, err = run("export", source, "--model", "OscillatorR1", "-o", output)
+        assert code == 0, err
+    os.truncate(output, 100)  # changed since: no longer the exporter's
+    before = _identity(output)
+    code, _, err = run("export", source, "--model", "OscillatorR1", "-o", output)
+    one_line_error(code, err)
+    assert _identity(output) == before
+    code, _, err = run("export", source, "--model", "OscillatorR1")  # the default path, beside the source
+    assert code == 0, err
+    (tmp_path / "OscillatorR1.fmu").write_bytes(b"the supplier's")
+    code, _, err = run("export", source, "--model", "OscillatorR1")
+    one_line_error(code, err)
+    assert "OscillatorR1.fmu: exists and fmu-moda did not write it" in err
+    assert (tmp_path / "OscillatorR1.fmu").read_bytes() == b"the supplier's"

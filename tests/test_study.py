@@ -141,3 +141,29 @@ def test_bad_study_files_are_one_line_each(workflows, text, message):
 def test_a_value_the_workflow_refuses_names_the_case(workflows):
     with pytest.raises(UserError, match=r"study\.yaml: case 1 \(2\): criteria\.epsilon: 2 must be in \(0, 1\]"):
         load_study(write(workflows, f"study: x\nworkflow: {BASE}\nvary:\n  criteria.epsilon: [0.12, 2]\n"))
+
+
+def test_vary_reads_numbers_as_yaml_1_2_does(workflows):
+    # 0144 is 144 (YAML 1.1: octal 100); 0o144, 0x64, 1e2 are 100.
+    study = load_study(write(workflows, f"""study: yaml 1.2
+workflow: {BASE}
+vary:
+  Tire.k_t: [0144, 0o144, 0x64, 1e2, +12, -.5]
+  criteria.froi: {{from: 0144, to: 1e3, num: 1}}
+"""))
+    assert [c.values["Tire.k_t"] for c in study.cases] == [144, 100, 100, 100.0, 12, -0.5]
+    assert study.cases[0].spec.component("Tire").variants[1].parameters["k_t"] == 144
+    assert study.cases[0].spec.criteria.froi == 144.0
+
+
+@pytest.mark.parametrize("written, yaml_1_1", [("1:40", "100"), ("1:2", "62"), ("1_00", "100"),
+                                               ("0b1100100", "100"), ("yes", None), ("off", None)])
+def test_vary_refuses_yaml_1_1_numbers_as_text(workflows, written, yaml_1_1):
+    hint = (f" ({written} is text in YAML 1.2, not the {yaml_1_1} of YAML 1.1; write {yaml_1_1} if that is meant)"
+            if yaml_1_1 else "")
+    for vary, key in [(f"  Tire.k_t: [185549, {written}]", "vary.Tire.k_t"),
+                      (f"  criteria.froi: {{from: {written}, to: 200, num: 2}}", "vary.criteria.froi.from")]:
+        path = write(workflows, f"study: bad\nworkflow: {BASE}\nvary:\n{vary}\n")
+        with pytest.raises(UserError) as raised:
+            load_study(path)
+        assert str(raised.value) == f"{path}:4: {key}: must be a number, not the text '{written}'{hint}"

@@ -424,6 +424,51 @@ def test_yaml_1_2_numbers_are_numbers(load):
     assert data["a"][7:] == ["1e2", "1e2x", 12]
 
 
+def test_yaml_1_2_forms_in_criteria_and_parameters(load):
+    # 0o144 and 0x64 are 100; 0144 is 144 (YAML 1.1 read it as octal 100).
+    text, _ = edited("  froi: 100\n", "  froi: 0o144\n")
+    text = text.replace("parameters: {k_t: 185549}", "parameters: {k_t: 0144}")
+    text = text.replace("parameters: {m_s: 420.28, k_s: 15555}", "parameters: {m_s: 0x64, k_s: +12}")
+    text = text.replace("  alpha: 0.1\n", "  alpha: .1e0\n").replace("  epsilon: 0.12\n", "  epsilon: 0144e-3\n")
+    spec = load(text)
+    assert (spec.criteria.froi, spec.criteria.alpha, spec.criteria.epsilon) == (100.0, 0.1, 0.144)
+    assert spec.component("Tire").variants[1].parameters == {"k_t": 144}
+    assert spec.component("Suspension").variants[1].parameters == {"m_s": 100, "k_s": 12}
+    text, _ = edited("  froi: 100\n", "  froi: 0144\n")
+    assert load(text).criteria.froi == 144.0
+
+
+@pytest.mark.parametrize("written, yaml_1_1", [("1:40", "100"), ("1_00", "100"), ("0b1100100", "100"),
+                                               ("1:2", "62")])
+def test_yaml_1_1_numbers_are_text_where_a_number_is_needed(load, written, yaml_1_1):
+    hint = f"({written} is text in YAML 1.2, not the {yaml_1_1} of YAML 1.1; write {yaml_1_1} if that is meant)"
+    for old, new, key, words in [
+            ("  froi: 100\n", f"  froi: {written}\n", "criteria.froi",
+             "must be a frequency in rad/s, or {value, unit}"),
+            ("  alpha: 0.1\n", f"  alpha: {written}\n", "criteria.alpha", "must be a number"),
+            ("  froi: 100\n", f"  froi: {{value: {written}, unit: Hz}}\n", "criteria.froi.value", "must be a number"),
+            ("parameters: {k_t: 185549}", f"parameters: {{k_t: {written}}}",
+             "components[0] (Tire).variants[1].parameters.k_t", "is a Real parameter of the FMU; give a number")]:
+        text, line = edited(old, new)
+        with pytest.raises(UserError) as raised:
+            load(text)
+        assert str(raised.value) == f"{load.path}:{line}: {key}: {words}, not the text '{written}' {hint}"
+
+
+@pytest.mark.parametrize("written, yaml_1_1", [("yes", "true"), ("no", "false"), ("on", "true"), ("off", "false")])
+def test_yaml_1_1_booleans_are_text(load, written, yaml_1_1):
+    hint = f"({written} is text in YAML 1.2, not the {yaml_1_1} of YAML 1.1; write {yaml_1_1} if that is meant)"
+    text, line = edited("criteria:\n", f"options: {{normalise: {written}}}\ncriteria:\n")
+    with pytest.raises(UserError) as raised:
+        load(text)
+    assert str(raised.value) == f"{load.path}:{line}: options.normalise: must be true or false, not the text " \
+                                f"'{written}' {hint}"
+    # Where any value goes (a description, a system name), it is that text.
+    text, _ = edited("system: two bodies\n", f"system: {written}\ndescription: {written}\n")
+    spec = load(text)
+    assert (spec.system, spec.description) == (written, written)
+
+
 def test_a_number_too_large_for_a_float_is_refused_at_its_line(load):
     text, line = edited("  froi: 100\n", "  froi: 1e400\n")
     with pytest.raises(UserError, match=f"^{load.path}:{line}: criteria.froi: must be a finite number, not inf"):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from .. import atomic
+from .. import atomic, output_paths
 from ..errors import UserError
 from . import codegen, frontend, model_description, symbolic
 
@@ -83,6 +83,7 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
         raise UserError(f"FMI version {fmi_version!r} is not supported by the exporter; use 2.0 or 3.0")
     source = Path(source)
     output = Path(output) if output is not None else source.with_name(f"{model}.fmu")
+    output_paths.check(output, None, is_exported_fmu)  # before the work: never over a file of another's
     explicit = symbolic.solve(frontend.load(source, model))
     files = generate_sources(explicit, fmi_version, model_exchange)
     with atomic.scratch_directory("export") as folder:
@@ -92,9 +93,38 @@ def export_fmu(source: str | Path, model: str, output: str | Path | None = None,
             (folder / name).write_bytes(data)
         _compile(folder, source, model)
         archive = _zip_folder(folder)
-    atomic.write_bytes(output, archive)
+    output_paths.write_bytes(output, archive, None, is_exported_fmu)
     return ExportedFMU(output, model, fmi_version, files["__guid__"].decode(), len(explicit.states),
                        len(explicit.inputs), len(explicit.outputs), len(explicit.parameters))
+
+
+#: The largest modelDescription.xml read to tell an FMU of the exporter's.
+MAX_DESCRIPTION_BYTES = 64 * 2**20
+
+
+def is_exported_fmu(path: str | Path) -> bool:
+    """Whether ``path`` holds an FMU that this exporter wrote: every entry
+    bears its fixed timestamp (:data:`ZIP_DATE`) and the model description's
+    ``generationTool`` is fmu-moda's. Only the archive's directory and the
+    model description's root element are read."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            entries = archive.infolist()
+            if not entries or any(entry.date_time != ZIP_DATE for entry in entries):
+                return False
+            description = archive.getinfo("modelDescription.xml")
+            if description.file_size > MAX_DESCRIPTION_BYTES:
+                return False
+            with archive.open(description) as stream:
+                for _, element in ElementTree.iterparse(stream, events=("start",)):
+                    return (element.tag == "fmiModelDescription"
+                            and element.get("generationTool", "").startswith("fmu-moda "))
+    except (zipfile.BadZipFile, ElementTree.ParseError, KeyError, OSError, ValueError, EOFError,
+            NotImplementedError, RuntimeError, UnicodeDecodeError):
+        return False
+    return False
 
 
 def generate_sources(explicit: symbolic.ExplicitModel, fmi_version: str,
