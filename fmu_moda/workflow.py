@@ -681,6 +681,10 @@ def load_workflow(workflow: str | os.PathLike | Mapping, *, base: str | os.PathL
     check_structure(data, label)
     at = lambda key: key_line(data, key)
     system, description = data["system"].strip(), (data.get("description") or "").strip()
+    for key, text in (("system", system), ("description", description)):
+        if not text.isprintable():  # the SSP, the JUnit and the page are XML: no control characters
+            raise check.error(at(key), key, "has control characters (a tab, a line break, an escape code); "
+                                            "write it as plain text on one line")
     algorithm = data.get("algorithm", "io-moda")
     criteria, froi_as_written, frf_metric = _criteria(check, data["criteria"])
     options = _options(check, data.get("options"), at("options"), algorithm)

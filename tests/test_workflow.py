@@ -548,3 +548,13 @@ def test_quoted_fragments_are_short_and_printable(load):
         load(text)
     message = str(raised.value)
     assert "\x1b" not in message and "\x07" not in message and "\\x1b[31mred\\x07" in message
+
+
+@pytest.mark.parametrize("name", ['"car\\e[2J"', '"car\\tone"', '"car\\a"'])
+def test_a_system_name_with_control_characters_is_refused_at_its_line(load, name):
+    # Defect: the SSP writer refused it with exit 3, after the whole deduction.
+    first = BASE.splitlines()[0]
+    assert first.startswith("system:")
+    text = BASE.replace(first, f"system: {name}", 1)
+    with pytest.raises(UserError, match=r"workflow.yaml:1: system: has control characters"):
+        load(text)
