@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__, atomic, interrupts
-from .errors import EXIT_GATE_FAILED, EXIT_OK, UserError, failure
+from .errors import EXIT_GATE_FAILED, EXIT_OK, UserError, failure, printable
 
 DESCRIPTION = ("Deduce the simplest physically meaningful linear model of a system of FMU components "
                "that is still accurate for its inputs, outputs and frequency range (IO-MODA).")
@@ -383,9 +383,18 @@ def _progress_bar(total: int):
     return progress
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, whose errors echo what was typed with its control
+    characters escaped, in one line after the usage."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {printable(message)}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fmu-moda", description=DESCRIPTION, epilog=EPILOG)
-    parser.add_argument("--version", action="version", version=f"fmu-moda {__version__}")
+    parser = _Parser(prog="fmu-moda", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     export = commands.add_parser("export", help="export Modelica models as FMUs",
@@ -506,6 +515,19 @@ def main(argv: list[str] | None = None) -> int:
         return code
 
 
+class _Version(argparse.Action):
+    """``--version``, whose output is checked: argparse's own ignores a
+    failed write (``--version > /dev/full`` exited 0)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            print(f"fmu-moda {__version__}", flush=True)
+        except OSError as error:
+            _say(f"fmu-moda: error: standard output could not be written ({error.strerror or error})")
+            parser.exit(2)
+        parser.exit(0)
+
+
 def _refuse_empty_paths(arguments) -> None:
     """``-o ''`` and ``--junit ''`` are mistakes (an unset variable in a
     script), never "the default" or "none": one line, exit code 2."""
@@ -517,7 +539,7 @@ def _refuse_empty_paths(arguments) -> None:
 
 def _say(line: str) -> None:
     try:
-        print(line, file=sys.stderr, flush=True)
+        print(printable(line), file=sys.stderr, flush=True)
     except (OSError, ValueError):
         pass
 
@@ -551,10 +573,25 @@ def console() -> None:
     ``gc.freeze()``.
     """
     from .drawing import ONE_BLAS_THREAD
+    from .errors import EXIT_BAD_INPUT
+    from .streams import flush_stdout, make_safe
 
+    problem = make_safe()
+    if problem:
+        _say(f"fmu-moda: error: {problem}")
+        sys.exit(EXIT_BAD_INPUT)
     for variable, value in ONE_BLAS_THREAD.items():  # before numpy loads its BLAS
         os.environ.setdefault(variable, value)
-    code = main()
+    try:
+        code = main()
+    except SystemExit as leaving:  # argparse's --help, --version and usage errors
+        code = leaving.code if isinstance(leaving.code, int) else EXIT_BAD_INPUT
+    problem = flush_stdout()
+    if problem:
+        _silence_stdout()  # the interpreter's last flush must not fail again
+        if code < EXIT_BAD_INPUT:  # an error already said is not said twice
+            _say(f"fmu-moda: error: {problem}")
+            code = EXIT_BAD_INPUT
     gc.freeze()
     sys.exit(code)
 

@@ -157,3 +157,13 @@ def test_the_installed_command_uses_one_blas_thread_unless_the_environment_says(
     assert result.returncode == 2 and said[-1] == used
     if given is None:
         assert said[-2] == "1"  # numpy's OpenBLAS runs one thread
+
+
+def test_an_unknown_option_is_echoed_with_its_control_characters_escaped():
+    # Defect: argparse echoed an unknown option raw, ESC sequences and all.
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "schema", "--\x1b[2Jwipe"], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 2 and "\x1b" not in result.stderr
+    assert "unrecognized arguments: --\\x1b[2Jwipe" in result.stderr

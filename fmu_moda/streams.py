@@ -1,0 +1,65 @@
+"""The standard streams of the ``fmu-moda`` command, made safe before it runs.
+
+A closed standard stream is a file descriptor the next ``open`` takes: a
+bundle file opened as descriptor 2 would receive every progress line, and
+Python itself, finding descriptor 2 closed at start-up, sets ``sys.stderr``
+to None, which makes ``print(..., file=sys.stderr)`` print to stdout (so
+``deduce --json 2>&-`` wrote its progress into the JSON). So descriptors 0, 1
+and 2 that are closed are opened on the null device first. A closed stdout
+is refused: what the command prints would be lost (``>/dev/null`` discards
+it on purpose).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+#: The modes of descriptors 0, 1 and 2 when they are opened on the null device.
+_MODES = {0: os.O_RDONLY, 1: os.O_WRONLY, 2: os.O_WRONLY}
+
+
+def _closed(descriptor: int) -> bool:
+    try:
+        os.fstat(descriptor)
+    except OSError:
+        return True
+    return False
+
+
+def make_safe() -> str:
+    """Open closed standard descriptors on the null device; give Python
+    streams to those it set to None.
+
+    Returns
+    -------
+    str
+        Empty, or a one-line problem to refuse the command with: stdout
+        was closed.
+    """
+    closed = [descriptor for descriptor in _MODES if _closed(descriptor)]
+    for descriptor in closed:
+        opened = os.open(os.devnull, _MODES[descriptor])
+        if opened != descriptor:
+            os.dup2(opened, descriptor)
+            os.close(opened)
+    if sys.stderr is None or 2 in closed:
+        sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    if sys.stdin is None:
+        sys.stdin = open(0, encoding="utf-8", closefd=False)
+    if sys.stdout is None or 1 in closed:
+        sys.stdout = open(1, "w", encoding="utf-8", closefd=False)
+        return ("standard output is closed, so what fmu-moda prints would be lost; redirect it to a file, or "
+                "to /dev/null to discard it")
+    return ""
+
+
+def flush_stdout() -> str:
+    """Flush stdout; a one-line problem if that fails (a full disk, /dev/full)."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return ""  # the reader has gone: nothing more to say to it (cli silences stdout)
+    except (OSError, ValueError) as error:
+        return f"standard output could not be written ({error.strerror or error})"
+    return ""
