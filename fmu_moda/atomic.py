@@ -318,9 +318,48 @@ def _rename_if_absent(staging: Path, path: Path) -> bool:
     return True
 
 
-def remove_stale(path: str | Path) -> None:
+#: A signed file in each staging folder until it is put in place: what a
+#: killed run left with it is this run's to remove; a folder left without it
+#: may be the previous OUTDIR that a killed run had exchanged.
+STAGING_MARKER = ".fmu-moda-staging"
+
+
+def _mark_staging(folder: Path) -> None:
+    from . import provenance  # lazily: provenance keeps its key in the cache folder, which uses this module
+
+    (folder / STAGING_MARKER).write_text(provenance.sign({"staging": folder.name}))
+
+
+def _marked_staging(folder: Path) -> bool:
+    from . import provenance
+
+    marker = folder / STAGING_MARKER
+    try:
+        if marker.is_symlink() or marker.stat().st_size > 1024:
+            return False
+        return provenance.verify({"staging": folder.name}, marker.read_text())
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _holds_anything_but_folders(folder: Path) -> bool:
+    """Whether anything but (empty) folders is below ``folder``; links are not followed."""
+    for _, _, files in os.walk(folder):
+        if files:  # os.walk lists links, sockets and the like among the files
+            return True
+    return False
+
+
+def remove_stale(path: str | Path, check=None) -> None:
     """Remove the staging debris of killed runs beside ``path``, and put
-    back a previous ``path`` that a killed run had moved aside."""
+    back a previous ``path`` that a killed run had moved aside.
+
+    With ``check`` (see :func:`staged_directory`), a folder a killed run
+    left that is not a marked staging folder of its own (it may be the
+    previous ``path``, moved aside by the exchange, with a file the user
+    added meanwhile) is removed only if ``check`` accepts it; otherwise it
+    is kept and a :class:`~fmu_moda.errors.UserError` names it.
+    """
     path = Path(path)
     parent = path.parent
     if not parent.is_dir():
@@ -341,6 +380,16 @@ def remove_stale(path: str | Path) -> None:
                 continue
             except OSError:
                 pass
+        if (check is not None and leftover.is_dir() and not leftover.is_symlink() and not _marked_staging(leftover)
+                and _holds_anything_but_folders(leftover)):
+            try:
+                check(leftover)
+            except Exception:
+                from .errors import UserError
+
+                raise UserError(f"{leftover}: a folder that a killed fmu-moda run left beside {path} holds files "
+                                "fmu-moda did not write; it is kept: move what you need out of it, then remove "
+                                "it") from None
         _remove(leftover)
 
 
@@ -379,18 +428,21 @@ def staged_directory(path: str | Path, check_previous=None, keep_existing: bool 
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale(path)
+    remove_stale(path, check_previous)
     temporary = Path(tempfile.mkdtemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent))
     # Whether ``temporary`` holds what this run wrote (and may be removed).
     ours = True
     with _registered_path(temporary):
         try:
+            if check_previous is not None:
+                _mark_staging(temporary)
             yield temporary
             _ordinary_mode(temporary, directory=True)
             with commit_lock:
                 if keep_existing and path.exists():
                     shutil.rmtree(temporary, ignore_errors=True)
                     return
+                (temporary / STAGING_MARKER).unlink(missing_ok=True)  # not part of what is put in place
                 previous = _put_in_place(temporary, path)
                 ours = previous != temporary  # an exchange puts the previous folder there
                 if previous is not None:

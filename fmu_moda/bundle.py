@@ -170,9 +170,12 @@ def _entries(folder: Path) -> list[tuple[str, os.DirEntry]]:
 
 
 def write_manifest(folder: Path) -> dict:
-    """Write the manifest of every file in ``folder`` (the last file of a bundle)."""
+    """Write the manifest of every file in ``folder`` (the last file of a
+    bundle), but the staging folder's marker, which is removed before the
+    folder is put in place (:func:`fmu_moda.atomic.staged_directory`)."""
     files = {name: {"bytes": entry.stat(follow_symlinks=False).st_size, "sha256": _file_digest(Path(entry.path))}
-             for name, entry in _entries(folder) if entry.is_file(follow_symlinks=False)}
+             for name, entry in _entries(folder)
+             if entry.is_file(follow_symlinks=False) and name != atomic.STAGING_MARKER}
     manifest = {"schema": MANIFEST_SCHEMA, "schema_version": 1, "files": files}
     # The keyed digest proves fmu-moda wrote it: a hand-written manifest
     # must not make a user's folder replaceable.

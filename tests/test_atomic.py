@@ -215,3 +215,47 @@ def test_a_write_with_a_check_keeps_what_the_check_refuses(tmp_path, monkeypatch
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
     atomic.write_bytes(tmp_path / "absent.txt", b"first", check_previous=only_old)  # nothing to check
     assert (tmp_path / "absent.txt").read_text() == "first" and seen == ["old", "the user's"]
+
+
+def _refusing(folder):
+    if (folder / "mine.txt").exists():
+        raise ValueError("not ours")
+
+
+def test_a_previous_folder_that_a_killed_exchange_left_is_kept_with_the_users_file(tmp_path):
+    # Defect: killed right after the exchange, the old OUTDIR sat at a
+    # .partial name with a file the user had added during the run, and the
+    # next run deleted it with that file.
+    from fmu_moda.errors import UserError
+
+    left = tmp_path / f".bundle.{_dead_tag()}.abc.partial"
+    left.mkdir()
+    (left / "mine.txt").write_text("notes added during the run")
+    with pytest.raises(UserError, match=r"a killed fmu-moda run left beside .*bundle holds files fmu-moda did not"):
+        with atomic.staged_directory(tmp_path / "bundle", check_previous=_refusing) as staged:
+            (staged / "a").write_text("new")
+    assert (left / "mine.txt").read_text() == "notes added during the run"
+    assert not (tmp_path / "bundle").exists()
+
+
+def test_a_staging_folder_that_a_killed_run_left_is_its_own_and_removed(tmp_path):
+    # Marked while it was being written, a staging folder of a killed run is
+    # removed by the next, whatever it holds; the marker is not put in place.
+    with atomic.staged_directory(tmp_path / "bundle", check_previous=_refusing) as staged:
+        assert (staged / atomic.STAGING_MARKER).is_file()
+        (staged / "a").write_text("new")
+    assert sorted(p.name for p in (tmp_path / "bundle").iterdir()) == ["a"]
+    left = tmp_path / f".other.{_dead_tag()}.abc.partial"
+    left.mkdir()
+    (left / "mine.txt").write_text("half a bundle")
+    atomic._mark_staging(left)  # as the killed run marked it
+    with atomic.staged_directory(tmp_path / "other", check_previous=_refusing):
+        pass
+    assert not left.exists() and (tmp_path / "other").is_dir()
+
+
+def test_a_folder_a_killed_run_left_with_nothing_but_folders_is_removed(tmp_path):
+    left = tmp_path / f".bundle.{_dead_tag()}.abc.partial"
+    (left / "figures").mkdir(parents=True)
+    atomic.remove_stale(tmp_path / "bundle", check=_refusing)
+    assert not left.exists()
