@@ -46,6 +46,7 @@ from . import __version__, atomic
 from .errors import UserError
 from .report import Gates
 from .study import Case, Study
+from .yaml_source import short
 
 #: The study summary's format, in ``study.json``.
 SCHEMA, SCHEMA_VERSION = "fmu-moda-study", 1
@@ -55,6 +56,19 @@ FAILURE_FILE, REPORT_FILE = "failure.json", "deduction.json"
 DEFAULT_TASK_TIMEOUT = 300.0
 #: The study summary is rewritten at most this often while cases finish, in seconds.
 SUMMARY_SECONDS = 1.0
+#: The most worker processes ``--workers`` may start, per core. A case is
+#: single-threaded: workers beyond the cores only share them, each with its
+#: memory (a worker and its FMU host) and open files. Four per core leaves room
+#: for FMUs that wait rather than compute; 10,000 workers on two cores spun for
+#: minutes and ran out of open files.
+WORKERS_PER_CORE = 4
+#: Open files the client holds per local worker (measured: 10.5 with Dask
+#: 2026.8, the sockets to its nanny and worker and the pipes of its process),
+#: with a margin; and those kept for the rest of the client.
+FILES_PER_WORKER, FILES_KEPT = 16, 256
+#: The address schemes of a scheduler that ``--scheduler`` takes.
+SCHEMES = ("tcp", "tls")
+SCHEDULER_FORM = "tcp://HOST:PORT (or tls://HOST:PORT, or HOST:PORT), e.g. tcp://10.0.0.5:8786"
 
 
 @dataclass(frozen=True)
@@ -160,7 +174,7 @@ def _linearize_task(fmu: _Fmu, content: bytes, parameters: dict, identify: bool,
             model, stats = linearize(path, parameters, timeout=timeout)
         return {"model": model.to_dict(), "stats": stats.to_dict()}
     except UserError as error:
-        return {"error": str(error)}
+        return {"error": _advice(str(error))}
 
 
 def _case_task(workflow: dict, source: str, fmus: list[list[_Fmu]], contents: dict, linearizations: dict,
@@ -197,7 +211,12 @@ def _case_task(workflow: dict, source: str, fmus: list[list[_Fmu]], contents: di
             files = {str(p.relative_to(outdir)): p.read_bytes() for p in names}
         return {"status": "done", "files": files, "seconds": time.perf_counter() - started}
     except UserError as error:
-        return {"status": "failed", "reason": str(error), "seconds": time.perf_counter() - started}
+        return {"status": "failed", "reason": _advice(str(error)), "seconds": time.perf_counter() - started}
+
+
+def _advice(reason: str) -> str:
+    """A case's reason as batch's options give it: deduce's --fmu-timeout is batch's --task-timeout."""
+    return reason.replace("--fmu-timeout", "--task-timeout")
 
 
 def _key(text: str) -> tuple:
@@ -226,6 +245,141 @@ def check_outdir(outdir: Path) -> None:
     if not ours:
         raise UserError(f"{outdir}: holds files that fmu-moda's batch did not write (no {STUDY_FILE} of a "
                         "study); give an empty or new folder with -o")
+
+
+def max_workers() -> int:
+    """The most local worker processes this machine is given: :data:`WORKERS_PER_CORE`
+    per core, and no more than the open-file limit leaves room for."""
+    most = _cores() * WORKERS_PER_CORE
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+        if soft != resource.RLIM_INFINITY:
+            most = min(most, max(1, (soft - FILES_KEPT) // FILES_PER_WORKER))
+    except (ImportError, OSError, ValueError):  # no resource module (Windows)
+        pass
+    return most
+
+
+def check_workers(workers: int | None) -> None:
+    """Refuse a number of local worker processes below 1 or above :func:`max_workers`."""
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UserError(f"--workers {workers}: give at least 1 worker process")
+    most = max_workers()
+    if workers > most:
+        raise UserError(f"--workers {workers}: this machine runs at most {most} worker processes "
+                        f"({WORKERS_PER_CORE} per core, {_cores()} cores, within its open-file limit); give 1 to "
+                        f"{most}, or run on a cluster's workers with --scheduler")
+
+
+def check_scheduler(address: str | None) -> None:
+    """Refuse a ``--scheduler`` that is not a Dask scheduler's address
+    (:data:`SCHEDULER_FORM`), before anything is written or contacted."""
+    if address is None:
+        return
+    import ipaddress
+    import re
+
+    def refuse(why: str) -> UserError:
+        return UserError(f"--scheduler {short(address)}: {why}; give a Dask scheduler's address, {SCHEDULER_FORM}")
+
+    if not isinstance(address, str) or not address.strip():
+        raise refuse("is empty")
+    scheme, separator, location = address.rpartition("://")
+    if separator and scheme not in SCHEMES:
+        raise refuse(f"'{short(scheme)}://' is not a scheme fmu-moda reaches a scheduler by")
+    if location.startswith("["):  # IPv6: [::1]:8786
+        host, bracket, tail = location[1:].partition("]")
+        if not bracket:
+            raise refuse("the IPv6 host has no closing ']'")
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise refuse(f"'{short(host)}' is not an IPv6 address") from None
+        if not tail.startswith(":"):
+            raise refuse("the port is missing")
+        port = tail[1:]
+    else:
+        host, colon, port = location.rpartition(":")
+        if not colon:
+            raise refuse("the port is missing" if location else "the host and port are missing")
+        if not host:
+            raise refuse("the host is missing")
+        if ":" in host:
+            raise refuse("an IPv6 host needs brackets, e.g. tcp://[::1]:8786")
+        if not re.fullmatch(r"[A-Za-z0-9_]([A-Za-z0-9_.-]*[A-Za-z0-9_])?", host):
+            raise refuse(f"'{short(host)}' is not a host name or address")
+    if not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        raise refuse(f"'{short(port)}' is not a port (1 to 65535)")
+    if scheme == "tls":
+        from distributed.security import Security
+
+        if Security().get_connection_args("client").get("ssl_context") is None:
+            raise UserError(f"--scheduler {short(address)}: a tls:// scheduler needs Dask's TLS certificates, and "
+                            "none are configured; give them in Dask's configuration (distributed.comm.tls.ca-file, "
+                            ".client.cert, .client.key), or use tcp://")
+
+
+def connect_timeout() -> float:
+    """Seconds a scheduler has to answer: Dask's ``distributed.comm.timeouts.connect``
+    (30 s unless configured, e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``)."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect", "30s"), default="seconds"))
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Reach the scheduler at ``address`` and have it answer Dask's handshake
+    within ``timeout`` seconds, or raise a one-line :class:`UserError`.
+
+    ``distributed.Client(address, timeout=...)`` retries a refused connection
+    until the timeout, but then waits for the scheduler's handshake without
+    one: a port that accepts and stays silent held it for minutes. Here the
+    whole of it is bounded."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    said = f"--scheduler {short(address)}"
+    hint = ("start one there ('dask scheduler' prints its address), or check the address; "
+            "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT sets the seconds to wait")
+
+    async def handshake():
+        comm = await connect(address, timeout=timeout, **Security().get_connection_args("client"))
+        await comm.close()
+
+    try:
+        asyncio.get_running_loop()
+        return  # called from a running event loop (a notebook's): the Client's own timeouts apply
+    except RuntimeError:
+        pass
+    try:
+        asyncio.run(asyncio.wait_for(handshake(), timeout))
+    except asyncio.TimeoutError:
+        raise UserError(f"{said}: a server there accepted the connection but did not answer as a Dask scheduler "
+                        f"within {timeout:g} s; {hint}") from None
+    except OSError as error:
+        cause = error.__cause__ or error.__context__ or error
+        if isinstance(cause, asyncio.TimeoutError):
+            words = f"no answer within {timeout:g} s"
+        elif isinstance(cause, ConnectionRefusedError) or "refused" in str(cause).lower():
+            words = f"nothing listens there (connection refused, tried for {timeout:g} s)"
+        else:
+            words = f"could not connect ({_words(cause)})"
+        raise UserError(f"{said}: no Dask scheduler answered: {words}; {hint}") from None
+    except (MemoryError, Exception) as error:  # a server that speaks another protocol (HTTP): garbage frames
+        raise UserError(f"{said}: the server there did not answer as a Dask scheduler does "
+                        f"({_words(error)}); is it a Dask scheduler's port (8786 by default)?") from None
+
+
+def _words(error: BaseException) -> str:
+    text = " ".join(str(error).split())[:160]
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
 def _done(outdir: Path, case: Case) -> CaseOutcome | None:
@@ -263,7 +417,7 @@ def _record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
 def write_summary(result: BatchResult, complete: bool) -> None:
     """Rewrite ``results.csv`` and ``study.json`` (atomically) from the outcomes so far."""
     study = result.study
-    components = list(dict.fromkeys(c.name for case in study.cases for c in case.spec.components))
+    components = study.component_names()
     quantities = [q.key for q in study.quantities]
     rows = [outcome.row(components, quantities) for outcome in result.outcomes]
     text = io.StringIO()
@@ -284,7 +438,7 @@ def write_figures(result: BatchResult) -> list[Path]:
     from . import study_figures
 
     study = result.study
-    components = list(dict.fromkeys(c.name for case in study.cases for c in case.spec.components))
+    components = study.component_names()
     keys = [q.key for q in study.quantities]
     rows = [outcome.row(components, keys) for outcome in result.outcomes]
     if not rows:
@@ -345,28 +499,31 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     from .deduction import linearization_identity
 
     outdir = Path(outdir)
+    check_workers(workers)
+    check_scheduler(scheduler)
     check_outdir(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     result = BatchResult(study, outdir)
     tell = progress or (lambda result, event: None)
     outcomes: dict[str, CaseOutcome] = {}
     retried: set[str] = set()
-    todo = []
+    todo, queued = [], set()
     for case in study.cases:
         earlier = None if force else _done(outdir, case)
         if earlier is not None:
             outcomes[case.id] = earlier if earlier.status == "skipped" else CaseOutcome(
                 case, "skipped", reason=f"failed in an earlier run: {earlier.reason}")
-        elif case.id not in {c.id for c in todo}:
+        elif case.id not in queued:
             todo.append(case)
+            queued.add(case.id)
 
     def order() -> list[CaseOutcome]:
         return [outcomes[case.id] for case in study.cases if case.id in outcomes]
 
     result.outcomes = order()
-    write_summary(result, complete=not todo)
-    tell(result, "started")
     if not todo:
+        outdir.mkdir(parents=True, exist_ok=True)
+        write_summary(result, complete=True)
+        tell(result, "started")
         if figures:
             write_figures(result)
         tell(result, "ended")
@@ -375,12 +532,28 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
     # No retries of a task whose worker died; no statistical profiler in the
     # workers (its sampling every 10 ms slowed the cases by a fifth).
     with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.profile.enabled": False}):
+        # The cluster first: nothing is written to OUTDIR before a scheduler answers.
         if scheduler:
-            cluster, client = None, Client(scheduler, timeout="30s")
+            timeout = connect_timeout()
+            _probe(scheduler, timeout)
+            try:
+                cluster, client = None, Client(scheduler, timeout=timeout)
+            except (OSError, MemoryError, Exception) as error:  # gone since the probe, or another protocol
+                raise UserError(f"--scheduler {short(scheduler)}: the scheduler did not let fmu-moda connect "
+                                f"({_words(error)})") from None
         else:
             cluster = LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
                                    dashboard_address=":0" if _has_dashboard() else None, silence_logs=40)
             client = Client(cluster)
+        try:
+            outdir.mkdir(parents=True, exist_ok=True)
+            write_summary(result, complete=False)
+        except BaseException:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+            raise
+        tell(result, "started")
         result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
         tell(result, "cluster")
         try:
@@ -419,8 +592,9 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
                 finally:
                     retry_next()
                 outcomes[case.id] = _record(outdir, case, answer)
-                result.outcomes = order()
+                result.outcomes.append(outcomes[case.id])  # in the study's order at each summary
                 if time.monotonic() - last_summary >= SUMMARY_SECONDS:
+                    result.outcomes = order()
                     write_summary(result, complete=False)
                     last_summary = time.monotonic()
                 tell(result, "case")

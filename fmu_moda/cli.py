@@ -323,15 +323,16 @@ def _batch(arguments) -> int:
         raise UserError(f"--max-frf-error {arguments.max_frf_error}: give a non-negative relative error, e.g. 0.1")
     if arguments.max_rank is not None and arguments.max_rank < 0:
         raise UserError(f"--max-rank {arguments.max_rank}: give a non-negative system rank")
-    if arguments.workers is not None and arguments.workers < 1:
-        raise UserError(f"--workers {arguments.workers}: give at least 1 worker process")
-    if arguments.scheduler and arguments.workers is not None:
+    from .batch import check_outdir, check_scheduler, check_workers, run_study
+
+    check_workers(arguments.workers)
+    if arguments.scheduler is not None and arguments.workers is not None:
         raise UserError("--workers sets the size of the local cluster; an existing cluster (--scheduler) has "
                         "its own workers: give one of the two")
+    check_scheduler(arguments.scheduler)  # its form; it is reached before OUTDIR is written
     timeout = _timeout(arguments.task_timeout, "--task-timeout")
     study_path = Path(arguments.study)
     outdir = Path(arguments.output) if arguments.output else Path("out") / study_path.stem
-    from .batch import check_outdir, run_study
 
     check_outdir(outdir)  # before any FMU is read
     if arguments.junit:
@@ -366,9 +367,12 @@ def _progress_bar(total: int):
     """A progress bar on stderr (tqdm): cases done, failed and skipped, the rate and the ETA."""
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="case", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+    bars = []  # made at the first event: after the cluster is up (a scheduler that fails prints one line)
 
     def progress(result, event: str) -> None:
+        if not bars:
+            bars.append(tqdm(total=total, unit="case", file=sys.stderr, dynamic_ncols=True, mininterval=0.5))
+        bar = bars[0]
         bar.set_postfix_str(f"{result.count('done')} done, {result.count('failed')} failed, "
                             f"{result.count('skipped')} skipped", refresh=False)
         if event == "started":

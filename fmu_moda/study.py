@@ -28,6 +28,7 @@ done.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -41,7 +42,7 @@ import numpy as np
 from . import __version__
 from .errors import UserError
 from .fmu import archive
-from .workflow import WorkflowSpec, _settable, load_workflow
+from .workflow import WorkflowSpec, _criteria, _settable, load_workflow
 from .yaml_source import Validator, closest, key_line, kind, parse_yaml, read_yaml_text, short
 
 STUDY_KEYS = ("study", "description", "workflows", "workflow", "vary", "sampling")
@@ -54,6 +55,8 @@ CRITERIA = ("froi", "alpha", "epsilon", "max_frf_error")
 MAX_CASES = 100_000
 #: The length of a case id, in hex digits of its SHA-256.
 ID_DIGITS = 16
+#: What a case id hashes is written as ``json.dumps(record, sort_keys=True, default=str)``.
+_CANONICAL = json.JSONEncoder(sort_keys=True, default=str)
 
 
 @dataclass(frozen=True)
@@ -101,16 +104,28 @@ class Case:
         The case's validated workflow.
     fmus : dict of str to str
         Resolved FMU path -> SHA-256 of its content.
+
+    A case of a base workflow makes its ``workflow`` and ``spec`` when they
+    are asked for, from the base and its values (a study of 100,000 cases
+    holds 100,000 ids and values, not 100,000 workflows).
     """
 
     id: str
     number: int
     values: dict
-    workflow: dict
     base: Path
     source: str
-    spec: WorkflowSpec = field(repr=False, compare=False)
     fmus: dict = field(repr=False, compare=False)
+    #: (workflow, spec), or a callable that makes them.
+    made: object = field(repr=False, compare=False)
+
+    @property
+    def workflow(self) -> dict:
+        return (self.made() if callable(self.made) else self.made)[0]
+
+    @property
+    def spec(self) -> WorkflowSpec:
+        return (self.made() if callable(self.made) else self.made)[1]
 
 
 @dataclass(frozen=True)
@@ -136,6 +151,11 @@ class Study:
     quantities: tuple[Quantity, ...]
     sampling: str
     cases: tuple[Case, ...]
+
+    def component_names(self) -> list[str]:
+        """Every case's components' names, each once, in the order they first appear."""
+        cases = self.cases[:1] if self.quantities else self.cases  # a base workflow's cases share them
+        return list(dict.fromkeys(c.name for case in cases for c in case.spec.components))
 
     def to_dict(self) -> dict:
         """JSON-ready data: the study as validated (the cases by id and values)."""
@@ -197,14 +217,10 @@ def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
     if "vary" not in data:
         raise check.error(None, "vary", "the key 'vary' is missing; give the quantities to vary, e.g. "
                                         "'Suspension.k_s: [8000, 16000]'")
-    quantities = _quantities(check, data["vary"], at("vary"), base_spec)
-    sampling, rows = _sampling(check, data.get("sampling"), at("sampling"), quantities)
-    cases = []
-    for number, values in enumerate(rows):
-        workflow = _with_values(_plain(base_data), base_spec, quantities, values)
-        source = f"{label}: case {number} ({_describe(values)})"
-        cases.append(_case(number, dict(zip((q.key for q in quantities), values)), workflow, workflow_path.parent,
-                           source, build))
+    varied = _quantities(check, data["vary"], at("vary"), base_spec)
+    sampling, quantities, rows = _sampling(check, data.get("sampling"), at("sampling"), varied)
+    builder = _CaseBuilder(label, _plain(base_data), base_spec, quantities, workflow_path.parent)
+    cases = builder.cases(rows)
     return Study(label, name, description, tuple(quantities), sampling, tuple(cases))
 
 
@@ -226,7 +242,7 @@ def _case(number: int, values: dict, workflow: dict, base: Path, source: str, bu
     fmus = {str(v.fmu): archive.content_digest(v.fmu) for c in spec.components for v in c.variants}
     record = {"workflow": workflow, "fmus": sorted(fmus.values()), "version": __version__}
     digest = hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode("utf-8")).hexdigest()
-    return Case(digest[:ID_DIGITS], number, values, workflow, base, source, spec, fmus)
+    return Case(digest[:ID_DIGITS], number, values, base, source, fmus, (workflow, spec))
 
 
 def _plain(value):
@@ -285,11 +301,37 @@ def _target(check: Validator, key: str, line, spec: WorkflowSpec) -> tuple[str, 
     return "parameter", component_name, rank, name
 
 
-def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[Quantity]:
+@dataclass(frozen=True)
+class _Varied:
+    """A varied quantity as written, before a range's values are made: its
+    key and line, and either the listed values or the range."""
+
+    key: str
+    line: int | None
+    listed: tuple | None = None
+    low: float | None = None
+    high: float | None = None
+    num: int = 0
+    scale: str = "linear"
+
+    @property
+    def count(self) -> int:
+        return len(self.listed) if self.listed is not None else self.num
+
+    def quantity(self) -> Quantity:
+        """The quantity, a range's values made (its ``num`` is checked to be at most :data:`MAX_CASES`)."""
+        if self.listed is not None:
+            return Quantity(self.key, self.listed)
+        spaced = np.geomspace if self.scale == "log" else np.linspace
+        return Quantity(self.key, tuple(spaced(self.low, self.high, self.num).tolist()), self.low, self.high,
+                        self.scale)
+
+
+def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[_Varied]:
     mapping = check.mapping(value, line, "vary", "a mapping of quantities to their values")
     if not mapping:
         raise check.error(line, "vary", "is empty; give at least one quantity and its values")
-    quantities = []
+    varied = []
     for key, item in mapping.items():
         item_line = key_line(mapping, key) or line
         _target(check, key, item_line, spec)
@@ -298,7 +340,7 @@ def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[Quant
             if not item:
                 raise check.error(item_line, where, "the list of values is empty; give at least one")
             values = tuple(check.number(v, item_line, where) for v in item)
-            quantities.append(Quantity(key, values))
+            varied.append(_Varied(key, item_line, listed=values))
             continue
         if not isinstance(item, dict):
             raise check.error(item_line, where, f"must be a list of values or a range "
@@ -307,9 +349,14 @@ def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[Quant
         low = check.number(item["from"], key_line(item, "from") or item_line, f"{where}.from")
         high = check.number(item["to"], key_line(item, "to") or item_line, f"{where}.to")
         num = item["num"]
+        num_line = key_line(item, "num") or item_line
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise check.error(key_line(item, "num") or item_line, f"{where}.num",
+            raise check.error(num_line, f"{where}.num",
                               f"must be a whole number of values, at least 1, not {kind(num)}")
+        # Counted, not made: a range of 10^9 values would take gigabytes.
+        if num > MAX_CASES:
+            raise check.error(num_line, f"{where}.num", f"{num:,} values, more than the {MAX_CASES:,} cases a "
+                                                        f"study may have; give at most {MAX_CASES:,}")
         scale = item.get("scale", "linear")
         if scale not in SCALES:
             raise check.error(key_line(item, "scale") or item_line, f"{where}.scale",
@@ -317,13 +364,13 @@ def _quantities(check: Validator, value, line, spec: WorkflowSpec) -> list[Quant
         if scale == "log" and not (low > 0 and high > 0):
             raise check.error(item_line, where, f"a log scale needs positive ends, not {low:g} to {high:g}; "
                                                 "use scale: linear or positive values")
-        values = (np.geomspace(low, high, num) if scale == "log" else np.linspace(low, high, num)).tolist()
-        quantities.append(Quantity(key, tuple(values), low, high, scale))
-    return quantities
+        varied.append(_Varied(key, item_line, low=low, high=high, num=num, scale=scale))
+    return varied
 
 
-def _sampling(check: Validator, value, line, quantities: list[Quantity]) -> tuple[str, list[tuple]]:
-    """The method and the cases' values, one tuple per case."""
+def _sampling(check: Validator, value, line, varied: list[_Varied]) -> tuple[str, list[Quantity], list[tuple]]:
+    """The method, the quantities and the cases' values, one tuple per case.
+    The number of cases is checked before any of them is made."""
     if value is None or value == "grid":
         method, samples, seed = "grid", None, None
     elif isinstance(value, str):
@@ -342,27 +389,33 @@ def _sampling(check: Validator, value, line, quantities: list[Quantity]) -> tupl
             if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
                 raise check.error(key_line(mapping, "samples") or line, "sampling.samples",
                                   f"must be a whole number of cases, at least 1, not {kind(samples)}")
-            if isinstance(seed, bool) or not isinstance(seed, int):
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
                 raise check.error(key_line(mapping, "seed") or line, "sampling.seed",
-                                  f"must be a whole number, not {kind(seed)}")
-        elif samples is not None:
-            raise check.error(key_line(mapping, "samples") or line, "sampling.samples",
-                              "applies to latin-hypercube; the grid takes every combination")
+                                  f"must be a whole number, at least 0, not {kind(seed)}")
+        else:
+            for name in ("samples", "seed"):
+                if name in mapping:
+                    raise check.error(key_line(mapping, name) or line, f"sampling.{name}",
+                                      "applies to latin-hypercube; the grid takes every combination")
     if method == "grid":
-        count = math.prod(len(q.values) for q in quantities)
+        count = math.prod(v.count for v in varied)
         if count > MAX_CASES:
-            raise check.error(line, "sampling", f"the grid has {count:,} cases, more than {MAX_CASES:,}; vary "
-                                                "fewer values or sample with latin-hypercube")
-        return "grid", list(itertools.product(*(q.values for q in quantities)))
-    listed = [q.key for q in quantities if q.low is None]
+            counts = " x ".join(f"{v.count:,} of {short(v.key)}" for v in varied)
+            raise check.error(line, "sampling", f"the grid has {count:,} cases ({counts}), more than "
+                                                f"{MAX_CASES:,}; vary fewer values or sample with latin-hypercube")
+        quantities = [v.quantity() for v in varied]
+        return "grid", quantities, list(itertools.product(*(q.values for q in quantities)))
+    listed = [v.key for v in varied if v.listed is not None]
     if listed:
         verb = "is" if len(listed) == 1 else "are"
         raise check.error(line, "sampling", f"latin-hypercube samples ranges, and {', '.join(listed)} {verb} "
                                             "a list; give {from: A, to: B, num: N} ranges")
     if samples > MAX_CASES:
-        raise check.error(line, "sampling.samples", f"{samples:,} cases, more than {MAX_CASES:,}")
+        raise check.error(key_line(mapping, "samples") or line, "sampling.samples",
+                          f"{samples:,} cases, more than {MAX_CASES:,}")
     from scipy.stats import qmc
 
+    quantities = [v.quantity() for v in varied]
     unit = qmc.LatinHypercube(d=len(quantities), seed=seed).random(samples)
     rows = []
     for point in unit:
@@ -373,12 +426,217 @@ def _sampling(check: Validator, value, line, quantities: list[Quantity]) -> tupl
             else:
                 row.append(float(q.low + u * (q.high - q.low)))
         rows.append(tuple(row))
-    return "latin-hypercube", rows
+    return "latin-hypercube", quantities, rows
 
 
-def _with_values(workflow: dict, spec: WorkflowSpec, quantities: list[Quantity], values: tuple) -> dict:
-    """The base workflow with one case's values set."""
-    workflow = copy.deepcopy(workflow)
+# --------------------------------------------------------------------------- the cases of a base workflow
+
+#: The FMI types a varied value may be set on without validating each case's
+#: whole workflow again: scalar floats (any finite number fits them).
+_PLAIN_TYPES = ("Real", "Float64", "Float32")
+
+
+class _CaseBuilder:
+    """The cases of one base workflow, each its values set.
+
+    Validating each case's workflow as a file of its own took 24 ms a case
+    (26 s for 1,000; cProfile: 15 ms the check for stale example FMUs, 3 ms
+    reading the FMUs' interfaces, 2 ms the schema, 0.6 ms the FMUs' digests).
+    The cases differ from the base workflow only in the varied values, and
+    the base is validated once. What a value can make wrong is then checked
+    per case: a float parameter that sizes nothing takes any finite number
+    (what ``vary`` reads), and the criteria are checked as
+    :class:`~fmu_moda.engine.Criteria`; a case whose criteria that refuses
+    is validated whole, for the workflow's own message. The first case is
+    also validated whole, and its spec compared with the one made here.
+    Each case's spec is then the base's with the values set, made when it
+    is asked for. Where a varied parameter is anything else (an integer, an
+    array, a structural parameter), every case's workflow is validated
+    whole, as before, only without the FMU build check.
+    """
+
+    def __init__(self, label: str, base: dict, spec: WorkflowSpec, quantities: list[Quantity], folder: Path):
+        self.label, self.base, self.spec, self.quantities, self.folder = label, base, spec, quantities, folder
+        self.keys = [q.key for q in quantities]
+        self.fmus = _digests(spec)
+        self.digests = sorted(self.fmus.values())
+        # Per quantity: None for a criterion, else (component index, the ranks it sets, name).
+        self.targets = []
+        self.plain = True
+        names = [c.name for c in spec.components]
+        for quantity in quantities:
+            head, _, name = quantity.key.rpartition(".")
+            if head == "criteria":
+                self.targets.append(None)
+                continue
+            component_name, _, rank = head.partition("[")
+            index = names.index(component_name)
+            component = spec.components[index]
+            ranks = [int(rank[:-1])] if rank else [v.rank for v in component.variants
+                                                   if name in _settable(v.interface)]
+            self.targets.append((index, ranks, name))
+            for r in ranks:
+                interface = component.variants[r].interface
+                variable = _settable(interface)[name]
+                sizes = {d for v in interface.variables for d in v.dimensions if isinstance(d, str)}
+                if (variable.type not in _PLAIN_TYPES or variable.dimensions or name in sizes
+                        or variable.causality == "structuralParameter"):
+                    self.plain = False
+        self.touched = sorted({t[0] for t in self.targets if t is not None})
+        self.criteria = any(t is None for t in self.targets)
+        self.spliced, self.parts = True, None
+        self.criteria_checked: dict[tuple, bool] = {}
+
+    def cases(self, rows: list[tuple]) -> list[Case]:
+        cases = []
+        for number, values in enumerate(rows):
+            source = f"{self.label}: case {number} ({_describe(values)})"
+            workflow = self.workflow(values)
+            if self.plain and number == 0:
+                if not self.agrees(self.patched(workflow, values, source), self.whole(workflow, source)):
+                    self.plain = False  # not what the workflow's loader makes: validate each case whole
+            if self.plain and self.criteria_fit(workflow, values, source):
+                made = functools.partial(self.make, values, source)
+                fmus = self.fmus
+            else:  # validated whole: a study that needs it, or a case of criteria Criteria refuses
+                spec = self.whole(workflow, source)
+                made, fmus = (workflow, spec), _digests(spec)
+            digest = hashlib.sha256(self.record_text(workflow, check=number == 0).encode("utf-8")).hexdigest()
+            cases.append(Case(digest[:ID_DIGITS], number, dict(zip(self.keys, values)), self.folder, source, fmus,
+                              made))
+        return cases
+
+    def record_text(self, workflow: dict, check: bool = False) -> str:
+        """The JSON text a case id is the hash of (as :func:`_case` writes it),
+        from the texts of the base's parts that the values leave as they are.
+        With ``check``, compared with the whole text (once a study); where they
+        differ, the whole text is written for every case."""
+        whole = json.dumps({"workflow": workflow, "fmus": self.digests, "version": __version__}, sort_keys=True,
+                           default=str) if check or not self.spliced else None
+        if not self.spliced:
+            return whole
+
+        text = _CANONICAL.encode
+        if self.parts is None:  # the base's untouched parts, written once
+            components = self.base["components"]
+            self.parts = ({key: text(value) for key, value in self.base.items()
+                           if key not in ("components", "criteria") or key == "criteria" and not self.criteria},
+                          [None if index in self.touched else text(c) for index, c in enumerate(components)],
+                          f'{{"fmus": {text(self.digests)}, "version": {text(__version__)}, "workflow": ')
+            self.key_texts = {key: text(key) for key in self.base}
+        parts, components, head = self.parts
+        items = []
+        for key in sorted(workflow):
+            if key in parts:
+                written = parts[key]
+            elif key == "components":
+                written = "[" + ", ".join(mine if mine is not None else text(workflow[key][index])
+                                          for index, mine in enumerate(components)) + "]"
+            else:
+                written = text(workflow[key])
+            items.append(f"{self.key_texts.get(key) or text(key)}: {written}")
+        spliced = head + "{" + ", ".join(items) + "}}"
+        if check and spliced != whole:
+            self.spliced = False
+            return whole
+        return spliced
+
+    def make(self, values: tuple, source: str) -> tuple[dict, WorkflowSpec]:
+        workflow = self.workflow(values)
+        return workflow, self.patched(workflow, values, source)
+
+    def workflow(self, values: tuple) -> dict:
+        """The base workflow with the values set: the parts they change copied, the rest shared."""
+        workflow = dict(self.base)
+        if self.criteria:
+            workflow["criteria"] = _plain(self.base["criteria"])
+        if self.touched:
+            workflow["components"] = list(self.base["components"])
+            for index in self.touched:
+                workflow["components"][index] = _component_copy(self.base["components"][index])
+        return _with_values(workflow, self.spec, self.quantities, values, copy_first=False)
+
+    def whole(self, workflow: dict, source: str) -> WorkflowSpec:
+        return load_workflow(workflow, base=self.folder, build=False, source=source)
+
+    def criteria_fit(self, workflow: dict, values: tuple, source: str) -> bool:
+        """Whether the case's criteria are good, if any are varied."""
+        if not self.criteria:
+            return True
+        criteria = workflow["criteria"]
+        key = tuple(value for target, value in zip(self.targets, values) if target is None)
+        if key not in self.criteria_checked:
+            try:
+                _criteria(Validator(source, self.folder), criteria)
+                self.criteria_checked[key] = True
+            except UserError:
+                self.criteria_checked[key] = False
+        return self.criteria_checked[key]
+
+    def patched(self, workflow: dict, values: tuple, source: str) -> WorkflowSpec:
+        """The base spec with the values set, without validating the whole workflow again."""
+        changes = {}
+        for target, value in zip(self.targets, values):
+            if target is not None:
+                index, ranks, name = target
+                for rank in ranks:
+                    changes.setdefault(index, {}).setdefault(rank, {})[name] = value
+        components = list(self.spec.components)
+        for index, by_rank in changes.items():
+            component = components[index]
+            variants = tuple(_replace(v, parameters={**v.parameters, **by_rank[v.rank]}) if v.rank in by_rank
+                             else v for v in component.variants)
+            components[index] = _replace(component, variants=variants)
+        criteria, froi_as_written = self.spec.criteria, self.spec.froi_as_written
+        if self.criteria:
+            criteria, froi_as_written, _ = _criteria(Validator(source, self.folder), workflow["criteria"])
+        warnings = tuple(w.replace(self.spec.source, source, 1) for w in self.spec.warnings)
+        return _replace(self.spec, source=source, components=tuple(components), criteria=criteria,
+                        froi_as_written=froi_as_written, warnings=warnings)
+
+    @staticmethod
+    def agrees(mine: WorkflowSpec, theirs: WorkflowSpec) -> bool:
+        """Whether a patched spec has the values the workflow's loader gives."""
+        def values(spec):
+            return ([[dict(v.parameters) for v in c.variants] for c in spec.components],
+                    [(c.name, c.inputs, c.outputs) for c in spec.components], spec.criteria, spec.froi_as_written,
+                    spec.frf_metric, spec.options, spec.undriven)
+        return values(mine) == values(theirs)
+
+
+def _replace(instance, **changes):
+    """A copy of a frozen dataclass instance with ``changes`` (that runs no
+    ``__post_init__``: for Variant, Component and WorkflowSpec, which have
+    none); ten times faster than :func:`dataclasses.replace`."""
+    copied = object.__new__(type(instance))
+    copied.__dict__.update(instance.__dict__)
+    copied.__dict__.update(changes)
+    return copied
+
+
+def _component_copy(component: dict) -> dict:
+    """A copy of a workflow's component that :func:`_with_values` may change:
+    its mappings copied down to the parameters, their values shared."""
+    component = dict(component)
+    if isinstance(component.get("parameters"), dict):
+        component["parameters"] = dict(component["parameters"])
+    component["variants"] = [
+        (dict(v, parameters=dict(v["parameters"])) if isinstance(v.get("parameters"), dict) else dict(v))
+        if isinstance(v, dict) else v for v in component["variants"]]
+    return component
+
+
+def _digests(spec: WorkflowSpec) -> dict:
+    return {str(v.fmu): archive.content_digest(v.fmu) for c in spec.components for v in c.variants}
+
+
+def _with_values(workflow: dict, spec: WorkflowSpec, quantities: list[Quantity], values: tuple, *,
+                 copy_first: bool = True) -> dict:
+    """The base workflow with one case's values set (in a copy, unless
+    ``copy_first`` is false: then the parts it changes are the caller's)."""
+    if copy_first:
+        workflow = copy.deepcopy(workflow)
+    names = [c.name for c in spec.components]
     for quantity, value in zip(quantities, values):
         head, _, name = quantity.key.rpartition(".")
         if head == "criteria":
@@ -389,7 +647,7 @@ def _with_values(workflow: dict, spec: WorkflowSpec, quantities: list[Quantity],
                 criteria[name] = value
             continue
         component_name, _, rank = head.partition("[")
-        index = [c.name for c in spec.components].index(component_name)
+        index = names.index(component_name)
         component = workflow["components"][index]
         if rank:
             variants = component["variants"]

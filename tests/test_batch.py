@@ -71,6 +71,7 @@ def test_fmus_that_segfault_hang_or_kill_their_worker_fail_their_cases_only(proj
     assert crashed.status == "failed" and "Tire_segfault.fmu" in crashed.reason
     assert "segmentation fault" in crashed.reason and "\n" not in crashed.reason
     assert hung.status == "failed" and "Tire_hang.fmu" in hung.reason and "within 4 s" in hung.reason
+    assert "allow it longer with --task-timeout SECONDS" in hung.reason  # batch's option, not deduce's
     assert killer.status == "failed" and "worker process running it died" in killer.reason
     assert result.exit_code == 3
     failure = json.loads((project_copy / "out" / "cases" / crashed.case.id / "failure.json").read_text())
@@ -125,3 +126,26 @@ def test_an_fmu_travels_by_content_to_a_worker_that_lacks_the_file(project_copy)
     # A different file at the original path (another machine's) is not taken for it.
     other = project_copy / "fmus" / "quarter_car" / "SeatR1.fmu"
     assert Path(_local_fmu(_Fmu(digest, str(other)), content)) == elsewhere
+
+
+def test_run_study_checks_its_workers_and_scheduler_before_it_writes(project_copy):
+    from fmu_moda.batch import max_workers
+    from fmu_moda.errors import UserError
+
+    study = load_study(study_file(project_copy, GRID))
+    with pytest.raises(UserError, match=r"--workers \d+: this machine runs at most"):
+        run_study(study, project_copy / "out", workers=max_workers() + 1)
+    with pytest.raises(UserError, match=r"--scheduler inproc://x: 'inproc://' is not a scheme"):
+        run_study(study, project_copy / "out", scheduler="inproc://x")
+    assert not (project_copy / "out").exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:8786", "127.0.0.1:8786", "tcp://[::1]:8786",
+                                     "tcp://dask-scheduler.example.org:8786", "host_1:1"])
+def test_scheduler_addresses_dask_takes_pass(address):
+    from distributed.comm.addressing import get_address_host_port
+
+    from fmu_moda.batch import check_scheduler
+
+    check_scheduler(address)
+    get_address_host_port(address)  # and distributed reads them too

@@ -88,3 +88,85 @@ def test_an_outdir_with_other_files_is_refused(project_copy):
                            str(out)], capture_output=True, text=True)
     assert done.returncode == 2 and "holds files that fmu-moda's batch did not write" in done.stderr
     assert (out / "notes.txt").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+# --------------------------------------------------------------------------- before the first case (issue 25)
+
+def batch(project_copy, *arguments, study=GRID, environment=None):
+    """``fmu-moda batch`` on ``study`` into OUTDIR ``out``: the completed process."""
+    return subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", *arguments,
+                           str(study_file(project_copy, study)), "-o", str(project_copy / "out")],
+                          capture_output=True, text=True, env={**os.environ, **(environment or {})}, timeout=120)
+
+
+def one_line(done) -> str:
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("fmu-moda: error: ")
+    return line
+
+
+def test_more_workers_than_the_machine_runs_are_refused(project_copy):
+    from fmu_moda.batch import max_workers
+
+    line = one_line(batch(project_copy, "--workers", "10000"))
+    assert f"--workers 10000: this machine runs at most {max_workers()} worker processes" in line
+    assert not (project_copy / "out").exists()
+
+
+def test_a_negative_seed_is_exit_2_naming_the_line(project_copy):
+    line = one_line(batch(project_copy, study="study: x\nworkflow: quarter_car_tire_deflection.yaml\nvary:\n"
+                                              "  Suspension.k_s: {from: 8000, to: 32000, num: 2}\n"
+                                              "sampling: {method: latin-hypercube, samples: 2, seed: -5}\n"))
+    assert line.endswith("study.yaml:5: sampling.seed: must be a whole number, at least 0, not the number -5")
+
+
+@pytest.mark.parametrize("address, why", [
+    ("nonsense", "the port is missing"),
+    ("tcp://", "the host and port are missing"),
+    ("inproc://x", "'inproc://' is not a scheme fmu-moda reaches a scheduler by"),
+    ("tcp://[::1", "the IPv6 host has no closing ']'"),
+    ("tcp://localhost:0", "'0' is not a port (1 to 65535)"),
+    ("tcp://::1:8786", "an IPv6 host needs brackets, e.g. tcp://[::1]:8786"),
+])
+def test_a_bad_scheduler_address_is_one_line_and_writes_nothing(project_copy, address, why):
+    line = one_line(batch(project_copy, "--scheduler", address))
+    assert line.startswith(f"fmu-moda: error: --scheduler {address}: {why}; give a Dask scheduler's address, "
+                           "tcp://HOST:PORT")
+    assert not (project_copy / "out").exists()
+
+
+def test_a_tls_scheduler_without_certificates_is_refused_before_it_is_reached(project_copy):
+    line = one_line(batch(project_copy, "--scheduler", "tls://127.0.0.1:8786"))
+    assert "a tls:// scheduler needs Dask's TLS certificates, and none are configured" in line
+    assert not (project_copy / "out").exists()
+
+
+def test_an_unreachable_scheduler_writes_nothing_and_names_the_address(project_copy):
+    import socket
+
+    with socket.socket() as closed:  # a local port that nothing listens on
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    line = one_line(batch(project_copy, "--scheduler", address,
+                          environment={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}))
+    assert f"--scheduler {address}: no Dask scheduler answered: nothing listens there (connection refused" in line
+    assert not (project_copy / "out").exists()
+
+
+def test_a_silent_server_fails_within_the_connect_timeout(project_copy):
+    import socket
+
+    with socket.socket() as silent:  # accepts connections (the backlog) and never answers
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+        started = time.monotonic()
+        done = batch(project_copy, "--scheduler", address, environment={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"})
+        seconds = time.monotonic() - started
+    line = one_line(done)
+    assert f"--scheduler {address}: a server there accepted the connection but did not answer as a Dask " \
+           "scheduler within 2 s" in line
+    assert seconds < 60  # Python's start and the study's validation, and 2 s (it was 166 s)
+    assert not (project_copy / "out").exists()

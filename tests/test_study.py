@@ -167,3 +167,96 @@ def test_vary_refuses_yaml_1_1_numbers_as_text(workflows, written, yaml_1_1):
         with pytest.raises(UserError) as raised:
             load_study(path)
         assert str(raised.value) == f"{path}:4: {key}: must be a number, not the text '{written}'{hint}"
+
+
+# --------------------------------------------------------------------------- the size of a study (issue 25)
+
+def spy_on_ranges(monkeypatch) -> list:
+    """The numbers of values of every range made (numpy's linspace and geomspace)."""
+    made = []
+    for name in ("linspace", "geomspace"):
+        original = getattr(np, name)
+        monkeypatch.setattr(np, name, lambda start, stop, num, *args, _original=original, **kwargs: (
+            made.append(num), _original(start, stop, num, *args, **kwargs))[1])
+    return made
+
+
+def test_a_huge_range_is_refused_by_its_count_before_it_is_made(workflows, monkeypatch):
+    made = spy_on_ranges(monkeypatch)
+    path = write(workflows, f"study: huge\nworkflow: {BASE}\nvary:\n"
+                            "  Suspension.k_s: {from: 8000, to: 32000, num: 1000000000}\n")
+    with pytest.raises(UserError) as raised:
+        load_study(path)
+    assert str(raised.value) == (f"{path}:4: vary.Suspension.k_s.num: 1,000,000,000 values, more than the "
+                                 "100,000 cases a study may have; give at most 100,000")
+    assert made == []
+
+
+def test_a_grid_is_counted_before_any_range_is_made(workflows, monkeypatch):
+    made = spy_on_ranges(monkeypatch)
+    path = write(workflows, f"study: huge\nworkflow: {BASE}\nvary:\n"
+                            "  Suspension.k_s: {from: 8000, to: 32000, num: 50000}\n"
+                            "  Tire.k_t: {from: 1.0e5, to: 3.0e5, num: 50000}\n")
+    with pytest.raises(UserError) as raised:
+        load_study(path)
+    assert str(raised.value) == (f"{path}: sampling: the grid has 2,500,000,000 cases (50,000 of Suspension.k_s x "
+                                 "50,000 of Tire.k_t), more than 100,000; vary fewer values or sample with "
+                                 "latin-hypercube")
+    assert made == []
+
+
+@pytest.mark.parametrize("seed, said", [("-5", "the number -5"), ("1.5", "the number 1.5"), ("x", "the text 'x'")])
+def test_a_seed_is_a_non_negative_whole_number(workflows, seed, said):
+    path = write(workflows, f"study: seeded\nworkflow: {BASE}\nvary:\n"
+                            "  Suspension.k_s: {from: 8000, to: 32000, num: 2}\n"
+                            f"sampling:\n  method: latin-hypercube\n  samples: 3\n  seed: {seed}\n")
+    with pytest.raises(UserError) as raised:
+        load_study(path)
+    assert str(raised.value) == f"{path}:8: sampling.seed: must be a whole number, at least 0, not {said}"
+
+
+def test_a_grid_takes_no_seed(workflows):
+    path = write(workflows, f"study: x\nworkflow: {BASE}\nvary:\n  Tire.k_t: [1.0e5]\n"
+                            "sampling: {method: grid, seed: 3}\n")
+    with pytest.raises(UserError, match=r"study\.yaml:5: sampling\.seed: applies to latin-hypercube"):
+        load_study(path)
+
+
+def test_cases_are_validated_once_not_each_as_a_file(workflows, monkeypatch):
+    # 24 ms a case when each was loaded as a workflow (26 s for 1,000): the
+    # base is loaded once, and the first case once more to compare with.
+    import fmu_moda.study as study_module
+
+    loads = []
+    original = study_module.load_workflow
+    monkeypatch.setattr(study_module, "load_workflow", lambda *a, **k: (loads.append(a), original(*a, **k))[1])
+    study = load_study(write(workflows, f"study: many\nworkflow: {BASE}\nvary:\n"
+                                        "  Suspension.k_s: {from: 8000, to: 32000, num: 100, scale: log}\n"
+                                        "  Tire.k_t: [1.5e5, 2.0e5]\n  criteria.froi: [50, 100]\n"))
+    assert len(study.cases) == 400 and len(loads) <= 2
+
+
+def test_each_case_is_what_the_workflow_loader_makes_of_it(workflows):
+    import hashlib
+    import json
+
+    from fmu_moda import __version__
+    from fmu_moda.study import ID_DIGITS
+    from fmu_moda.workflow import load_workflow
+
+    study = load_study(write(workflows, f"study: check\nworkflow: {BASE}\nvary:\n"
+                                        "  Suspension.k_s: [8000, 16000]\n  Suspension[2].k_b: [4.0e5, 8.0e5]\n"
+                                        "  criteria.epsilon: [0.05, 0.12]\n  criteria.alpha: [0.1]\n"))
+    assert len(study.cases) == 8
+    for case in study.cases:
+        whole = load_workflow(case.workflow, base=case.base, build=False, source=case.source)
+        assert [[v.parameters for v in c.variants] for c in case.spec.components] == \
+            [[v.parameters for v in c.variants] for c in whole.components]
+        assert (case.spec.criteria, case.spec.froi_as_written, case.spec.source) == \
+            (whole.criteria, whole.froi_as_written, whole.source)
+        # The id is the hash of the whole record, as for a case of a list of workflows.
+        record = {"workflow": case.workflow, "fmus": sorted(case.fmus.values()), "version": __version__}
+        text = json.dumps(record, sort_keys=True, default=str)
+        assert case.id == hashlib.sha256(text.encode("utf-8")).hexdigest()[:ID_DIGITS]
+    rank2 = study.cases[7].spec.component("Suspension").variants[2].parameters
+    assert rank2["k_s"] == 16000 and rank2["k_b"] == 8.0e5 and study.cases[7].spec.criteria.epsilon == 0.12
