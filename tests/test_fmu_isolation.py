@@ -125,3 +125,18 @@ def test_a_daemon_that_the_fmu_forks_ends_with_the_run(broken, private_cache, tm
     while not _gone(pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _gone(pid)
+
+
+def test_a_host_whose_parent_is_gone_ends_without_a_traceback():
+    # Defect: Ctrl-C early in linearize printed a BrokenPipeError traceback
+    # from the host's serve(), answering a parent that had gone.
+    program = ("import os, socket, tempfile\n"
+               "from fmu_moda.fmu import isolation\n"
+               "ours, theirs = socket.socketpair()\n"
+               "ours.close()\n"
+               "handle, board = tempfile.mkstemp()\n"
+               "os.write(handle, bytes(128))\n"
+               "isolation.serve(theirs.detach(), board, os.getppid())\n"
+               "os.unlink(board)\n")
+    result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and result.stderr == ""

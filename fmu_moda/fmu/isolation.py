@@ -272,7 +272,10 @@ def serve(descriptor: int, board: str, parent: int) -> None:
 
     instance.call_observer = _CallBoard(board)
     connection = Connection(descriptor)
-    connection.send(("ready", None))
+    try:
+        connection.send(("ready", None))
+    except OSError:
+        return
     functions = {}
     while True:
         try:
@@ -289,5 +292,8 @@ def serve(descriptor: int, board: str, parent: int) -> None:
         except Exception as problem:
             answer = ("failure", f"{type(problem).__name__}: {' '.join(str(problem).split())}")
         instance.call_observer("")
-        connection.send(answer)
+        try:
+            connection.send(answer)
+        except OSError:  # the parent is gone (Ctrl-C, a kill): nobody to answer, nothing to print
+            return
 
