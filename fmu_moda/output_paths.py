@@ -177,7 +177,22 @@ def check(path: str | Path, option: str | None, ours: Recogniser) -> Path:
     reason = _refusal(path, ours)
     if reason is not None:
         raise _said(path, option, reason)
+    _require_writable_folder(path, option)
     return path
+
+
+def _require_writable_folder(path: Path, option: str | None) -> None:
+    """Its folder must exist and be writable now, before any work: a
+    ``--junit`` into a read-only folder failed after the bundle was written,
+    naming the temporary file it could not create."""
+    folder = path.absolute().parent
+    while not (folder.exists() or folder.is_symlink()) and folder != folder.parent:
+        folder = folder.parent  # the folders that do not exist yet are created
+    if not folder.is_dir():
+        raise _said(path, option, f"needs the folder {folder}, which is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise _said(path, option, f"is in the folder {folder}, which fmu-moda may not write into; "
+                                  "choose a writable folder")
 
 
 def write_bytes(path: str | Path, data: bytes, option: str | None, ours: Recogniser) -> Path:

@@ -256,3 +256,36 @@ def test_an_exported_fmu_is_known_by_its_stamp(tmp_path):
     assert not is_exported_fmu(fmu("fmu-moda 0.1.0", (2020, 1, 1, 0, 0, 0)))  # re-zipped by another tool
     (tmp_path / "x.fmu").write_bytes(b"not a zip")
     assert not is_exported_fmu(tmp_path / "x.fmu")
+
+
+@pytest.mark.skipif(os.geteuid() == 0 if hasattr(os, "geteuid") else False,
+                    reason="root may write into a read-only folder")
+def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
+    # Defect: --junit into a read-only folder failed after the bundle was
+    # written, naming the temporary file it could not create.
+    folder = tmp_path / "readonly"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        with pytest.raises(UserError, match=r"readonly, which fmu-moda may not write into"):
+            output_paths.check(folder / "results.xml", "--junit", lambda path: False)
+    finally:
+        folder.chmod(0o700)
+
+
+def test_folders_that_do_not_exist_yet_are_allowed_below_a_writable_one(tmp_path):
+    assert output_paths.check(tmp_path / "new" / "deeper" / "out.json", "-o", lambda path: False) == (
+        tmp_path / "new" / "deeper" / "out.json")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(UserError, match="which is not a folder"):
+        output_paths.check(tmp_path / "file" / "out.json", "-o", lambda path: False)
+
+
+def test_a_folder_the_process_may_not_write_is_refused_as_root_too(tmp_path, monkeypatch):
+    # Root writes into a mode 0500 folder; what access(2) refuses (a
+    # read-only file system, say) is what the check goes by.
+    real = os.access
+    monkeypatch.setattr(output_paths.os, "access",
+                        lambda path, mode: False if Path(path) == tmp_path else real(path, mode))
+    with pytest.raises(UserError, match=r"--junit .*results.xml: is in the folder .*, which fmu-moda may not write"):
+        output_paths.check(tmp_path / "results.xml", "--junit", lambda path: False)
