@@ -388,12 +388,12 @@ def _progress_bar(total: int):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse's parser, whose errors echo what was typed with its control
-    characters escaped, in one line after the usage."""
+    """argparse's parser, whose errors are one line (argparse prints its
+    usage first, two to six lines), what was typed echoed with its control
+    characters escaped."""
 
     def error(self, message):
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {printable(message)}\n")
+        self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -167,3 +167,15 @@ def test_an_unknown_option_is_echoed_with_its_control_characters_escaped():
                             text=True, timeout=120)
     assert result.returncode == 2 and "\x1b" not in result.stderr
     assert "unrecognized arguments: --\\x1b[2Jwipe" in result.stderr
+
+
+@pytest.mark.parametrize("arguments", [[], ["deduce"], ["deduce", "w.yaml", "--bogus"], ["export", "--fmi-version"]])
+def test_a_command_line_mistake_is_one_line(arguments):
+    # Defect: argparse's errors took 2 to 6 lines (its usage first).
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-m", "fmu_moda.cli", *arguments], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("fmu-moda")
+    assert "error: " in result.stderr and "--help)" in result.stderr
