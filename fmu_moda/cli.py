@@ -200,6 +200,7 @@ def _deduce(arguments) -> int:
 
         for outdir in outdirs:
             junit.check_junit_path(arguments.junit, outdir)
+        junit.write_unfinished(arguments.junit, workflows[0].stem if len(workflows) == 1 else "fmu-moda deduce")
     gates = Gates(arguments.max_frf_error, arguments.max_rank)
     outcomes = [_Outcome(workflow, outdir) for workflow, outdir in zip(workflows, outdirs)]
     alone = len(outcomes) == 1
@@ -339,6 +340,7 @@ def _batch(arguments) -> int:
         from . import junit
 
         junit.check_junit_path(arguments.junit, outdir)
+        junit.write_unfinished(arguments.junit, study_path.stem)
     study = load_study(study_path)
     quiet = arguments.quiet or arguments.json
     bar = None if quiet else _progress_bar(len(study.cases))

@@ -202,3 +202,12 @@ def write_junit(path: str | Path, suites: list[ElementTree.Element], option: str
     where nothing is or over a JUnit file of fmu-moda's
     (:func:`fmu_moda.output_paths.write_bytes`)."""
     return output_paths.write_bytes(path, to_xml(suites), option, is_junit_output)
+
+
+def write_unfinished(path: str | Path, name: str, option: str = "--junit") -> Path:
+    """Write, as a run starts, the JUnit of a run that did not finish: one
+    ``<error>``, replaced by the real result at the end. A run that is
+    interrupted or killed then leaves no earlier passing JUnit behind for a
+    CI step to read as this run's."""
+    return write_junit(path, [error_suite(name, "fmu-moda did not finish this run (interrupted or killed before "
+                                                "it wrote its result)")], option)

@@ -155,3 +155,27 @@ def test_only_a_file_fmu_moda_wrote_is_replaced(reports, tmp_path):
     (tmp_path / "out").mkdir()
     with pytest.raises(UserError, match="inside the bundle folder"):
         check_junit_path(tmp_path / "out" / "results.xml", tmp_path / "out")
+
+
+def test_an_interrupted_run_leaves_a_failing_junit_not_the_last_passing_one(tmp_path, monkeypatch):
+    # Defect: after SIGINT or SIGTERM an earlier passing JUnit file stayed,
+    # for a CI step to read as this run's.
+    import fmu_moda.cli as cli
+
+    from fmu_moda import junit
+
+    junit_file = tmp_path / "results.xml"
+    # What an earlier run that passed left: one passing test case.
+    write_junit(junit_file, [junit._suite("car", [junit._case("fmu-moda.car", "deduction")], {}, 0.0, None)])
+    assert all(case.is_passed for suite in junitparser.JUnitXml.fromfile(str(junit_file)) for case in suite)
+    workflow = tmp_path / "car.yaml"
+    workflow.write_text("system: car\n")
+
+    def interrupted(*arguments):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "_deduce_one", interrupted)
+    code = cli.main(["deduce", str(workflow), "-o", str(tmp_path / "out"), "--junit", str(junit_file)])
+    assert code == 130
+    suite = next(iter(junitparser.JUnitXml.fromfile(str(junit_file))))
+    (case,) = list(suite)
+    assert not case.is_passed and "did not finish this run" in case.result[0].message
