@@ -103,7 +103,19 @@ def _bytecode_cache() -> jinja2.BytecodeCache | None:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    return jinja2.FileSystemBytecodeCache(str(folder))
+    return _TolerantBytecodeCache(str(folder))
+
+
+class _TolerantBytecodeCache(jinja2.FileSystemBytecodeCache):
+    """Jinja2's cache of compiled templates, where a damaged entry (a
+    truncated write, a full disk) is compiled again: it made every run end
+    with exit code 3."""
+
+    def load_bytecode(self, bucket) -> None:
+        try:
+            super().load_bytecode(bucket)
+        except Exception:  # whatever marshal or the file raised: the entry is not usable
+            bucket.reset()
 
 
 def _template() -> jinja2.Template:

@@ -265,3 +265,20 @@ def test_a_verdict_decided_in_extended_precision_says_so():
     # The windows as the engine prints them: open at 1 where the ranks change there.
     assert _interval({"interval": [0.10013859, 0.9999999999999999]}) == "(0.1001, 1)"
     assert _interval({"interval": [0.05, "inf"]}) == "(0.05, ∞)"
+
+
+def test_a_damaged_compiled_template_in_the_cache_is_compiled_again(tmp_path, monkeypatch):
+    # Defect: a damaged entry of the template cache ended every run with exit code 3.
+    from fmu_moda import html_report
+    from fmu_moda.fmu import cache
+
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "cache"))
+    monkeypatch.setattr(html_report, "_environment", None)
+    html_report._template()  # compiles it into the cache folder
+    entries = list((tmp_path / "cache" / "templates").iterdir())
+    assert entries
+    for entry in entries:
+        entry.write_bytes(entry.read_bytes()[:40] + b"\x00garbage")  # Jinja's header kept, the code damaged
+    monkeypatch.setattr(html_report, "_environment", None)
+    template = html_report._template()
+    assert template.render is not None
