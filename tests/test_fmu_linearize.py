@@ -850,3 +850,17 @@ def test_a_hand_edited_linearisation_in_the_cache_is_not_used(exported, private_
     cache.clear_memory()
     _, from_disk = linearize(path)
     assert from_disk.cache == "disk"
+
+
+def test_a_damaged_unpacked_fmu_in_the_cache_is_unpacked_again(exported, private_cache):
+    # Defect: a damaged unpacked FMU in the cache was blamed on the user's
+    # FMU, and never repaired.
+    path = component(exported, "SeatR1")
+    first, _ = linearize(path, use_cache=False)
+    (unpacked,) = (private_cache / "fmus").iterdir()
+    description = unpacked / "modelDescription.xml"
+    description.write_text("<damaged")
+    with pytest.warns(FmuWarning, match="unpacked copy in the cache folder .* is unpacked again"):
+        again, _ = linearize(path, use_cache=False)
+    np.testing.assert_array_equal(again.A, first.A)
+    assert description.read_text().startswith("<?xml")

@@ -67,16 +67,57 @@ def runnable_folder(path: str | Path, interface: FmuInterface, digest: str, name
         return path
     root = cache_root()
     folder = root / "fmus" / digest
-    if folder.is_dir():
-        return folder
-    with atomic.staged_directory(folder, keep_existing=True) as staging:
+    damaged = folder.is_dir()
+    if damaged:
+        if _intact(folder):
+            return folder
+        import warnings
+
+        from .archive import FmuWarning
+        warnings.warn(f"{interface.source}: its unpacked copy in the cache folder ({folder}) was damaged or changed; "
+                      "it is unpacked again", FmuWarning, stacklevel=2)
+    # Replaces a damaged copy; a copy another process wrote meanwhile is kept (it may be using it).
+    with atomic.staged_directory(folder, keep_existing=not damaged) as staging:
         if path.is_dir():
             archive.copy_folder(path, staging)
         else:
             archive.extract(path, staging)
         if not has_binary:
             build_platform_binary(staging, interface, root / "logs" / f"{digest}.log")
+        _seal(staging)
     return folder
+
+
+#: The signed list of an unpacked FMU's files, with their SHA-256.
+SEAL_FILE = ".fmu-moda-unpacked.json"
+
+
+def _files(folder: Path) -> dict:
+    found = {}
+    for directory, _, names in os.walk(folder):
+        for name in names:
+            file = Path(directory) / name
+            relative = file.relative_to(folder).as_posix()
+            if relative == SEAL_FILE:
+                continue
+            found[relative] = "link" if file.is_symlink() else hashlib.sha256(file.read_bytes()).hexdigest()
+    return found
+
+
+def _seal(folder: Path) -> None:
+    """Record the unpacked (and compiled) files, signed (:mod:`fmu_moda.provenance`)."""
+    files = _files(folder)
+    atomic.write_text(folder / SEAL_FILE, json.dumps({"files": files, "signature": provenance.sign(files)}))
+
+
+def _intact(folder: Path) -> bool:
+    """Whether an unpacked FMU in the cache is as it was sealed: a damaged
+    copy was blamed on the user's FMU, and never repaired."""
+    try:
+        seal = json.loads((folder / SEAL_FILE).read_text())
+        return provenance.verify(seal["files"], seal["signature"]) and seal["files"] == _files(folder)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
 
 
 def linearization_key(digest: str, parameters: dict, inputs: dict, time: float, method: str,
