@@ -74,8 +74,9 @@ def runnable_folder(path: str | Path, interface: FmuInterface, digest: str, name
         import warnings
 
         from .archive import FmuWarning
-        warnings.warn(f"{interface.source}: its unpacked copy in the cache folder ({folder}) was damaged or changed; "
-                      "it is unpacked again", FmuWarning, stacklevel=2)
+        if (folder / SEAL_FILE).exists():  # one unpacked before copies were sealed is unpacked again silently
+            warnings.warn(f"{interface.source}: its unpacked copy in the cache folder ({folder}) was damaged or "
+                          "changed; it is unpacked again", FmuWarning, stacklevel=2)
     # Replaces a damaged copy; a copy another process wrote meanwhile is kept (it may be using it).
     with atomic.staged_directory(folder, keep_existing=not damaged) as staging:
         if path.is_dir():
