@@ -46,11 +46,12 @@ from . import __version__, atomic
 from .errors import UserError
 from .report import Gates
 from .study import Case, Study
+from .study_outdir import (CASES_FOLDER, FIGURES_FOLDER, RESULTS_FILE, STUDY_FILE, check_outdir, check_replaced,
+                           write_study_manifest)
 from .yaml_source import short
 
 #: The study summary's format, in ``study.json``.
 SCHEMA, SCHEMA_VERSION = "fmu-moda-study", 1
-STUDY_FILE, RESULTS_FILE, CASES_FOLDER = "study.json", "results.csv", "cases"
 FAILURE_FILE, REPORT_FILE = "failure.json", "deduction.json"
 #: Seconds an FMU may take to answer one call, by default (``--task-timeout``).
 DEFAULT_TASK_TIMEOUT = 300.0
@@ -228,25 +229,6 @@ def _key(text: str) -> tuple:
 
 # --------------------------------------------------------------------------- on the client
 
-def check_outdir(outdir: Path) -> None:
-    """Refuse an output folder that holds files a batch did not write."""
-    if not outdir.exists():
-        return
-    if not outdir.is_dir():
-        raise UserError(f"{outdir}: is a file; give a folder for the batch's outputs (-o)")
-    entries = {entry.name for entry in outdir.iterdir()}
-    if not entries:
-        return
-    summary = outdir / STUDY_FILE
-    try:
-        ours = json.loads(summary.read_text(encoding="utf-8")).get("schema") == SCHEMA
-    except (OSError, ValueError, AttributeError):
-        ours = False
-    if not ours:
-        raise UserError(f"{outdir}: holds files that fmu-moda's batch did not write (no {STUDY_FILE} of a "
-                        "study); give an empty or new folder with -o")
-
-
 def max_workers() -> int:
     """The most local worker processes this machine is given: :data:`WORKERS_PER_CORE`
     per core, and no more than the open-file limit leaves room for."""
@@ -361,6 +343,9 @@ def _probe(address: str, timeout: float) -> None:
     try:
         asyncio.run(asyncio.wait_for(handshake(), timeout))
     except asyncio.TimeoutError:
+        if not _accepts(address):  # Dask's retries of a refused port ran into the same deadline
+            raise UserError(f"{said}: no Dask scheduler answered: nothing listens there (connection refused, "
+                            f"tried for {timeout:g} s); {hint}") from None
         raise UserError(f"{said}: a server there accepted the connection but did not answer as a Dask scheduler "
                         f"within {timeout:g} s; {hint}") from None
     except OSError as error:
@@ -375,6 +360,19 @@ def _probe(address: str, timeout: float) -> None:
     except (MemoryError, Exception) as error:  # a server that speaks another protocol (HTTP): garbage frames
         raise UserError(f"{said}: the server there did not answer as a Dask scheduler does "
                         f"({_words(error)}); is it a Dask scheduler's port (8786 by default)?") from None
+
+
+def _accepts(address: str) -> bool:
+    """Whether a TCP connection to ``address`` (``tcp://HOST:PORT``, ``tls://…``
+    or ``HOST:PORT``) is accepted within a second."""
+    import socket
+
+    host, _, port = address.split("://", 1)[-1].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=1.0):
+            return True
+    except (OSError, ValueError):
+        return False
 
 
 def _words(error: BaseException) -> str:
@@ -399,7 +397,10 @@ def _done(outdir: Path, case: Case) -> CaseOutcome | None:
 
 def _record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
     """Write one finished case atomically, and say what became of it."""
-    with atomic.staged_directory(outdir / CASES_FOLDER / case.id) as folder:
+    from .bundle import write_manifest
+
+    target = outdir / CASES_FOLDER / case.id
+    with atomic.staged_directory(target, check_previous=check_replaced(target)) as folder:
         if answer["status"] == "done":
             for name, data in answer["files"].items():
                 (folder / name).parent.mkdir(parents=True, exist_ok=True)
@@ -408,6 +409,7 @@ def _record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
             (folder / FAILURE_FILE).write_text(json.dumps(
                 {"case": case.id, "values": case.values, "workflow": case.source, "reason": answer["reason"],
                  "seconds": answer["seconds"]}, indent=1))
+        write_manifest(folder)  # what proves the case folder fmu-moda's when it is replaced (--force)
     if answer["status"] == "done":
         report = json.loads(answer["files"][REPORT_FILE])
         return CaseOutcome(case, "done", report, seconds=answer["seconds"])
@@ -431,6 +433,7 @@ def write_summary(result: BatchResult, complete: bool) -> None:
                "counts": {status: result.count(status) for status in ("done", "skipped", "failed")},
                "cases": rows}
     atomic.write_text(result.outdir / STUDY_FILE, json.dumps(summary, indent=1, default=str))
+    write_study_manifest(result.outdir)
 
 
 def write_figures(result: BatchResult) -> list[Path]:
@@ -443,18 +446,26 @@ def write_figures(result: BatchResult) -> list[Path]:
     rows = [outcome.row(components, keys) for outcome in result.outcomes]
     if not rows:
         return []
-    folder = result.outdir / "figures"
-    folder.mkdir(exist_ok=True)
+    from .bundle import write_manifest
+
+    target = result.outdir / FIGURES_FOLDER
     logs = [q.scale == "log" for q in study.quantities]
-    if not keys:
-        return [study_figures.cases_figure(rows, components, folder / "ranks.png", title=study.name)]
-    if len(keys) == 1:
-        return [study_figures.one_quantity_figure(rows, components, keys[0], logs[0], folder / "ranks.png",
-                                                  title=study.name)]
-    if len(keys) == 2:
-        return [study_figures.two_quantities_figure(rows, components, (keys[0], keys[1]), (logs[0], logs[1]),
-                                                    folder / "maps.png", title=study.name)]
-    return [study_figures.pairs_figure(rows, keys, logs, folder / "pairs.png", title=study.name)]
+    # Drawn into a staging folder with a manifest, which replaces the
+    # figures folder whole, and only if it holds nothing but figures drawn
+    # before (a user's ranks.png there was overwritten).
+    with atomic.staged_directory(target, check_previous=check_replaced(target)) as folder:
+        if not keys:
+            drawn = [study_figures.cases_figure(rows, components, folder / "ranks.png", title=study.name)]
+        elif len(keys) == 1:
+            drawn = [study_figures.one_quantity_figure(rows, components, keys[0], logs[0], folder / "ranks.png",
+                                                       title=study.name)]
+        elif len(keys) == 2:
+            drawn = [study_figures.two_quantities_figure(rows, components, (keys[0], keys[1]), (logs[0], logs[1]),
+                                                         folder / "maps.png", title=study.name)]
+        else:
+            drawn = [study_figures.pairs_figure(rows, keys, logs, folder / "pairs.png", title=study.name)]
+        write_manifest(folder)
+    return [target / path.name for path in drawn]
 
 
 def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = None,

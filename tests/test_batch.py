@@ -149,3 +149,49 @@ def test_scheduler_addresses_dask_takes_pass(address):
 
     check_scheduler(address)
     get_address_host_port(address)  # and distributed reads them too
+
+
+
+def test_a_study_folder_is_replaced_only_where_every_file_is_the_batchs(project_copy):
+    # Defects: the batch OUTDIR check was "there is a study.json": with
+    # --force a user's cases/<id>/my_notes.txt was deleted and a user's
+    # figures/ranks.png overwritten; a folder with a copied study.json, the
+    # user's results.csv and thesis.tex was accepted, results.csv overwritten.
+    import shutil
+
+    from fmu_moda.batch import check_outdir
+    from fmu_moda.errors import UserError
+
+    out = project_copy / "out"
+    result = run_study(load_study(study_file(project_copy, GRID)), out, workers=1)
+    assert result.exit_code == 0
+    check_outdir(out)  # all of it the batch's: may be resumed or replaced
+    case = next((out / "cases").iterdir())
+
+    def refused(change, expected):
+        copy = project_copy / "copy"
+        shutil.rmtree(copy, ignore_errors=True)
+        shutil.copytree(out, copy, symlinks=True)
+        change(copy)
+        with pytest.raises(UserError, match=expected):
+            check_outdir(copy)
+
+    refused(lambda c: (c / "cases" / case.name / "my_notes.txt").write_text("mine"),
+            rf"'cases/{case.name}' holds 'my_notes.txt', which fmu-moda did not write")
+    refused(lambda c: (c / "figures" / "ranks.png").write_bytes(b"my own figure"),
+            r"'figures' holds 'ranks.png', changed since fmu-moda wrote it")
+    refused(lambda c: (c / "results.csv").write_text("my results"), r"holds 'results.csv', changed since")
+    refused(lambda c: (c / "thesis.tex").write_text("years"), r"holds 'thesis.tex', which fmu-moda did not write")
+
+    home = project_copy / "home"
+    home.mkdir()
+    shutil.copy(out / "study.json", home / "study.json")
+    (home / "results.csv").write_text("the user's own results")
+    (home / "thesis.tex").write_text("years of work")
+    with pytest.raises(UserError, match=r"is not a study folder of fmu-moda's"):
+        check_outdir(home)
+    # A case folder replaced by --force keeps what the user added to it.
+    (case / "my_notes.txt").write_text("mine")
+    with pytest.raises(UserError, match="my_notes.txt"):
+        run_study(load_study(study_file(project_copy, GRID)), out, workers=1, force=True)
+    assert (case / "my_notes.txt").read_text() == "mine"

@@ -86,7 +86,7 @@ def test_an_outdir_with_other_files_is_refused(project_copy):
     (out / "notes.txt").write_text("mine")
     done = subprocess.run([sys.executable, "-m", "fmu_moda.cli", "batch", str(study_file(project_copy, GRID)), "-o",
                            str(out)], capture_output=True, text=True)
-    assert done.returncode == 2 and "holds files that fmu-moda's batch did not write" in done.stderr
+    assert done.returncode == 2 and "holds 'notes.txt' and is not a study folder of fmu-moda's" in done.stderr
     assert (out / "notes.txt").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
 
 

@@ -1,0 +1,100 @@
+"""A study's output folder: what proves it is fmu-moda's, and the check before a batch writes into it.
+
+A batch writes ``results.csv`` and ``study.json`` at the top of OUTDIR, a
+folder per case under ``cases/``, and the figures under ``figures/``. A
+signed list of the top files with their SHA-256 (``.fmu-moda-study.json``)
+and a bundle's manifest in each case folder and in the figures folder
+(:func:`fmu_moda.bundle.write_manifest`) prove that every file there is the
+batch's, unchanged: only such a folder is resumed or replaced. A copied
+``study.json`` proves nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from . import atomic
+from .errors import UserError
+
+STUDY_FILE, RESULTS_FILE, CASES_FOLDER = "study.json", "results.csv", "cases"
+
+#: The signed list of a study folder's own files (results.csv, study.json)
+#: with their SHA-256; each case folder and the figures folder carry a
+#: bundle's manifest of their own (:func:`fmu_moda.bundle.write_manifest`).
+MANIFEST_FILE = ".fmu-moda-study.json"
+FIGURES_FOLDER = "figures"
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_study_manifest(outdir: Path) -> None:
+    from . import provenance
+
+    files = {name: _digest(outdir / name) for name in (RESULTS_FILE, STUDY_FILE) if (outdir / name).is_file()}
+    atomic.write_text(outdir / MANIFEST_FILE, json.dumps({"files": files, "signature": provenance.sign(files)}))
+
+
+def foreign_entry(outdir: Path) -> str | None:
+    """What in a study folder a batch did not write, in a few words; None
+    if it holds only a batch's files, unchanged (the signed manifests prove
+    it: a copied study.json proves nothing)."""
+    from . import provenance
+    from .bundle import foreign_entry as bundle_foreign
+
+    entries = sorted(entry.name for entry in outdir.iterdir())
+    if not entries:
+        return None
+    try:
+        manifest = json.loads((outdir / MANIFEST_FILE).read_text(encoding="utf-8"))
+        files = manifest["files"]
+        signed = provenance.verify(files, manifest["signature"]) and isinstance(files, dict)
+    except (OSError, ValueError, KeyError, TypeError):
+        signed = False
+    if not signed:
+        return f"holds '{entries[0]}' and is not a study folder of fmu-moda's (no {MANIFEST_FILE} signed with this " \
+               "cache folder's key)"
+    for name in entries:
+        path = outdir / name
+        if name == MANIFEST_FILE:
+            continue
+        if name in (RESULTS_FILE, STUDY_FILE):
+            if path.is_symlink() or not path.is_file() or files.get(name) != _digest(path):
+                return f"holds '{name}', changed since fmu-moda wrote it"
+            continue
+        if name not in (CASES_FOLDER, FIGURES_FOLDER) or path.is_symlink() or not path.is_dir():
+            return f"holds '{name}', which fmu-moda did not write"
+        folders = [path] if name == FIGURES_FOLDER else sorted(path.iterdir())
+        for folder in folders:
+            if folder.is_symlink() or not folder.is_dir():
+                return f"holds '{folder.relative_to(outdir)}', which fmu-moda did not write"
+            problem = bundle_foreign(folder)
+            if problem:
+                return f"'{folder.relative_to(outdir)}' {problem}"
+    return None
+
+
+def check_replaced(outdir: Path):
+    """The check of a case or figures folder moved aside when it is replaced."""
+    from .bundle import foreign_entry as bundle_foreign
+
+    def check(previous: Path) -> None:
+        problem = bundle_foreign(previous)
+        if problem:
+            raise UserError(f"{outdir}: {problem} (while this run was writing); it was left as it was: move that "
+                            "out, or choose another output folder with -o")
+    return check
+
+
+def check_outdir(outdir: Path) -> None:
+    """Refuse an output folder that holds files a batch did not write."""
+    if not outdir.exists():
+        return
+    if not outdir.is_dir():
+        raise UserError(f"{outdir}: is a file; give a folder for the batch's outputs (-o)")
+    problem = foreign_entry(outdir)
+    if problem:
+        raise UserError(f"{outdir}: {problem}; give an empty or new folder with -o, or move that out")
