@@ -46,8 +46,7 @@ from . import __version__, atomic
 from .errors import UserError
 from .report import Gates
 from .study import Case, Study
-from .study_outdir import (CASES_FOLDER, FIGURES_FOLDER, RESULTS_FILE, STUDY_FILE, check_outdir, check_replaced,
-                           write_study_manifest)
+from .study_outdir import CASES_FOLDER, FIGURES_FOLDER, RESULTS_FILE, STUDY_FILE, check_outdir, write_study_manifest
 from .yaml_source import short
 
 #: The study summary's format, in ``study.json``.
@@ -397,7 +396,7 @@ def _done(outdir: Path, case: Case) -> CaseOutcome | None:
 
 def _record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
     """Write one finished case atomically, and say what became of it."""
-    from .bundle import write_manifest
+    from .bundle import check_replaced, write_manifest
 
     target = outdir / CASES_FOLDER / case.id
     with atomic.staged_directory(target, check_previous=check_replaced(target)) as folder:
@@ -446,7 +445,7 @@ def write_figures(result: BatchResult) -> list[Path]:
     rows = [outcome.row(components, keys) for outcome in result.outcomes]
     if not rows:
         return []
-    from .bundle import write_manifest
+    from .bundle import check_replaced, write_manifest
 
     target = result.outdir / FIGURES_FOLDER
     logs = [q.scale == "log" for q in study.quantities]

@@ -235,7 +235,7 @@ def foreign_entry(folder: str | Path) -> str | None:
     return None
 
 
-def _check_previous(outdir: Path):
+def check_replaced(outdir: Path):
     """The check of the previous OUTDIR once it is moved aside (see
     :func:`fmu_moda.atomic.staged_directory`): it may have changed since
     :func:`check_outdir` looked."""
@@ -348,7 +348,7 @@ def write_bundle(deduction: Deduction, outdir: str | Path, gates: Gates = Gates(
             for system in pair:
                 system.with_roots()
 
-    with atomic.staged_directory(outdir, check_previous=_check_previous(outdir)) as folder, \
+    with atomic.staged_directory(outdir, check_previous=check_replaced(outdir)) as folder, \
             _sharing_cores(draw_figures):
         figure_jobs, figure_files = _figure_jobs(deduction, folder, pairs) if draw_figures else ([], {})
         # In child processes, while the rest is written: the Bode figures as

@@ -77,18 +77,6 @@ def foreign_entry(outdir: Path) -> str | None:
     return None
 
 
-def check_replaced(outdir: Path):
-    """The check of a case or figures folder moved aside when it is replaced."""
-    from .bundle import foreign_entry as bundle_foreign
-
-    def check(previous: Path) -> None:
-        problem = bundle_foreign(previous)
-        if problem:
-            raise UserError(f"{outdir}: {problem} (while this run was writing); it was left as it was: move that "
-                            "out, or choose another output folder with -o")
-    return check
-
-
 def check_outdir(outdir: Path) -> None:
     """Refuse an output folder that holds files a batch did not write."""
     if not outdir.exists():
