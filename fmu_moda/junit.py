@@ -29,6 +29,7 @@ add a dependency for what is here a dozen lines.
 from __future__ import annotations
 
 import os
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -150,8 +151,20 @@ def to_xml(suites: list[ElementTree.Element]) -> bytes:
         root.set(key, str(sum(int(suite.get(key)) for suite in suites)))
     root.set("time", f"{sum(float(suite.get('time')) for suite in suites):.3f}")
     root.extend(suites)
+    for element in root.iter():  # a workflow file name with ESC made the document not well-formed
+        element.attrib.update({key: _xml_text(value) for key, value in element.attrib.items()})
+        if element.text:
+            element.text = _xml_text(element.text)
     ElementTree.indent(root)
     return ElementTree.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+#: Characters XML 1.0 does not allow, escaped as Python writes them (tab, line feed and return are allowed).
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def _xml_text(text: str) -> str:
+    return _NOT_XML.sub(lambda match: repr(match.group())[1:-1], text)
 
 
 def is_junit_output(path: str | Path) -> bool:

@@ -179,3 +179,14 @@ def test_an_interrupted_run_leaves_a_failing_junit_not_the_last_passing_one(tmp_
     suite = next(iter(junitparser.JUnitXml.fromfile(str(junit_file))))
     (case,) = list(suite)
     assert not case.is_passed and "did not finish this run" in case.result[0].message
+
+
+def test_control_characters_in_names_and_messages_leave_the_xml_well_formed(tmp_path):
+    # Defect: a workflow file name with ESC made the --junit XML not well-formed.
+    name = "run\x1b[2J\x00.yaml"
+    path = write_junit(tmp_path / "results.xml", [error_suite(name, f"{name}: bad\x07 input")])
+    suites = junitparser.JUnitXml.fromfile(str(path))  # parses: well-formed
+    (suite,) = list(suites)
+    assert "\\x1b[2J\\x00" in suite.name and "\x1b" not in path.read_text()
+    (case,) = list(suite)
+    assert "\\x07" in case.result[0].message
