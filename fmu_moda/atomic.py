@@ -451,9 +451,11 @@ def staged_directory(path: str | Path, check_previous=None, keep_existing: bool 
             if previous is not None:
                 shutil.rmtree(previous, ignore_errors=True)
                 unregister(previous)
-        except BaseException:
+        except BaseException as problem:
             if ours:
                 shutil.rmtree(temporary, ignore_errors=True)
+            if isinstance(problem, OSError) and problem.filename is None:
+                problem.filename = os.fspath(path)  # a write into the folder that failed names no file (a full disk)
             raise
 
 

@@ -259,3 +259,15 @@ def test_a_folder_a_killed_run_left_with_nothing_but_folders_is_removed(tmp_path
     (left / "figures").mkdir(parents=True)
     atomic.remove_stale(tmp_path / "bundle", check=_refusing)
     assert not left.exists()
+
+
+def test_a_failed_write_into_a_staged_folder_names_the_folder(tmp_path):
+    # Defect: "a file: no space left on the device" named no file.
+    import errno
+
+    from fmu_moda.errors import failure
+    with pytest.raises(OSError) as raised:
+        with atomic.staged_directory(tmp_path / "bundle"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+    code, line = failure(raised.value)
+    assert code == 2 and line.startswith(f"{tmp_path / 'bundle'}: no space left on the device")
