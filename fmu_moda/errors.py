@@ -62,11 +62,27 @@ def _os_error(error: OSError) -> str:
         return "the output stream was closed before fmu-moda had written everything (broken pipe)"
     if error.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"{where}: no space left on the device; free some space, or write elsewhere"
+    elsewhere = "write elsewhere (-o)"
+    if error.filename is not None and _in_cache(error.filename):
+        elsewhere = "give fmu-moda a writable cache folder with the environment variable FMU_MODA_CACHE"
     if error.errno == errno.EROFS:
-        return f"{where}: is on a read-only file system; write elsewhere (-o)"
+        return f"{where}: is on a read-only file system; {elsewhere}"
     if error.errno in (errno.EACCES, errno.EPERM):
-        return f"{where}: permission denied; check the permissions, or write elsewhere (-o)"
+        return f"{where}: permission denied; check the permissions, or {elsewhere}"
     return f"{where}: {error.strerror or _detail(error)}"
+
+
+def _in_cache(filename) -> bool:
+    """Whether ``filename`` lies in fmu-moda's cache folder (whose place -o does not change)."""
+    import os
+
+    from .fmu.cache import cache_root  # lazily: the cache module raises this module's errors
+
+    try:
+        root = os.path.abspath(cache_root())
+        return os.path.commonpath([root, os.path.abspath(os.fsdecode(filename))]) == root
+    except (ValueError, TypeError, OSError):
+        return False
 
 
 def failure(error: BaseException) -> tuple[int, str]:

@@ -53,3 +53,16 @@ def test_printable_escapes_every_control_character_and_keeps_one_line():
     from fmu_moda.errors import printable
     assert printable("a\x07b\x9bc\ttab\nnew") == "a\\x07b\\x9bc tab new"
     assert printable("ε ≤ 1/ratio") == "ε ≤ 1/ratio"
+
+
+def test_a_read_only_cache_folder_is_not_advised_away_with_o(tmp_path, monkeypatch):
+    # Defect: a read-only cache folder advised -o, which does not move it.
+    import errno
+
+    from fmu_moda.errors import failure
+    from fmu_moda.fmu import cache
+    monkeypatch.setenv(cache.ENVIRONMENT_VARIABLE, str(tmp_path / "cache"))
+    _, line = failure(OSError(errno.EROFS, "Read-only file system", str(tmp_path / "cache" / "fmus" / "x")))
+    assert "FMU_MODA_CACHE" in line and "(-o)" not in line
+    _, line = failure(OSError(errno.EROFS, "Read-only file system", str(tmp_path / "out" / "deduction.json")))
+    assert line.endswith("write elsewhere (-o)")
