@@ -470,7 +470,7 @@ def write_figures(result: BatchResult) -> list[Path]:
 def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, task_timeout: float = DEFAULT_TASK_TIMEOUT, bundles: bool = False,
               force: bool = False, gates: Gates = Gates(), figures: bool = True,
-              progress: Callable[[BatchResult, str], None] | None = None) -> BatchResult:
+              progress: Callable[[BatchResult, str], None] | None = None, dask_logs: bool = False) -> BatchResult:
     """Run every case of ``study`` on Dask and write the results under ``outdir``.
 
     Parameters
@@ -498,11 +498,29 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
         Called as ``progress(result, event)``: ``event`` is "started" (the
         skipped cases are known), "cluster" (it is up), "case" (one more
         finished) or "ended".
+    dask_logs : bool, optional
+        Let Dask's own warnings and errors through to stderr (``batch
+        --verbose``); by default only critical ones: the scheduler's 72 lines
+        about a worker that died say what the case's reason says in one.
 
     Returns
     -------
     BatchResult
     """
+    import logging
+
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(logging.WARNING if dask_logs else logging.CRITICAL)
+    try:
+        return _run_study(study, outdir, workers, scheduler, task_timeout, bundles, force, gates, figures, progress,
+                          logging.WARNING if dask_logs else logging.CRITICAL)
+    finally:
+        logger.setLevel(level)
+
+
+def _run_study(study, outdir, workers, scheduler, task_timeout, bundles, force, gates, figures, progress,
+               silence_logs: int) -> BatchResult:
     import dask
     from distributed import Client, LocalCluster, as_completed
 
@@ -553,7 +571,8 @@ def run_study(study: Study, outdir: str | os.PathLike, *, workers: int | None = 
                                 f"({_words(error)})") from None
         else:
             cluster = LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0" if _has_dashboard() else None, silence_logs=40)
+                                   dashboard_address=":0" if _has_dashboard() else None,
+                                   silence_logs=silence_logs)
             client = Client(cluster)
         try:
             outdir.mkdir(parents=True, exist_ok=True)

@@ -347,7 +347,7 @@ def _batch(arguments) -> int:
     result = run_study(study, outdir, workers=arguments.workers, scheduler=arguments.scheduler,
                        task_timeout=timeout, bundles=arguments.bundles, force=arguments.force,
                        gates=Gates(arguments.max_frf_error, arguments.max_rank), figures=not arguments.no_figures,
-                       progress=bar)
+                       progress=bar, dask_logs=arguments.verbose)
     if arguments.junit:
         junit.write_junit(arguments.junit, [
             junit.error_suite(f"case {o.case.id}: {o.case.source}", o.reason, o.seconds) if o.report is None
@@ -483,6 +483,8 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--max-rank", type=int, metavar="N", help="a gate of each case (exit 1 if failed)")
     batch.add_argument("--no-figures", action="store_true", help="draw no figures of the study")
     batch.add_argument("--junit", metavar="FILE", help="also write JUnit XML, one test suite per case")
+    batch.add_argument("-v", "--verbose", action="store_true",
+                       help="let Dask's own warnings and errors (scheduler, workers) through to stderr")
     batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=_batch)
