@@ -80,13 +80,32 @@ def _registered_path(path: Path):
         unregister(path)
 
 
-def remove_registered() -> None:
-    """Remove every temporary file and folder that exists right now.
+#: Set once the signal handler has removed the run's temporaries: no write
+#: may start after it, or one still running in the command's thread would
+#: create its folder again (write_bytes makes the parents of what it writes).
+_ending = threading.Event()
+
+
+class Ending(BaseException):
+    """A write asked for after the run's temporaries were removed (the
+    process is about to end on a signal)."""
+
+
+def _refuse_if_ending() -> None:
+    if _ending.is_set():
+        raise Ending()
+
+
+def remove_registered(final: bool = False) -> None:
+    """Remove every temporary file and folder that exists right now; with
+    ``final`` (the process is about to end), refuse every write from then on.
 
     For the command line's signal handler: the caller holds
     :data:`commit_lock`, so no staged folder is half-way into place.
     """
     with commit_lock:
+        if final:
+            _ending.set()
         for path in list(_registered):
             _remove(path)
         _registered.clear()
@@ -136,6 +155,7 @@ def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
         ``path`` is replaced. See :func:`_put_file_in_place`.
     """
     path = Path(path)
+    _refuse_if_ending()
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent)
     # Whether ``temporary`` holds what this run wrote (and may be removed).
@@ -427,6 +447,7 @@ def staged_directory(path: str | Path, check_previous=None, keep_existing: bool 
         may have written meanwhile and may be using).
     """
     path = Path(path)
+    _refuse_if_ending()
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale(path, check_previous)
     temporary = Path(tempfile.mkdtemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent))

@@ -199,6 +199,24 @@ def _running_drawers() -> queue.SimpleQueue | None:
         return _idle
 
 
+def kill_all() -> None:
+    """SIGKILL every drawer at once (their process group), and wait a
+    moment for them to go: for the signal handler, so that no drawer still
+    writes a figure into the staging folder it removes."""
+    for drawer in list(_drawers):
+        child = drawer.process._child
+        if child is None:
+            continue
+        try:
+            os.killpg(child.pid, signal.SIGKILL)  # the first drawer and its forks: one group
+        except (OSError, AttributeError):
+            drawer.process.kill()
+        try:
+            child.wait(1.0)
+        except subprocess.TimeoutExpired:
+            pass
+
+
 @atexit.register
 def shutdown() -> None:
     """End the drawers; they hold nothing that needs saving."""

@@ -107,8 +107,11 @@ def _end(number: int) -> None:
     """Remove what the run has open and end the process; never returns."""
     for ignored in SIGNALS:
         signal.signal(ignored, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
+    drawing = sys.modules.get("fmu_moda.drawing")
+    if drawing is not None:  # drawers write figures into staging folders: they go first
+        drawing.kill_all()
     if atomic.commit_lock.acquire(timeout=COMMIT_WAIT_SECONDS):
-        atomic.remove_registered()
+        atomic.remove_registered(final=True)
     # Without the lock (a commit hung) nothing is removed: the next run
     # removes what is stale, and nothing complete is ever lost.
     try:

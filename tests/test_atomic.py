@@ -271,3 +271,20 @@ def test_a_failed_write_into_a_staged_folder_names_the_folder(tmp_path):
             raise OSError(errno.ENOSPC, "No space left on device")
     code, line = failure(raised.value)
     assert code == 2 and line.startswith(f"{tmp_path / 'bundle'}: no space left on the device")
+
+
+def test_no_write_starts_after_the_signal_handler_removed_the_temporaries(tmp_path, monkeypatch):
+    # Defect: after Ctrl-C during the figures, the command's thread (or a
+    # drawer) wrote one more file into the removed staging folder, whose
+    # parents write_bytes made again: a staging folder stayed beside OUTDIR.
+    monkeypatch.setattr(atomic, "_ending", atomic.threading.Event())
+    staging = atomic.register(tmp_path / ".bundle.staging.partial")
+    staging.mkdir()
+    atomic.remove_registered(final=True)
+    assert not staging.exists()
+    with pytest.raises(atomic.Ending):
+        atomic.write_bytes(staging / "figures" / "bode.png", b"png")
+    with pytest.raises(atomic.Ending):
+        with atomic.staged_directory(tmp_path / "bundle"):
+            pass
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -246,3 +246,19 @@ print(left, count(), gc.isenabled())
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1", "0", "False"]
+
+
+@needs_two_cores
+def test_kill_all_ends_every_drawer_at_once(tmp_path):
+    # The signal handler's first step: no drawer may still write a figure
+    # into the staging folder it removes next.
+    drawing.prestart()
+    drawers = list(drawing._drawers)
+    assert drawers and all(drawer.process.poll() is None for drawer in drawers)
+    drawing.kill_all()
+    deadline = time.monotonic() + 10
+    while any(drawer.process.poll() is None for drawer in drawers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert all(drawer.process.poll() is not None for drawer in drawers)
+    written = drawing.start(jobs(tmp_path)).wait()  # and new ones start when figures are asked for
+    assert all(path.is_file() for path in written)
