@@ -273,6 +273,11 @@ def parse_yaml(text: str, source: str):
             what += f" ({error.context} that starts at line {error.context_mark.line + 1})"
         raise UserError(f"{source}{line}: YAML syntax error: {what}; fix the YAML there (mind the "
                         "indentation, the ':' after each key and closing brackets and quotes)") from None
+    except yaml.reader.ReaderError as error:  # its text has pyyaml's "in <unicode string>, position …"
+        character = error.character if isinstance(error.character, int) else ord(str(error.character)[:1] or "?")
+        raise UserError(f"{source}: YAML does not allow the character U+{character:04X} (at character "
+                        f"{error.position + 1} of the file); remove it, or write it as an escape in a double-quoted "
+                        "string") from None
     except yaml.YAMLError as error:
         raise UserError(f"{source}: YAML error: {short(error, 2 * MAX_QUOTE)}; fix the YAML") from None
 

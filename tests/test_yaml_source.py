@@ -88,3 +88,12 @@ def test_the_hint_says_what_yaml_1_1_read():
     # Nothing where YAML 1.1 read no such value, or YAML 1.2 reads the same.
     assert [yaml_1_1_hint(v) for v in ("yes", "soft", "100", 100, None, "1:40" * 40)] == [""] * 6
     assert [yaml_1_1_hint(v, "boolean") for v in ("1:40", "true", "maybe")] == [""] * 3
+
+
+def test_a_character_yaml_does_not_allow_is_named_without_pyyamls_internals():
+    # Defect: the message quoted pyyaml's '\n in "<unicode string>", position 14'.
+    with pytest.raises(UserError) as raised:
+        parse_yaml("system: car\x1b[2J\n", "w.yaml")
+    message = str(raised.value)
+    assert message.startswith("w.yaml: YAML does not allow the character U+001B (at character 12 of the file)")
+    assert "unicode string" not in message and "\\n" not in message
