@@ -140,3 +140,13 @@ def test_a_host_whose_parent_is_gone_ends_without_a_traceback():
                "os.unlink(board)\n")
     result = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and result.stderr == ""
+
+
+def test_a_timeout_before_any_fmi_call_is_said_as_reading_the_fmu():
+    # Defect: an FMU with 800k variables was reported as "did not return
+    # within 5 s" while the time went into parsing its model description.
+    said = str(isolation._stopped("big.fmu", "", None, 5.0))
+    assert "reading the FMU (its model description, before any FMI call) took longer than 5 s" in said
+    assert "did not return" not in said and "--fmu-timeout" in said
+    said = str(isolation._stopped("big.fmu", "fmi2DoStep", None, 5.0))
+    assert "did not return in fmi2DoStep within 5 s" in said

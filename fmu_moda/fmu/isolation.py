@@ -224,6 +224,10 @@ def call(function: str, *arguments, source: str, timeout: float | None = None):
 
 def _stopped(source: str, call: str, code: int | None, timeout: float | None) -> UserError:
     during = f" in {call}" if call else ""
+    if timeout is not None and not call:  # no FMI call made yet: the time went into reading the FMU
+        return UserError(f"{source}: reading the FMU (its model description, before any FMI call) took longer "
+                         f"than {timeout:g} s; fmu-moda stopped it (a very large FMU: allow it longer with "
+                         "--fmu-timeout SECONDS)")
     if timeout is not None:
         return UserError(f"{source}: the FMU did not return{during} within {timeout:g} s; fmu-moda stopped it "
                          "(allow it longer with --fmu-timeout SECONDS, or check its parameters)")
