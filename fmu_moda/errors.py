@@ -85,6 +85,12 @@ def _in_cache(filename) -> bool:
         return False
 
 
+def _out_of_address_space(text: str) -> bool:
+    """What the dynamic loader says when a memory limit leaves no room for a library."""
+    return any(words in text for words in ("failed to map segment", "cannot allocate memory",
+                                           "Cannot allocate memory", "cannot map zero-fill pages"))
+
+
 def failure(error: BaseException) -> tuple[int, str]:
     """The exit code and the one line for an exception that ended a command.
 
@@ -109,6 +115,10 @@ def failure(error: BaseException) -> tuple[int, str]:
         return EXIT_BAD_INPUT, str(error)
     if isinstance(error, OSError):
         return EXIT_BAD_INPUT, printable(_os_error(error))
+    if isinstance(error, ImportError) and _out_of_address_space(str(error)):
+        return EXIT_BAD_INPUT, printable(
+            f"a library could not be loaded for lack of memory ({_detail(error)}); the memory limit of this "
+            "process (ulimit -v) is too low for fmu-moda: raise it")
     if isinstance(error, RecursionError):
         return EXIT_BAD_INPUT, "the input is nested too deeply to be processed; simplify it"
     if isinstance(error, MemoryError):

@@ -66,3 +66,12 @@ def test_a_read_only_cache_folder_is_not_advised_away_with_o(tmp_path, monkeypat
     assert "FMU_MODA_CACHE" in line and "(-o)" not in line
     _, line = failure(OSError(errno.EROFS, "Read-only file system", str(tmp_path / "out" / "deduction.json")))
     assert line.endswith("write elsewhere (-o)")
+
+
+def test_a_library_that_a_low_memory_limit_cannot_load_is_the_environments_fault():
+    # Defect: under a low `ulimit -v`, scipy's libgfortran failed to load and
+    # the run ended with exit 3, "a bug in fmu-moda".
+    from fmu_moda.errors import failure
+    code, line = failure(ImportError("libgfortran-e2a3c254.so.5.0.0: failed to map segment from shared object"))
+    assert code == 2 and "ulimit -v" in line and "bug" not in line
+    assert failure(ImportError("No module named 'frobnicate'"))[0] == 3  # a missing module is still fmu-moda's
