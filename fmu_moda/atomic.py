@@ -57,6 +57,25 @@ def _ordinary_mode(path: Path, directory: bool = False) -> None:
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
 
 
+#: Longest part of a name that temporary names beside it repeat: with the
+#: run's tag and suffix they stay within the 255 bytes a name may have.
+_STEM_BYTES = 120
+
+
+def _stem(path: Path) -> str:
+    """``path``'s name as the names of its temporaries begin: whole if short,
+    else its first characters and a digest of the whole (a valid OUTDIR
+    name of 250 characters failed, its temporary name too long)."""
+    name = path.name
+    if len(name.encode("utf-8")) <= _STEM_BYTES:
+        return name
+    import hashlib
+
+    digest = hashlib.sha256(name.encode("utf-8", "surrogateescape")).hexdigest()[:12]
+    head = name.encode("utf-8")[:_STEM_BYTES - 13].decode("utf-8", "ignore")
+    return f"{head}~{digest}"
+
+
 def register(path: str | Path) -> Path:
     """Have :func:`remove_registered` remove ``path`` too (a temporary file
     made elsewhere) until :func:`unregister`."""
@@ -157,7 +176,7 @@ def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
     path = Path(path)
     _refuse_if_ending()
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent)
+    handle, temporary = tempfile.mkstemp(prefix=f".{_stem(path)}.{tag()}.", suffix=".partial", dir=path.parent)
     # Whether ``temporary`` holds what this run wrote (and may be removed).
     ours = [True]
     with _registered_path(Path(temporary)):
@@ -310,7 +329,7 @@ def _put_in_place(staging: Path, path: Path) -> Path | None:
         if path.exists() or path.is_symlink():
             if _renameat2(staging, path, _RENAME_EXCHANGE):
                 return staging
-            old = path.with_name(f".{path.name}.{tag()}.old")
+            old = path.with_name(f".{_stem(path)}.{tag()}.old")
             os.rename(path, old)
             try:
                 os.rename(staging, path)
@@ -384,7 +403,7 @@ def remove_stale(path: str | Path, check=None) -> None:
     parent = path.parent
     if not parent.is_dir():
         return
-    prefix = f".{path.name}."
+    prefix = f".{_stem(path)}."
     try:
         names = sorted(entry.name for entry in os.scandir(parent) if entry.name.startswith(prefix))
     except OSError:
@@ -450,7 +469,7 @@ def staged_directory(path: str | Path, check_previous=None, keep_existing: bool 
     _refuse_if_ending()
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale(path, check_previous)
-    temporary = Path(tempfile.mkdtemp(prefix=f".{path.name}.{tag()}.", suffix=".partial", dir=path.parent))
+    temporary = Path(tempfile.mkdtemp(prefix=f".{_stem(path)}.{tag()}.", suffix=".partial", dir=path.parent))
     # Whether ``temporary`` holds what this run wrote (and may be removed).
     ours = True
     with _registered_path(temporary):

@@ -288,3 +288,18 @@ def test_no_write_starts_after_the_signal_handler_removed_the_temporaries(tmp_pa
         with atomic.staged_directory(tmp_path / "bundle"):
             pass
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_name_of_250_characters_can_be_written_whole_and_staged(tmp_path):
+    # Defect: a valid 250-character OUTDIR name failed: the temporary name
+    # beside it adds about 45 characters, past the 255 a name may have.
+    name = "b" * 250
+    with atomic.staged_directory(tmp_path / name) as staged:
+        (staged / "deduction.json").write_text("{}")
+    atomic.write_bytes(tmp_path / ("f" * 250), b"data")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, "f" * 250])
+    # and the debris of a killed run with such a name is found again
+    dead = tmp_path / f".{atomic._stem(tmp_path / name)}.{_dead_tag()}.abc.partial"
+    dead.mkdir()
+    atomic.remove_stale(tmp_path / name)
+    assert not dead.exists()
