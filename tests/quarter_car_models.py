@@ -326,3 +326,22 @@ def fig1_free_system(ranks: Mapping[str, int]) -> LinearModel:
         A[i2, [d3, i3, i2]] -= np.array([k2, -c2, c2]) / M2              # -F3 on m2
     return LinearModel(A, B, C, [[0.0]], states, ["F"], ["v1"],
                        name=f"Fig. 1 free {r1} 0 {r2}")
+
+
+#: The full model's ranks, in the order of QUARTER_CAR_COMPONENTS.
+FULL_RANKS = {"Tire": 1, "Suspension": 2, "Seat": 1, "LowerBody": 1, "UpperBody": 1}
+
+
+def paper_deduction(outputs, **options):
+    """IO-MODA on the hand-derived quarter car at the paper's criteria (FROI
+    100 rad/s, alpha 0.1, epsilon 0.12), and the wiring of its outputs."""
+    from fmu_moda.engine import ComponentVariants, Criteria, Options, deduce
+
+    wiring = quarter_car_interconnection(outputs)
+    return deduce([ComponentVariants(n, r) for n, r in QUARTER_CAR_COMPONENTS],
+                  lambda ranks: quarter_car(ranks, wiring), Criteria(100.0, 0.1, 0.12), Options(**options)), wiring
+
+
+def first_order(gain, pole, name):
+    """gain / (s + pole), one state."""
+    return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)

@@ -5,37 +5,18 @@ matplotlib figure drawn (panels, labels, the curves' data against analytic
 phases); how they read was judged by eye.
 """
 
-import matplotlib.image
 import numpy as np
 import pytest
 
 from fmu_moda import figures
 from fmu_moda.bode import _phase_step, bode_figure, unwrapped_phase
-from fmu_moda.engine import ComponentVariants, Criteria, deduce
 from fmu_moda.errors import UserError
 from fmu_moda.figures import DPI
 from fmu_moda.linear_model import LinearModel
-from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
+from figure_checks import assert_png
+from quarter_car_models import FULL_RANKS, first_order, quarter_car
+from quarter_car_models import paper_deduction as deduction
 
-FULL_RANKS = {"Tire": 1, "Suspension": 2, "Seat": 1, "LowerBody": 1, "UpperBody": 1}
-
-
-def deduction(outputs):
-    wiring = quarter_car_interconnection(outputs)
-    return deduce([ComponentVariants(n, r) for n, r in QUARTER_CAR_COMPONENTS],
-                  lambda ranks: quarter_car(ranks, wiring), Criteria(100.0, 0.1, 0.12)), wiring
-
-
-def assert_png(path, width, height):
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    image = matplotlib.image.imread(path)
-    assert image.shape[:2] == (height, width)
-    assert image[..., :3].std() > 0.05  # something is drawn, not a blank page
-
-
-def first_order(gain, pole, name):
-    return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)
 
 
 def with_phase_lag(a, name="lagging"):

@@ -10,24 +10,13 @@ pure phase lag).
 import numpy as np
 import pytest
 
-from fmu_moda.engine import ComponentVariants, Criteria, deduce
 from fmu_moda.errors import UserError
 from fmu_moda.frequency_response import (FREQUENCY_POINTS, METRICS, _golden_section_maxima, error_frequencies,
                                           frf_errors, largest_error)
 from fmu_moda.linear_model import LinearModel
-from quarter_car_models import QUARTER_CAR_COMPONENTS, quarter_car, quarter_car_interconnection
+from quarter_car_models import FULL_RANKS, first_order, quarter_car
+from quarter_car_models import paper_deduction as deduction
 
-FULL_RANKS = {"Tire": 1, "Suspension": 2, "Seat": 1, "LowerBody": 1, "UpperBody": 1}
-
-
-def deduction(outputs):
-    wiring = quarter_car_interconnection(outputs)
-    return deduce([ComponentVariants(n, r) for n, r in QUARTER_CAR_COMPONENTS],
-                  lambda ranks: quarter_car(ranks, wiring), Criteria(100.0, 0.1, 0.12)), wiring
-
-
-def first_order(gain, pole, name):
-    return LinearModel([[-pole]], [[1.0]], [[gain]], [[0.0]], ["x"], ["u"], ["y"], name=name)
 
 
 def magnitude_errors(full, deduced, froi):
