@@ -124,8 +124,11 @@ def _check_cost(spec: WorkflowSpec, assemble, full_model: LinearModel, report: C
     max_ranks = [c.max_rank for c in spec.components]
     if not any(max_ranks):
         return
-    rank0 = assemble({c.name: 0 for c in spec.components})
-    cost = estimate(max_ranks, len(rank0.states), len(full_model.states))
+    try:
+        rank0_states = len(assemble({c.name: 0 for c in spec.components}).states)
+    except UserError:  # a rank 0 system without a rest (a free body): the engine may never need it
+        rank0_states = 0  # no lower bound, so nothing is refused for it
+    cost = estimate(max_ranks, rank0_states, len(full_model.states))
     if cost.least_seconds > REFUSE_SECONDS:
         raise UserError(f"{spec.source}: IO-MODA would need {cost.describe()}; that is beyond what the method can "
                         "do here: give fewer components or variants, or deduce subsystems apart")

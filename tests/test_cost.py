@@ -60,3 +60,17 @@ def test_the_pipeline_warns_of_a_long_one_and_says_nothing_of_a_short_one():
     assemble = _cascade(4)
     _check_cost(_spec(5), assemble, assemble({}), lines.append)
     assert lines == []
+
+
+def test_a_rank_0_system_that_cannot_be_assembled_refuses_nothing():
+    # A rank 0 system without a rest (a free body) is refused when it is
+    # assembled; the engine may never need it, so the estimate does without.
+    lines = []
+    full = _cascade(1000)({})
+
+    def assemble(ranks):
+        if not any(ranks.values()):
+            raise UserError("cascade.yaml: the rank 0 system has no rest")
+        return full
+    _check_cost(_spec(1000), assemble, full, lines.append)
+    assert len(lines) == 1 and "up to 1000000 candidates" in lines[0]
