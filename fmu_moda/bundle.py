@@ -20,7 +20,6 @@ from being replaced.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import math
 import os
@@ -146,14 +145,6 @@ def check_outdir(outdir: str | Path, workflow: str | Path | None = None) -> None
                             f"what it did not write: move that out, or {advice}")
 
 
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        while chunk := stream.read(2**20):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def _entries(folder: Path) -> list[tuple[str, os.DirEntry]]:
     """Every entry below ``folder``, sorted, as (relative path, entry); links are not followed."""
     found = []
@@ -173,7 +164,7 @@ def write_manifest(folder: Path) -> dict:
     """Write the manifest of every file in ``folder`` (the last file of a
     bundle), but the staging folder's marker, which is removed before the
     folder is put in place (:func:`fmu_moda.atomic.staged_directory`)."""
-    files = {name: {"bytes": entry.stat(follow_symlinks=False).st_size, "sha256": _file_digest(Path(entry.path))}
+    files = {name: {"bytes": entry.stat(follow_symlinks=False).st_size, "sha256": provenance.file_digest(entry.path)}
              for name, entry in _entries(folder)
              if entry.is_file(follow_symlinks=False) and name != atomic.STAGING_MARKER}
     manifest = {"schema": MANIFEST_SCHEMA, "schema_version": 1, "files": files}
@@ -230,7 +221,7 @@ def foreign_entry(folder: str | Path) -> str | None:
         record = files.get(name)
         if record is None or not entry.is_file(follow_symlinks=False):
             return f"holds '{name}', which fmu-moda did not write"
-        if entry.stat(follow_symlinks=False).st_size != record["bytes"] or _file_digest(Path(entry.path)) != record["sha256"]:
+        if entry.stat(follow_symlinks=False).st_size != record["bytes"] or provenance.file_digest(entry.path) != record["sha256"]:
             return f"holds '{name}', changed since fmu-moda wrote it"
     return None
 

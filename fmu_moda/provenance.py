@@ -70,6 +70,15 @@ def _read(path: Path) -> bytes | None:
     return data if len(data) == KEY_BYTES else None
 
 
+def file_digest(path) -> str:
+    """The SHA-256 of a file's content in hexadecimal, read in blocks of 1 MiB."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        while chunk := stream.read(2**20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
 def canonical(value) -> bytes:
     """The bytes a signature covers: JSON with sorted keys, no spaces
     (non-finite floats as Python's json writes them)."""

@@ -11,7 +11,6 @@ batch's, unchanged: only such a folder is resumed or replaced. A copied
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -27,14 +26,10 @@ MANIFEST_FILE = ".fmu-moda-study.json"
 FIGURES_FOLDER = "figures"
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def write_study_manifest(outdir: Path) -> None:
     from . import provenance
 
-    files = {name: _digest(outdir / name) for name in (RESULTS_FILE, STUDY_FILE) if (outdir / name).is_file()}
+    files = {name: provenance.file_digest(outdir / name) for name in (RESULTS_FILE, STUDY_FILE) if (outdir / name).is_file()}
     atomic.write_text(outdir / MANIFEST_FILE, json.dumps({"files": files, "signature": provenance.sign(files)}))
 
 
@@ -62,7 +57,7 @@ def foreign_entry(outdir: Path) -> str | None:
         if name == MANIFEST_FILE:
             continue
         if name in (RESULTS_FILE, STUDY_FILE):
-            if path.is_symlink() or not path.is_file() or files.get(name) != _digest(path):
+            if path.is_symlink() or not path.is_file() or files.get(name) != provenance.file_digest(path):
                 return f"holds '{name}', changed since fmu-moda wrote it"
             continue
         if name not in (CASES_FOLDER, FIGURES_FOLDER) or path.is_symlink() or not path.is_dir():

@@ -22,6 +22,7 @@ from pathlib import Path, PurePosixPath
 from lxml import etree
 
 from ..errors import UserError
+from ..provenance import file_digest
 
 #: Largest modelDescription.xml (or buildDescription.xml) read, in bytes.
 MAX_XML_BYTES = 64 * 2**20
@@ -78,10 +79,10 @@ def content_digest(path: str | Path) -> str:
     if path.is_dir():
         for relative in sorted(_folder_files(path)):
             digest.update(relative.encode("utf-8") + b"\0")
-            digest.update(_file_digest(path / relative).encode("ascii"))
+            digest.update(file_digest(path / relative).encode("ascii"))
         return "dir-" + digest.hexdigest()
     path = _existing_file(path)
-    return _once("digest", path, lambda: _file_digest(path))
+    return _once("digest", path, lambda: file_digest(path))
 
 
 def listing(path: str | Path) -> list[str]:
@@ -349,14 +350,6 @@ def _existing_file(path: Path) -> Path:
     if not path.is_file():
         raise UserError(f"{describe(path)}: is neither an FMU archive nor an FMU folder")
     return path
-
-
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        while chunk := stream.read(_CHUNK):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _read_bounded_file(path: Path, source: str) -> bytes:

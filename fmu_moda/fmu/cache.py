@@ -101,7 +101,7 @@ def _files(folder: Path) -> dict:
             relative = file.relative_to(folder).as_posix()
             if relative == SEAL_FILE:
                 continue
-            found[relative] = "link" if file.is_symlink() else hashlib.sha256(file.read_bytes()).hexdigest()
+            found[relative] = "link" if file.is_symlink() else provenance.file_digest(file)
     return found
 
 

@@ -99,18 +99,10 @@ def _read_stamps(folder: Path) -> dict:
     return stamps if isinstance(stamps, dict) else {}
 
 
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(lambda: file.read(2**20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _stamp(entry: LibraryEntry, key: str) -> dict:
     """The stamp of a build just put in place: its build key, the built
     file's SHA-256, and a keyed digest of both (:mod:`fmu_moda.provenance`)."""
-    stamp = {"key": key, "fmu_sha256": _file_digest(entry.fmu)}
+    stamp = {"key": key, "fmu_sha256": provenance.file_digest(entry.fmu)}
     return {**stamp, "signature": provenance.sign({"model": entry.model, **stamp})}
 
 
@@ -126,7 +118,7 @@ def built_here(entry: LibraryEntry) -> dict | None:
     if not provenance.verify(signed, stamp.get("signature")):
         return None
     try:
-        return stamp if _file_digest(entry.fmu) == stamp["fmu_sha256"] else None
+        return stamp if provenance.file_digest(entry.fmu) == stamp["fmu_sha256"] else None
     except OSError:
         return None
 
