@@ -406,14 +406,6 @@ class COCheck:
             return not self.pbh_uncertain or bool(low.max() > 1.0 / epsilon)
         return bool(low.max() > 1.0 / epsilon or high.max() <= 1.0 / epsilon)
 
-    def unresolved(self, epsilon: float) -> bool:
-        """Not decided at ``epsilon`` because a σ lies below what float64
-        resolves, or the PBH coupling within its tolerance's uncertainty
-        (not merely a ratio close to 1/ε)."""
-        if self.decided(epsilon):
-            return False
-        return self.redundant != "" or bool(np.isinf(self.ratio_bounds[1]).any())
-
     def margin(self, epsilon: float) -> float | None:
         """How far the deciding ratio is from 1/ε, relative to 1/ε: the
         largest ratio's distance below it (passed) or above it (failed).
@@ -710,12 +702,16 @@ def sigma_error(A: np.ndarray, values: Spectrum, factors_norm: float) -> float:
     n = A.shape[0]
     if n == 0:
         return 0.0
-    eigenvalues = values.eigenvalues
+    balanced = A * (values.scaling[None, :] / values.scaling[:, None])  # S⁻¹ A S, entry by entry
+    return _lyapunov_error(n, factors_norm, float(np.abs(balanced).sum(axis=0).max()), values.eigenvalues)
+
+
+def _lyapunov_error(size: int, factors_norm: float, norm: float, eigenvalues: np.ndarray) -> float:
+    """size eps ‖Lo‖ ‖Lc‖ max(1, ‖A‖ / min|λ_i + conj λ_j|): see :func:`sigma_error`."""
     separation = float(np.abs(eigenvalues[:, None] + eigenvalues.conj()[None, :]).min())
     if separation == 0:
         return np.inf
-    balanced = A * (values.scaling[None, :] / values.scaling[:, None])  # S⁻¹ A S, entry by entry
-    return n * _EPS * factors_norm * max(1.0, float(np.abs(balanced).sum(axis=0).max()) / separation)
+    return size * _EPS * factors_norm * max(1.0, norm / separation)
 
 
 def _ratios(values: np.ndarray) -> np.ndarray:
@@ -833,10 +829,8 @@ def _separated_error(hankel: np.ndarray, values: Spectrum, separated: np.ndarray
     separation of the kept modes."""
     if not hankel.size:
         return 0.0
-    kept = values.eigenvalues[~separated]
-    separation = float(np.abs(kept[:, None] + kept.conj()[None, :]).min())
     radius = float(np.abs(values.eigenvalues).max())
-    return hankel.size * _EPS * float(hankel[0]) * max(1.0, radius / separation)
+    return _lyapunov_error(hankel.size, float(hankel[0]), radius, values.eigenvalues[~separated])
 
 
 def _ratio_bounds(hankel: np.ndarray, delta: float, square_roots: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -844,9 +838,9 @@ def _ratio_bounds(hankel: np.ndarray, delta: float, square_roots: bool) -> tuple
     ``inf`` above where σ_(k+1) is not above delta."""
     upper, lower = hankel[:-1], hankel[1:]
     with np.errstate(divide="ignore", invalid="ignore"):
-        low = np.where(lower + delta > 0, np.maximum(upper - delta, 0.0) / np.maximum(lower + delta, 1e-300), np.inf)
+        # An exactly zero σ: the ratio is infinite however small delta is.
+        low = np.where(lower > 0, np.maximum(upper - delta, 0.0) / (lower + delta), np.inf)
         high = np.where(lower > delta, (upper + delta) / np.where(lower > delta, lower - delta, 1.0), np.inf)
-    low = np.where(lower > 0, low, np.inf)  # an exactly zero σ: the ratio is infinite however small delta is
     return (np.sqrt(low), np.sqrt(high)) if square_roots else (low, high)
 
 

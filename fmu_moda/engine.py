@@ -883,9 +883,8 @@ def _run(components: Sequence[ComponentVariants], engine: _Candidates, criteria:
     if not any(iteration.chosen for iteration in trace):
         # Stage 2 starts from the CSEs of the model stage 1 ends with
         # (Section 3.2.2), even the rank 0 one: a rigid shaft between two
-        # inertias is a state, and its eigenvalue a CSE.
-        # Its eigenvalues only: whether the rank 0 model is Hurwitz is the
-        # business of the candidates that are checked (Eq. 1).
+        # inertias is a state, and its eigenvalue a CSE. Its eigenvalues
+        # only: Eq. 1 (Hurwitz) is checked on the candidates.
         baseline_eigenvalues = spectrum(engine.model(baseline).A).eigenvalues
     counters.seconds_stage1 += time.perf_counter() - start
 

@@ -69,7 +69,8 @@ def test_long_chains_at_epsilon_0_01_are_decided_as_in_800_bits(masses):
     # while float64's σ below 1e-16 σ_1 are noise and pass it.
     assert largest > 100 and float(largest.rad()) < 1e-6
     plain = check_controllability_observability(model, 0.01)
-    assert plain.passed and not plain.decided(0.01) and plain.unresolved(0.01)
+    # Undecided because a σ lies below what float64 resolves: a ratio unbounded above.
+    assert plain.passed and not plain.decided(0.01) and np.isinf(plain.ratio_bounds[1]).any()
     certified = certified_check(model, 0.01)
     assert not certified.passed and certified.decided(0.01)
     assert certified.precision.startswith("extended") and "bit arithmetic" in certified.reason
