@@ -101,6 +101,29 @@ def verify(value, signature) -> bool:
     return hmac.compare_digest(expected, signature)
 
 
+def write_signed(path, value) -> None:
+    """Write ``{"value": value, "signature": sign(value)}`` as JSON, atomically."""
+    from . import atomic
+
+    atomic.write_text(path, json.dumps({"value": value, "signature": sign(value)}))
+
+
+def read_signed(path, limit: int = 16 * 2**20):
+    """The value :func:`write_signed` wrote at ``path`` if its signature
+    verifies; None if it is missing, larger than ``limit`` bytes, not such a
+    file, or not signed with this cache folder's key."""
+    try:
+        with open(path, "rb") as stream:
+            text = stream.read(limit + 1)
+        if len(text) > limit:
+            return None
+        data = json.loads(text)
+        value, signature = data["value"], data["signature"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return value if verify(value, signature) else None
+
+
 def forget() -> None:
     """Forget the keys read (tests that change the cache folder)."""
     _keys.clear()

@@ -11,10 +11,8 @@ batch's, unchanged: only such a folder is resumed or replaced. A copied
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from . import atomic
 from .errors import UserError
 
 STUDY_FILE, RESULTS_FILE, CASES_FOLDER = "study.json", "results.csv", "cases"
@@ -30,7 +28,7 @@ def write_study_manifest(outdir: Path) -> None:
     from . import provenance
 
     files = {name: provenance.file_digest(outdir / name) for name in (RESULTS_FILE, STUDY_FILE) if (outdir / name).is_file()}
-    atomic.write_text(outdir / MANIFEST_FILE, json.dumps({"files": files, "signature": provenance.sign(files)}))
+    provenance.write_signed(outdir / MANIFEST_FILE, files)
 
 
 def foreign_entry(outdir: Path) -> str | None:
@@ -43,13 +41,8 @@ def foreign_entry(outdir: Path) -> str | None:
     entries = sorted(entry.name for entry in outdir.iterdir())
     if not entries:
         return None
-    try:
-        manifest = json.loads((outdir / MANIFEST_FILE).read_text(encoding="utf-8"))
-        files = manifest["files"]
-        signed = provenance.verify(files, manifest["signature"]) and isinstance(files, dict)
-    except (OSError, ValueError, KeyError, TypeError):
-        signed = False
-    if not signed:
+    files = provenance.read_signed(outdir / MANIFEST_FILE)
+    if not isinstance(files, dict):
         return f"holds '{entries[0]}' and is not a study folder of fmu-moda's (no {MANIFEST_FILE} signed with this " \
                "cache folder's key)"
     for name in entries:

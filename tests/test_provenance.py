@@ -57,3 +57,16 @@ def test_a_symbolic_link_as_the_key_file_is_not_followed(cache_folder, tmp_path)
     os.symlink(planted, cache_folder / provenance.KEY_FILE)
     signature = provenance.sign({"a": 1})
     assert signature != hmac.new(b"k" * provenance.KEY_BYTES, b'{"a":1}', hashlib.sha256).hexdigest()
+
+
+def test_a_signed_file_reads_back_only_as_written(cache_folder, tmp_path):
+    path = tmp_path / "seal.json"
+    provenance.write_signed(path, {"a.txt": "ab12"})
+    assert provenance.read_signed(path) == {"a.txt": "ab12"}
+    data = path.read_text().replace("ab12", "ab13")
+    path.write_text(data)
+    assert provenance.read_signed(path) is None  # the value changed, its signature did not
+    path.write_text("not json")
+    assert provenance.read_signed(path) is None and provenance.read_signed(tmp_path / "absent") is None
+    provenance.write_signed(path, "x" * 100)
+    assert provenance.read_signed(path, limit=50) is None

@@ -107,18 +107,14 @@ def _files(folder: Path) -> dict:
 
 def _seal(folder: Path) -> None:
     """Record the unpacked (and compiled) files, signed (:mod:`fmu_moda.provenance`)."""
-    files = _files(folder)
-    atomic.write_text(folder / SEAL_FILE, json.dumps({"files": files, "signature": provenance.sign(files)}))
+    provenance.write_signed(folder / SEAL_FILE, _files(folder))
 
 
 def _intact(folder: Path) -> bool:
     """Whether an unpacked FMU in the cache is as it was sealed: a damaged
     copy was blamed on the user's FMU, and never repaired."""
-    try:
-        seal = json.loads((folder / SEAL_FILE).read_text())
-        return provenance.verify(seal["files"], seal["signature"]) and seal["files"] == _files(folder)
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
+    sealed = provenance.read_signed(folder / SEAL_FILE)
+    return sealed is not None and sealed == _files(folder)
 
 
 def linearization_key(digest: str, parameters: dict, inputs: dict, time: float, method: str,
