@@ -227,7 +227,7 @@ def test_a_deduction_and_its_bundle_read_each_fmu_archive_once(project, monkeypa
     from fmu_moda.report import Gates
 
     reads = []
-    for name in ("_checked_members", "_read_model_description", "_file_digest"):
+    for name in ("_checked_members", "_read_model_description", "file_digest"):
         real = getattr(archive, name)
         monkeypatch.setattr(archive, name, lambda path, real=real, name=name: reads.append((name, Path(path).name))
                             or real(path))
