@@ -4,8 +4,9 @@ Oracles: fmpy's FMU validation, fmpy's SSP master running the same
 components (the same fixed-step scheme, so the same numbers), the
 hand-derived linear models of ``quarter_car_models``, fmpy's readers of the
 container's and the components' model descriptions and of the SSP, and the
-deduced model's units. Every simulation captures the container's log: the
-runtime's own lines (``RUNTIME_NOTICES``) and nothing else above Info.
+deduced model's units. Every simulation captures the container's log:
+nothing above Info (the runtime's own notices are the front library's
+concern, ``test_container_front``).
 """
 
 import math
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu_moda.bundle.container import RUNTIME_NOTICES, build_container
+from fmu_moda.bundle.container import build_container
 from fmu_moda.bundle.ssp import write_ssp
 from fmu_moda.bundle.ssp_master import simulate_with_fmpy
 from fmu_moda.errors import UserError
@@ -52,8 +53,7 @@ class ContainerLog:
 
 def simulate_container(path, stop_time, step, name, signal):
     """fmpy simulation of the container with the system input sampled at
-    every step; checks that it logs nothing above Info but the runtime's own
-    lines.
+    every step; checks that it logs nothing above Info.
 
     The logger is passed explicitly: fmpy routes every FMI 2.0 log message
     through one process-wide native proxy, which calls the logger registered
@@ -65,7 +65,7 @@ def simulate_container(path, stop_time, step, name, signal):
     inputs = np.array([(t, signal(t)) for t in times], dtype=[("time", float), (name, float)])
     log = ContainerLog()
     result = fmpy.simulate_fmu(str(path), stop_time=stop_time, output_interval=step, input=inputs, logger=log)
-    assert log.above_info == list(RUNTIME_NOTICES)
+    assert log.above_info == []
     return result
 
 
@@ -228,19 +228,6 @@ def test_the_container_starts_at_the_operating_point(project, tmp_path, load):
         assert moved(dataclasses.replace(system, annotation=unbound)) > 1e-4
 
 
-def test_the_runtime_logs_its_notices_before_reading_the_container(example_fmus, tmp_path):
-    # Why no configuration can avoid them: with debug logging, the runtime's
-    # version and its error line come before it reads resources/container.txt.
-    step = 1e-3
-    built = build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "q.fmu", step)
-    log = ContainerLog()
-    fmpy.simulate_fmu(str(built.path), stop_time=0.01, output_interval=step, logger=log, debug_logging=True)
-    messages = [message for _, _, message in log.messages]
-    reading = messages.index("Reading 'container.txt'...")
-    assert messages.index(RUNTIME_NOTICES[0][1]) < messages.index(RUNTIME_NOTICES[1][1]) < reading
-    assert log.above_info == list(RUNTIME_NOTICES)
-
-
 def test_loop_without_models_is_refused_in_one_line(example_fmus, tmp_path):
     with pytest.raises(UserError, match="algebraic loop .* give the component models") as raised:
         build_container(quarter_car_system(example_fmus, (1, 1, 0, 0, 0)), tmp_path / "q.fmu", 1e-4)
@@ -285,14 +272,18 @@ print("simulated")
 
 
 def test_ssp_master_survives_a_logger_that_is_gone(example_fmus, tmp_path):
-    # The container logs when it is instantiated, so as an SSP component it
-    # sends a message through fmpy's log proxy.
+    # The toolbox's runtime logs when it is instantiated (without the front
+    # library, which keeps its notices out), so as an SSP component it sends
+    # a message through fmpy's log proxy.
     import subprocess
     import sys
 
+    from test_container_front import without_front
+
     from fmu_moda.bundle.ssp_system import SspComponent, SspSystem
 
-    car = build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "Car.fmu", 1e-3).path
+    built = build_container(quarter_car_system(example_fmus, (1, 1, 1, 1, 1)), tmp_path / "Car.fmu", 1e-3)
+    car = without_front(built.path, tmp_path / "raw" / "Car.fmu")
     system = SspSystem(
         "Road",
         [SspComponent("Car", car)],

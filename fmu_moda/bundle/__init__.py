@@ -23,6 +23,9 @@ ssp_master
     their delayed loop gain), and simulating it.
 container
     One FMU of the deduced system (``--container``).
+container_front
+    The container's front library (``c/container_front.c``): the toolbox's
+    runtime without the notices it logs at every instantiation.
 simulation_check
     How the SSP in fmpy's master and the container simulate against the
     deduced model, and the step that brings them under 1 %.

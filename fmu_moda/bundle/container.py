@@ -33,10 +33,12 @@ set moving a little (the progressive-spring car by 2.5e-7 m at a 1 ms
 step, 9e-6 of its static tire deflection, against none in
 :func:`fmu_moda.bundle.ssp_master.simulate_with_fmpy`).
 
-Whatever the container holds, the toolbox's runtime logs the lines of
-:data:`RUNTIME_NOTICES` when it is instantiated, the first two before it
-even reads the container's configuration; they are not about the system, and
-nothing in the container can turn them off.
+Whatever the container holds, the toolbox's runtime logs the same notices
+at every instantiation, one of them as an error
+(:data:`fmu_moda.bundle.container_front.NOTICES`); on this platform the
+container's library is fmu-moda's front library
+(:mod:`fmu_moda.bundle.container_front`), which loads the runtime and
+passes everything on but those notices.
 """
 
 from __future__ import annotations
@@ -57,25 +59,13 @@ from ..errors import UserError
 from ..fmu import archive
 from ..fmu.description import read_interface
 from ..moda.linear_model import LinearModel
+from . import container_front
 from .ssp_master import algebraic_loops, delayed_loop_gain
 from .ssp_system import SspSystem
 from .units import SI, base_unit
 
 #: The version of fmu-manipulation-toolbox this module is written for.
 TOOLBOX_VERSION = "2.0"
-
-#: What the toolbox's runtime (2.0) logs at every instantiation of a container
-#: with the default schedule, as (FMI status, message): its version and its
-#: schedule as warnings, and, as an error, a line that the set-up of its Model
-#: Exchange solver logs even when it embeds no Model Exchange FMU. The first two
-#: come before it opens its configuration (``resources/container.txt``), and
-#: each of its schedules (sequential, parallel on one thread or on several)
-#: logs its own warning: no configuration of the container avoids them.
-RUNTIME_NOTICES = (
-    (1, "FMUContainer 'V2.0'"),
-    (3, "Solver configure...."),
-    (1, "Container use PARALLEL mode with MONO thread."),
-)
 
 
 @dataclass(frozen=True)
@@ -240,17 +230,21 @@ def _unit_definition(name: str, given: etree._Element | None) -> etree._Element:
     return definition
 
 
-def _mended_copy(built: Path, target: Path, signals: _Signals) -> list[str]:
-    """Copy the container FMU with its model description mended (:func:`_mended_model_description`)."""
+def _mended_copy(built: Path, target: Path, signals: _Signals, identifier: str) -> list[str]:
+    """Copy the container FMU with its model description mended (:func:`_mended_model_description`)
+    and the front library in front of its runtime (:func:`container_front.put_front`)."""
     with zipfile.ZipFile(built) as source:
-        entries = [(info, source.read(info)) for info in source.infolist()]
-    notes = []
-    for k, (info, data) in enumerate(entries):
-        if info.filename == archive.MODEL_DESCRIPTION:
-            mended, notes = _mended_model_description(data, signals)
-            entries[k] = (info, mended)
+        infos = {info.filename: info for info in source.infolist()}
+        files = {name: source.read(info) for name, info in infos.items()}
+    files[archive.MODEL_DESCRIPTION], notes = _mended_model_description(files[archive.MODEL_DESCRIPTION], signals)
+    container_front.put_front(files, identifier)
     with zipfile.ZipFile(target, "w") as mended_fmu:
-        for info, data in entries:
+        for name, data in files.items():
+            info = infos.get(name)
+            if info is None:  # the runtime, under its new name: as the library it was
+                library = next(i for n, i in infos.items() if n.rpartition("/")[0] == name.rpartition("/")[0])
+                info = copy.copy(library)
+                info.filename = name
             mended_fmu.writestr(info, data)
     return notes
 
@@ -353,7 +347,7 @@ def build_container(
             container.make_fmu(built.name, step_size=float(step_size))
             path = Path(path)
             with atomic.staged_file(path) as staged:
-                records.lines += signals.notes + _mended_copy(built, staged, signals)
+                records.lines += signals.notes + _mended_copy(built, staged, signals, identifier)
     except toolbox_errors as problem:
         reason = " ".join(str(getattr(problem, "reason", problem)).split())
         raise UserError(f"container {system.name}: fmu-manipulation-toolbox refused it ({reason})") from None

@@ -198,9 +198,7 @@ def ssp_trial(path: str | Path, model: LinearModel, stop_time: float, step: floa
 
 
 def _container_message(environment, instance, status, category, message) -> None:
-    """The container's log lines, to this module's logger at debug level: its
-    runtime logs the same notices at every instantiation
-    (:data:`fmu_moda.bundle.container.RUNTIME_NOTICES`)."""
+    """The container's log lines, to this module's logger at debug level."""
     _log.debug("%s: %s", (instance or b"").decode("utf-8", "replace"), (message or b"").decode("utf-8", "replace"))
 
 

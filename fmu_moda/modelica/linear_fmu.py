@@ -28,8 +28,8 @@ FMU built before without building anything. Both are in the cache folder
     <cache>/linear-fmus/binaries/<runtime key><extension>   a compiled runtime
 
 each with a signed record of its size and SHA-256 beside it
-(``<file>.json``, :mod:`fmu_moda.provenance`): an entry that does not match
-its record is built again.
+(:mod:`fmu_moda.cache_entries`): an entry that does not match its record is
+built again.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import atomic, output_paths, provenance
+from .. import atomic, cache_entries, output_paths
 from ..cache_folder import cache_root
 from ..errors import UserError
 from ..moda.linear_model import LinearModel
@@ -72,8 +72,6 @@ GUID_BYTES = 40
 MAX_DIMENSION = 2**24
 
 CACHE_FOLDER = "linear-fmus"
-#: The largest cache entry read back.
-MAX_CACHED_BYTES = 2**31
 
 
 @dataclass(frozen=True)
@@ -181,7 +179,7 @@ def _fmu_bytes(
     stored = sum(int(np.count_nonzero(matrix)) for matrix in (model.A, model.B, model.C, model.D))
     fields = {"fmi_version": fmi_version, "guid": guid, "n_states": n, "n_inputs": m, "n_outputs": p}
     fields["stored_entries"] = stored
-    cached = _cached(entry)
+    cached = cache_entries.read(entry)
     if cached is not None:
         return cached, {**fields, "reused": True, "compiled": False}
 
@@ -198,7 +196,7 @@ def _fmu_bytes(
     binary, compiled = _binary(fmi_version, progress or _log.info)
     files[f"binaries/{platform}/{identifier}{_extension()}"] = binary
     data = zip_files(files)
-    _store(entry, data)
+    cache_entries.store(entry, data)
     return data, {**fields, "reused": False, "compiled": compiled}
 
 
@@ -337,37 +335,6 @@ def _extension() -> str:
     return fmpy.sharedLibraryExtension
 
 
-def _record(path: Path) -> Path:
-    return path.with_name(path.name + ".json")
-
-
-def _cached(path: Path) -> bytes | None:
-    """The bytes of a cache entry, if they are those its signed record names."""
-    record = provenance.read_signed(_record(path))
-    if not isinstance(record, dict) or record.get("name") != path.name:
-        return None
-    size = record.get("bytes")
-    try:
-        if not isinstance(size, int) or size > MAX_CACHED_BYTES or path.is_symlink() or path.stat().st_size != size:
-            return None
-        with open(path, "rb") as stream:
-            data = stream.read(size + 1)
-    except OSError:
-        return None
-    return data if len(data) == size and hashlib.sha256(data).hexdigest() == record.get("sha256") else None
-
-
-def _store(path: Path, data: bytes) -> None:
-    """Keep ``data`` at ``path`` with its signed record; an unwritable
-    cache folder costs the next run time, never its result."""
-    try:
-        atomic.write_bytes(path, data)
-        record = {"name": path.name, "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-        provenance.write_signed(_record(path), record)
-    except OSError:
-        pass
-
-
 #: The binaries compiled or read in this process, by runtime key: a process
 #: that writes bundles to several cache folders (the tests) compiles each once.
 _binaries: dict[str, bytes] = {}
@@ -403,12 +370,12 @@ def _binary(fmi_version: str, progress) -> tuple[bytes, bool]:
     if key in _binaries:
         return _binaries[key], False
     entry = cache_root() / CACHE_FOLDER / "binaries" / f"{key}{_extension()}"
-    binary = _cached(entry)
+    binary = cache_entries.read(entry)
     compiled = binary is None
     if compiled:
         progress(f"compiling the linear FMU's runtime for {platform} (once per cache folder) ...")
         binary = _compile(fmi_version, cache_root() / "logs" / f"linear-fmu-{key}.log")
-        _store(entry, binary)
+        cache_entries.store(entry, binary)
     _binaries[key] = binary
     return binary, compiled
 
