@@ -34,10 +34,17 @@ def test_build_is_skipped_when_nothing_changed_and_redone_when_the_source_change
     lines = []
     first = library.build_folder(folder, progress=lines.append)
     assert [o.built for o in first] == [True, True]
-    assert lines[0] == f"[1/2] OscillatorR0: exporting {folder / 'Oscillator.mo'} ..."
-    # Built in parallel (one process per core), so finished in either order.
-    assert sum(line.startswith(f"[2/2] OscillatorR1: built {folder / 'OscillatorR1.fmu'} in ") for line in lines) == 1
-    assert sum(line.startswith(f"[1/2] OscillatorR0: built {folder / 'OscillatorR0.fmu'} in ") for line in lines) == 1
+    # Each export is said as it starts; built in parallel (one process per
+    # core), they finish in either order, counted as they do.
+    for model in ("OscillatorR0", "OscillatorR1"):
+        assert sum(line == f"{model}: exporting {folder / 'Oscillator.mo'} ..." for line in lines) == 1
+    assert lines[0].endswith(": exporting " + str(folder / "Oscillator.mo") + " ...")
+    counted = [line for line in lines if line.startswith("[")]
+    assert [line[:5] for line in counted] == ["[1/2]", "[2/2]"]
+    for model in ("OscillatorR0", "OscillatorR1"):
+        built = [line for line in counted if line[6:].startswith(f"{model}: built {folder / (model + '.fmu')} in ")]
+        assert len(built) == 1
+        assert lines.index(f"{model}: exporting {folder / 'Oscillator.mo'} ...") < lines.index(built[0])
     stamp = (folder / library.STAMP_FILE).read_text()
 
     second = library.build_folder(folder, progress=lines.append)

@@ -8,7 +8,8 @@ each pays the exporter's imports once.
 Protocol: the parent writes a JSON list of ``[index, source, model, fmu,
 fmi_version]`` to stdin. The child answers one JSON line per model on the
 file descriptor it was given as its only argument: ``{"index": i,
-"seconds": s}``, or ``{"index": i, "error": "..."}`` after which it stops.
+"seconds": s}``, or ``{"index": i, "error": "..."}`` after which it stops;
+before each model, ``{"index": i, "started": true}``.
 Anything the build prints goes to the child's stderr.
 """
 
@@ -56,6 +57,7 @@ def main(argv: list[str]) -> int:
             # The parent moves it into place; if the parent is gone first,
             # _stop removes it with the rest.
             atomic.register(fmu)
+            answers.write(json.dumps({"index": index, "started": True}) + "\n")
             started = time.perf_counter()
             try:
                 export_fmu(source, model, fmu, fmi_version)

@@ -199,8 +199,12 @@ def build(
     force : bool
         Rebuild even what is up to date.
     progress : callable, optional
-        Receives one line per model; by default they go to this module's logger,
-        at INFO (:mod:`fmu_moda.logs`).
+        Receives the lines of the build; by default they go to this module's
+        logger, at INFO (:mod:`fmu_moda.logs`). A model's export is said when
+        it starts (``Model: exporting source ...``), and each model that is
+        up to date or built is counted as it is done (``[k/n] Model: built
+        ...``), so the count rises line by line while several are exported at
+        once.
     jobs : int, optional
         How many models to export at once; default the number of cores.
 
@@ -220,10 +224,13 @@ def build(
     for number, entry in enumerate(selected):
         if not force and is_current(entry, fmi_version, fingerprint):
             outcomes[number] = BuildOutcome(entry, False, 0.0)
-            report(f"[{number + 1}/{len(selected)}] {entry.model}: up to date")
+            report(f"[{len(outcomes)}/{len(selected)}] {entry.model}: up to date")
         else:
             pending.append(number)
-            report(f"[{number + 1}/{len(selected)}] {entry.model}: exporting {entry.source} ...")
+
+    def starts(number: int) -> None:
+        entry = selected[number]
+        report(f"{entry.model}: exporting {entry.source} ...")
 
     def built(number: int, seconds: float) -> None:
         entry = selected[number]
@@ -231,17 +238,18 @@ def build(
         stamps[entry.model] = _stamp(entry, build_key(entry, fmi_version, fingerprint))
         atomic.write_text(entry.source.parent / STAMP_FILE, json.dumps(stamps, indent=1, sort_keys=True))
         outcomes[number] = BuildOutcome(entry, True, seconds)
-        report(f"[{number + 1}/{len(selected)}] {entry.model}: built {entry.fmu} in {seconds:.1f} s")
+        report(f"[{len(outcomes)}/{len(selected)}] {entry.model}: built {entry.fmu} in {seconds:.1f} s")
 
     workers = min(len(pending), jobs or os.cpu_count() or 1)
     if not pending:
         pass
     elif workers > 1 and os.name == "posix":
-        _export_in_children([(n, selected[n]) for n in pending], fmi_version, workers, built)
+        _export_in_children([(n, selected[n]) for n in pending], fmi_version, workers, starts, built)
     else:
         from .export import export_fmu  # sympy and rumoca load only when a model is built
 
         for number in pending:
+            starts(number)
             entry, started = selected[number], time.perf_counter()
             export_fmu(entry.source, entry.model, entry.fmu, fmi_version)
             built(number, time.perf_counter() - started)
@@ -249,10 +257,15 @@ def build(
 
 
 def _export_in_children(
-    jobs: list[tuple[int, LibraryEntry]], fmi_version: str, workers: int, built: Callable[[int, float], None]
+    jobs: list[tuple[int, LibraryEntry]],
+    fmi_version: str,
+    workers: int,
+    starts: Callable[[int], None],
+    built: Callable[[int, float], None],
 ) -> None:
-    """Export ``jobs`` in ``workers`` child processes, calling ``built`` as each
-    model is done; the first failure stops them all and is raised."""
+    """Export ``jobs`` in ``workers`` child processes, calling ``starts`` as a
+    child begins a model and ``built`` as each is done; the first failure
+    stops them all and is raised."""
     environment = dict(os.environ)
     package_root = str(Path(__file__).resolve().parents[2])
     environment["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, environment.get("PYTHONPATH")) if p)
@@ -300,6 +313,9 @@ def _export_in_children(
                 if "error" in answer:
                     raise UserError(answer["error"])
                 number = answer["index"]
+                if answer.get("started"):
+                    starts(number)
+                    continue
                 with atomic.commit_lock:  # a signal's clean-up waits: no FMU in place without its stamp
                     os.replace(staging[number], target[number])
                     atomic.unregister(staging[number])
