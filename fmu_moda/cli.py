@@ -209,10 +209,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     schema = commands.add_parser(
         "schema",
-        help="print the JSON Schema of workflow files (for editors)",
+        help="print the JSON Schema of workflow files, or of study files (for editors)",
         description="Print the JSON Schema (draft 2020-12) of workflow files, which "
         "fmu-moda checks every workflow against; editors with a YAML "
         "language server apply it as you type.",
+    )
+    schema.add_argument(
+        "--study", action="store_true", help="the schema of study files (fmu-moda batch) instead, which studies pass"
     )
     schema.set_defaults(run=schema_command)
 

@@ -244,6 +244,21 @@ def test_bad_workflow_names_the_line_and_exits_2(project, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_study_file_is_refused_with_the_command_that_runs_it(project, tmp_path):
+    study = project / "workflows" / "quarter_car_stiffness_study.yaml"
+    result = subprocess.run(
+        [sys.executable, "-m", "fmu_moda.cli", "deduce", str(study), "-o", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"fmu-moda: error: {study}: is a study file, not a workflow; run its deductions with "
+        f"fmu-moda batch {study} -o OUTDIR\n"
+    )
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize(
     "written, words",
     [

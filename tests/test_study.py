@@ -12,13 +12,16 @@ from study_files import BASE, write
     "text, message",
     [
         ("study: x\nworkflow: nowhere.yaml\nvary: {Tire.k_t: [1]}\n", r"nowhere\.yaml: no such workflow file"),
-        ("study: x\n", r"study\.yaml: study: give either 'workflows' .* or 'workflow'"),
+        ("study: x\n", r"study\.yaml:1: study: give either 'workflows' .* or 'workflow'"),
         ("study: x\nworkflows: [a.yaml]\nworkflow: b.yaml\n", r"give either 'workflows'"),
         (
             "study: x\nworkflows: [" + BASE + "]\nvary: {Tire.k_t: [1]}\n",
             r"study\.yaml:3: vary: applies to one base 'workflow'",
         ),
-        ("study: x\nworkflow: " + BASE + "\n", r"study\.yaml: vary: the key 'vary' is missing"),
+        (
+            "study: x\nworkflow: " + BASE + "\n",
+            r"study\.yaml:1: study: the key 'vary' is missing; give the quantities to vary",
+        ),
         (
             "study: x\nworkflow: " + BASE + "\nvary: {Tire.k_t: [1]}\nsamplng: grid\n",
             r"study\.yaml:4: samplng: unknown key \(did you mean sampling\?\)",

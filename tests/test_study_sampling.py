@@ -75,7 +75,10 @@ sampling: {{method: latin-hypercube, samples: 7, seed: 3}}
         ("  criteria.frio: [1]", r"study\.yaml:4: vary\.criteria\.frio: unknown criterion \(did you mean froi\?\)"),
         ("  k_s: [1]", r"study\.yaml:4: vary\.k_s: is not a quantity; write Component\.parameter"),
         ("  Suspension.k_s: []", r"study\.yaml:4: vary\.Suspension\.k_s: the list of values is empty"),
-        ("  Suspension.k_s: [1, soft]", r"study\.yaml:4: vary\.Suspension\.k_s: must be a number, not the text 'soft'"),
+        (
+            "  Suspension.k_s: [1, soft]",
+            r"study\.yaml:4: vary\.Suspension\.k_s\[1\]: must be a number, not the text 'soft'",
+        ),
         ("  Suspension.k_s: {from: 1, to: 2}", r"study\.yaml:4: vary\.Suspension\.k_s: the key 'num' is missing"),
         ("  Suspension.k_s: {from: -1, to: 2, num: 3, scale: log}", r"a log scale needs positive ends"),
         ("  Suspension.k_s: {from: 1, to: 2, num: 3, scale: cubic}", r"scale: the text 'cubic' is not a scale"),
@@ -116,7 +119,7 @@ def test_vary_refuses_yaml_1_1_numbers_as_text(workflows, written, yaml_1_1):
         else ""
     )
     for vary, key in [
-        (f"  Tire.k_t: [185549, {written}]", "vary.Tire.k_t"),
+        (f"  Tire.k_t: [185549, {written}]", "vary.Tire.k_t[1]"),
         (f"  criteria.froi: {{from: {written}, to: 200, num: 2}}", "vary.criteria.froi.from"),
     ]:
         path = write(workflows, f"study: bad\nworkflow: {BASE}\nvary:\n{vary}\n")

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=study.schema.json
 # A study: which components the head acceleration needs, over the main
 # spring's and the seat's stiffness (5 x 5 cases).
 #

@@ -2,8 +2,9 @@
 
 ``export`` builds FMUs from Modelica sources, ``linearize`` prints or writes
 one FMU's linear model, ``info`` shows an FMU's interfaces and ``schema``
-prints the JSON Schema of workflow files. Each imports the library's modules
-it needs when it runs, so that ``fmu-moda --help`` loads none of them.
+prints the JSON Schema of workflow files (of study files with ``--study``).
+Each imports the library's modules it needs when it runs, so that
+``fmu-moda --help`` loads none of them.
 """
 
 from __future__ import annotations
@@ -141,7 +142,10 @@ def info_command(arguments) -> int:
 def schema_command(arguments) -> int:
     import json
 
-    from ..workflow.schema import schema
+    if arguments.study:
+        from ..workflow.study_schema import schema
+    else:
+        from ..workflow.schema import schema
 
     print(json.dumps(schema(), indent=2, ensure_ascii=False))
     return EXIT_OK

@@ -23,6 +23,8 @@ study_sampling
     What a study varies, and its cases' values: the grid or a Latin hypercube.
 study_cases
     The cases of a study, their ids, and the per-case workflows of a base workflow.
+study_schema
+    The JSON Schema of study files and its checking.
 study
     Study files: a workflow and the parameter ranges of its cases.
 

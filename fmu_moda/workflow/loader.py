@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import os
+import shlex
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -370,6 +371,11 @@ def load_workflow(
     if data is None:
         raise check.error(
             None, "workflow", "the file is empty; write the system, components, inputs, outputs and criteria"
+        )
+    if isinstance(data, dict) and "study" in data and "system" not in data:
+        raise UserError(
+            f"{label}: is a study file, not a workflow; run its deductions with "
+            f"fmu-moda batch {shlex.quote(label)} -o OUTDIR"
         )
     if not isinstance(data, dict) or not any(key in schema()["properties"] for key in data):
         # Quote nothing: a file that is not a workflow may be anything (a

@@ -14,6 +14,9 @@ them.
 What a schema cannot say stays in :mod:`fmu_moda.workflow.loader`: the FMUs'
 interfaces, the connections and port names, finite numbers, unique
 component names and the checks that join two keys.
+
+Study files have a schema of their own (:mod:`fmu_moda.workflow.study_schema`),
+whose problems :func:`first_problem` says in the same words.
 """
 
 from __future__ import annotations
@@ -328,7 +331,10 @@ def schema() -> dict:
 _FROI = "/properties/criteria/properties/froi"
 _COMPONENT = "/properties/components/items"
 #: Words for a problem beyond the generic ones, by the schema node (a JSON
-#: pointer) and the keyword that failed. ``{value}`` is the value as written.
+#: pointer) and the keyword that failed. ``{value}`` is the value as written,
+#: ``{quoted}`` and ``{kind}`` as messages quote it ("'big'", "the text 'big'"),
+#: ``{count}`` a list's or mapping's length, ``{limit}`` the bound, and
+#: ``{missing}`` the key a ``required`` lacks.
 MESSAGES = {
     (_FROI, "exclusiveMinimum"): "{value:g} must be greater than 0; the frequency range of interest runs from 0 to "
     "this value",
@@ -414,15 +420,16 @@ def _place(data, path: list) -> tuple[str, int | None, object]:
     return key, line, node
 
 
-def _message(error, data) -> tuple[str, int | None, str]:
-    """(key, line, message) of one jsonschema error."""
+def _message(error, data, messages: dict, document: str) -> tuple[str, int | None, str]:
+    """(key, line, message) of one jsonschema error; ``messages`` as
+    :data:`MESSAGES`, ``document`` the name of the file's kind ("workflow")."""
     path = list(error.absolute_path)
     key, line, at_path = _place(data, path)
     pointer = "/" + "/".join(str(step) for step in list(error.absolute_schema_path)[:-1])
     keyword, node, value = error.validator, error.schema, error.instance
     if isinstance(value, float) and not math.isfinite(value):
         return key, line, f"must be a finite number, not {value!r}"
-    words = MESSAGES.get((pointer, keyword))
+    words = messages.get((pointer, keyword))
     if keyword == "additionalProperties" and isinstance(value, dict):
         allowed = list(node.get("properties", {}))
         extra = next(name for name in value if name not in allowed)
@@ -434,16 +441,17 @@ def _message(error, data) -> tuple[str, int | None, str]:
         )
     if keyword == "required":
         missing = next(name for name in node["required"] if name not in value)
-        return key or "workflow", line, f"the key '{missing}' is missing; add it"
+        return key or document, line, (words or "the key '{missing}' is missing; add it").format(missing=missing)
     if "propertyNames" in error.absolute_schema_path:  # a key of the mapping at ``path``, not a value
         return key, key_line(at_path, value) or line, f"the name {short(repr(value))} must be a text"
     if words is not None:
         return (
-            _KEY_OF.get(key, key),
+            _KEY_OF.get(key, key) or document,
             line,
             words.format(
                 value=value,
                 quoted=quote(value),
+                kind=kind(value),
                 count=len(value) if isinstance(value, (list, dict)) else 0,
                 limit=node.get(keyword, 0),
             ),
@@ -470,7 +478,8 @@ def _message(error, data) -> tuple[str, int | None, str]:
         return key, line, f"must be {what}, not {kind(value)}"
     if keyword in _BOUNDS:
         return key, line, f"{value:g} must be {_BOUNDS[keyword]} {node[keyword]:g}"
-    return key, line, f"{short(error.message, 120)}; see fmu-moda schema"
+    command = "fmu-moda schema" + ("" if document == "workflow" else f" --{document}")
+    return key, line, f"{short(error.message, 120)}; see {command}"
 
 
 #: Where :func:`check_structure` records the workflows that passed, under the cache folder.
@@ -504,23 +513,51 @@ def check_structure(data, source: str) -> None:
     marker = _passed_marker(data)
     if marker is not None and marker.is_file():
         return
-    import jsonschema  # here: only a workflow being loaded needs it
-
-    validator = jsonschema.Draft202012Validator(schema())
-    # An unknown key first (a misspelt key also makes one missing), then a
-    # missing key, then the rest; each kind in the order of the file.
-    said = sorted(
-        ((_RANK.get(error.validator, 2), *_message(error, data)) for error in validator.iter_errors(data)),
-        key=lambda item: (item[0], item[2] or 0, -len(item[1])),
-    )
-    if said:
-        _, key, line, message = said[0]
-        raise UserError(f"{source}:{line}: {key}: {message}" if line else f"{source}: {key}: {message}")
+    first_problem(schema(), data, source, MESSAGES, "workflow")
     if marker is not None:
         try:
             atomic.write_text(marker, "")
         except OSError:  # a cache that cannot be written: the next run checks again
             pass
+
+
+def first_problem(document_schema: dict, data, source: str, messages: dict, document: str) -> None:
+    """Check ``data`` against ``document_schema`` with jsonschema, and raise
+    its first problem as fmu-moda says every problem.
+
+    Parameters
+    ----------
+    document_schema : dict
+        A draft 2020-12 JSON Schema (:func:`schema`, or a study file's).
+    data : mapping
+        The file as :func:`fmu_moda.workflow.yaml_source.parse_yaml` reads it.
+    source : str
+        How the file is named in messages.
+    messages : dict
+        Words beyond the generic ones, as :data:`MESSAGES`.
+    document : str
+        What the file is ("workflow", "study"): the key named for a problem of the whole file.
+
+    Raises
+    ------
+    UserError
+        For the first problem: an unknown key first (a misspelt key also
+        makes one missing), then a missing key, then the rest, each kind in
+        the order of the file; in one line ``source:line: key: message``.
+    """
+    import jsonschema  # here: only a file being loaded needs it
+
+    validator = jsonschema.Draft202012Validator(document_schema)
+    said = sorted(
+        (
+            (_RANK.get(error.validator, 2), *_message(error, data, messages, document))
+            for error in validator.iter_errors(data)
+        ),
+        key=lambda item: (item[0], item[2] or 0, -len(item[1])),
+    )
+    if said:
+        _, key, line, message = said[0]
+        raise UserError(f"{source}:{line}: {key}: {message}" if line else f"{source}: {key}: {message}")
 
 
 def _passed_marker(data) -> Path | None:

@@ -16,8 +16,10 @@ A study is a YAML file that names its cases in one of three ways::
     # sampling: {method: latin-hypercube, samples: 20, seed: 1}   # over the ranges
 
 Paths are relative to the study file. :func:`load_study` validates the whole
-study, and every case's workflow, before any FMU runs; each problem is one
-line ``file:line: key: what is wrong; what to do``, as for workflow files.
+study, and every case's workflow, before any FMU runs: first against the
+study schema (:mod:`~fmu_moda.workflow.study_schema`, with jsonschema), then
+what the schema cannot say; each problem is one line ``file:line: key: what
+is wrong; what to do``, as for workflow files.
 
 What is varied and how it is sampled is in
 :mod:`~fmu_moda.workflow.study_sampling`; the cases, and their ids, in
@@ -33,10 +35,9 @@ from pathlib import Path
 from ..errors import UserError
 from .loader import load_workflow
 from .study_cases import Case, CaseBuilder, listed_cases, plain
-from .study_sampling import Quantity, read_sampling, read_vary
-from .yaml_source import Validator, key_line, kind, parse_yaml, read_yaml_text
-
-STUDY_KEYS = ("study", "description", "workflows", "workflow", "vary", "sampling")
+from .study_sampling import Quantity, quantity_unit, read_sampling, read_vary
+from .study_schema import check_structure, schema
+from .yaml_source import Validator, key_line, parse_yaml, read_yaml_text
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,11 @@ class Study:
         """Every case's components' names, each once, in the order they first appear."""
         cases = self.cases[:1] if self.quantities else self.cases  # a base workflow's cases share them
         return list(dict.fromkeys(c.name for case in cases for c in case.spec.components))
+
+    def units(self) -> dict[str, str]:
+        """Each varied quantity's unit by key, "" where it has none
+        (:func:`~fmu_moda.workflow.study_sampling.quantity_unit`)."""
+        return {q.key: quantity_unit(q.key, self.cases[0].spec) for q in self.quantities}
 
     def to_dict(self) -> dict:
         """JSON-ready data: the study as validated (the cases by id and values)."""
@@ -113,49 +119,23 @@ def load_study(path: str | os.PathLike, *, build: bool = True) -> Study:
     label = os.fspath(path)
     data = parse_yaml(read_yaml_text(path, label), label)
     check = Validator(label, path.parent)
-    if not isinstance(data, dict) or not any(key in STUDY_KEYS for key in data):
+    if not isinstance(data, dict) or not any(key in schema()["properties"] for key in data):
         raise UserError(
             f"{label}: is not a study file (a mapping with 'study' and either 'workflows', or "
             "'workflow' and 'vary'); see workflows/ for an example"
         )
-    check.keys(data, STUDY_KEYS, "", required=("study",))
+    check_structure(data, label)  # then what the schema cannot say
 
-    def at(key):
-        return key_line(data, key)
-
-    name = check.text(data["study"], at("study"), "study", "the study's name")
-    description = data.get("description") or ""
-    if not isinstance(description, str):
-        raise check.error(at("description"), "description", f"must be a text, not {kind(description)}")
-    if ("workflows" in data) == ("workflow" in data):
-        raise check.error(
-            None,
-            "study",
-            "give either 'workflows' (a list of workflow files) or 'workflow' "
-            "(one base workflow, with 'vary'), not both or neither",
-        )
+    name, description = data["study"].strip(), data.get("description") or ""
     if "workflows" in data:
-        for key in ("vary", "sampling"):
-            if key in data:
-                raise check.error(
-                    at(key),
-                    key,
-                    "applies to one base 'workflow', not to a list of 'workflows'; remove it or give one 'workflow'",
-                )
-        cases = listed_cases(check, data["workflows"], at("workflows"), build)
+        cases = listed_cases(check, data["workflows"], build)
         return Study(label, name, description, (), "workflows", tuple(cases))
-    workflow_path = check.base / check.text(
-        data["workflow"], at("workflow"), "workflow", "the path of the base workflow, relative to the study file"
-    )
+    workflow_path = check.base / data["workflow"].strip()
     base_text = read_yaml_text(workflow_path, os.fspath(workflow_path))
     base_data = parse_yaml(base_text, os.fspath(workflow_path))
     base_spec = load_workflow(workflow_path, build=build)
-    if "vary" not in data:
-        raise check.error(
-            None, "vary", "the key 'vary' is missing; give the quantities to vary, e.g. 'Suspension.k_s: [8000, 16000]'"
-        )
-    varied = read_vary(check, data["vary"], at("vary"), base_spec)
-    sampling, quantities, rows = read_sampling(check, data.get("sampling"), at("sampling"), varied)
+    varied = read_vary(check, data["vary"], base_spec)
+    sampling, quantities, rows = read_sampling(check, data.get("sampling"), key_line(data, "sampling"), varied)
     builder = CaseBuilder(label, plain(base_data), base_spec, quantities, workflow_path.parent)
     cases = builder.cases(rows)
     return Study(label, name, description, tuple(quantities), sampling, tuple(cases))

@@ -84,14 +84,11 @@ class Case:
 # --------------------------------------------------------------------------- the cases of a list of workflows
 
 
-def listed_cases(check: Validator, value, line, build: bool) -> list[Case]:
-    items = check.sequence(value, line, "workflows", "a list of workflow files")
-    if not items:
-        raise check.error(line, "workflows", "the list is empty; list the workflow files to deduce")
+def listed_cases(check: Validator, items: list[str], build: bool) -> list[Case]:
+    """The cases of a study's ``workflows`` (checked by the study schema): one per workflow file."""
     cases = []
-    for number, item in enumerate(items):
-        written = check.text(item, line, f"workflows[{number}]", "the path of a workflow file")
-        path = check.base / written
+    for number, written in enumerate(items):
+        path = check.base / written.strip()
         data = parse_yaml(read_yaml_text(path, os.fspath(path)), os.fspath(path))
         cases.append(_case(number, {}, plain(data), path.parent, os.fspath(path), build))
     return cases

@@ -5,7 +5,9 @@ Latin hypercube.
 workflow (a criterion, or a parameter the component's variants set) and
 reads its listed values or its range; :func:`read_sampling` makes the
 :class:`Quantity` of each and the values of every case, one tuple a case,
-after counting them (at most :data:`MAX_CASES`).
+after counting them (at most :data:`MAX_CASES`). Both read a study that
+passed its schema (:mod:`~fmu_moda.workflow.study_schema`): they check
+only what the schema cannot say.
 """
 
 from __future__ import annotations
@@ -20,9 +22,7 @@ from .interfaces import settable_variables
 from .spec import WorkflowSpec
 from .yaml_source import Validator, closest, key_line, kind, short
 
-RANGE_KEYS = ("from", "to", "num", "scale")
 SCALES = ("linear", "log")
-SAMPLING_KEYS = ("method", "samples", "seed")
 SAMPLING_METHODS = ("grid", "latin-hypercube")
 CRITERIA = ("froi", "alpha", "epsilon", "max_frf_error")
 #: The most cases one study may have (a grid grows fast).
@@ -117,6 +117,37 @@ def _target(check: Validator, key: str, line, spec: WorkflowSpec) -> tuple[str, 
     return "parameter", component_name, rank, name
 
 
+def quantity_unit(key: str, spec: WorkflowSpec) -> str:
+    """The unit of a varied quantity's values, as the study writes them.
+
+    Parameters
+    ----------
+    key : str
+        A validated key of ``vary`` (:class:`Quantity`).
+    spec : WorkflowSpec
+        The base workflow (or a case's).
+
+    Returns
+    -------
+    str
+        A parameter's unit as its FMU declares it (of the first variant
+        that has the parameter and declares a unit), the FROI's as the
+        workflow writes it (``rad/s`` or ``Hz``), or "" (the other criteria,
+        ratios; a parameter without a unit).
+    """
+    head, _, name = key.rpartition(".")
+    if head == "criteria":
+        return spec.froi_as_written[1] if name == "froi" else ""
+    component_name, _, rank = head.partition("[")
+    component = spec.component(component_name)
+    variants = (component.variants[int(rank[:-1])],) if rank else component.variants
+    for variant in variants:
+        variable = settable_variables(variant.interface).get(name)
+        if variable is not None and variable.unit:
+            return variable.unit
+    return ""
+
+
 @dataclass(frozen=True)
 class _Varied:
     """A varied quantity as written, before a range's values are made: its
@@ -144,103 +175,33 @@ class _Varied:
         )
 
 
-def read_vary(check: Validator, value, line, spec: WorkflowSpec) -> list[_Varied]:
-    mapping = check.mapping(value, line, "vary", "a mapping of quantities to their values")
-    if not mapping:
-        raise check.error(line, "vary", "is empty; give at least one quantity and its values")
+def read_vary(check: Validator, mapping: dict, spec: WorkflowSpec) -> list[_Varied]:
+    """The varied quantities of a study's ``vary``, each key checked against
+    the base workflow ``spec`` and each value to be finite."""
     varied = []
     for key, item in mapping.items():
-        item_line = key_line(mapping, key) or line
+        item_line = key_line(mapping, key)
         _target(check, key, item_line, spec)
         where = f"vary.{short(key)}"
         if isinstance(item, list):
-            if not item:
-                raise check.error(item_line, where, "the list of values is empty; give at least one")
             values = tuple(check.number(v, item_line, where) for v in item)
             varied.append(_Varied(key, item_line, listed=values))
             continue
-        if not isinstance(item, dict):
-            raise check.error(
-                item_line, where, f"must be a list of values or a range {{from: A, to: B, num: N}}, not {kind(item)}"
-            )
-        check.keys(item, RANGE_KEYS, where, required=("from", "to", "num"), line=item_line)
         low = check.number(item["from"], key_line(item, "from") or item_line, f"{where}.from")
         high = check.number(item["to"], key_line(item, "to") or item_line, f"{where}.to")
-        num = item["num"]
-        num_line = key_line(item, "num") or item_line
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise check.error(
-                num_line, f"{where}.num", f"must be a whole number of values, at least 1, not {kind(num)}"
-            )
-        # Counted, not made: a range of 10^9 values would take gigabytes.
-        if num > MAX_CASES:
-            raise check.error(
-                num_line,
-                f"{where}.num",
-                f"{num:,} values, more than the {MAX_CASES:,} cases a study may have; give at most {MAX_CASES:,}",
-            )
-        scale = item.get("scale", "linear")
-        if scale not in SCALES:
-            raise check.error(
-                key_line(item, "scale") or item_line,
-                f"{where}.scale",
-                f"{kind(scale)} is not a scale{closest(scale, SCALES)}; use linear or log",
-            )
-        if scale == "log" and not (low > 0 and high > 0):
-            raise check.error(
-                item_line,
-                where,
-                f"a log scale needs positive ends, not {low:g} to {high:g}; use scale: linear or positive values",
-            )
-        varied.append(_Varied(key, item_line, low=low, high=high, num=num, scale=scale))
+        # Counted, not made (at most MAX_CASES, the schema says): a range of 10^9 values would take gigabytes.
+        num = int(item["num"])  # a whole number, maybe written 5.0
+        varied.append(_Varied(key, item_line, low=low, high=high, num=num, scale=item.get("scale", "linear")))
     return varied
 
 
 def read_sampling(check: Validator, value, line, varied: list[_Varied]) -> tuple[str, list[Quantity], list[tuple]]:
     """The method, the quantities and the cases' values, one tuple per case.
     The number of cases is checked before any of them is made."""
-    if value is None or value == "grid":
+    if value is None or isinstance(value, str):  # "grid", the schema says
         method, samples, seed = "grid", None, None
-    elif isinstance(value, str):
-        raise check.error(
-            line,
-            "sampling",
-            f"{kind(value)} is not a sampling{closest(value, SAMPLING_METHODS)}; "
-            "use grid or {method: latin-hypercube, samples: N, seed: S}",
-        )
     else:
-        mapping = check.mapping(value, line, "sampling", "grid or {method: latin-hypercube, samples: N, seed: S}")
-        check.keys(mapping, SAMPLING_KEYS, "sampling", required=("method",), line=line)
-        method = mapping["method"]
-        if method not in SAMPLING_METHODS:
-            raise check.error(
-                key_line(mapping, "method") or line,
-                "sampling.method",
-                f"{kind(method)} is not a sampling method{closest(method, SAMPLING_METHODS)}; "
-                f"use {' or '.join(SAMPLING_METHODS)}",
-            )
-        samples, seed = mapping.get("samples"), mapping.get("seed", 0)
-        if method == "latin-hypercube":
-            if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-                raise check.error(
-                    key_line(mapping, "samples") or line,
-                    "sampling.samples",
-                    f"must be a whole number of cases, at least 1, not {kind(samples)}",
-                )
-            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-                raise check.error(
-                    key_line(mapping, "seed") or line,
-                    "sampling.seed",
-                    f"must be a whole number, at least 0, not {kind(seed)}",
-                )
-        else:
-            for name in ("samples", "seed"):
-                if name in mapping:
-                    raise check.error(
-                        key_line(mapping, name) or line,
-                        f"sampling.{name}",
-                        "applies to latin-hypercube; the grid takes every combination",
-                    )
+        method, samples, seed = value["method"], value.get("samples"), value.get("seed", 0)
     if method == "grid":
         count = math.prod(v.count for v in varied)
         if count > MAX_CASES:
@@ -262,14 +223,10 @@ def read_sampling(check: Validator, value, line, varied: list[_Varied]) -> tuple
             f"latin-hypercube samples ranges, and {', '.join(listed)} {verb} "
             "a list; give {from: A, to: B, num: N} ranges",
         )
-    if samples > MAX_CASES:
-        raise check.error(
-            key_line(mapping, "samples") or line, "sampling.samples", f"{samples:,} cases, more than {MAX_CASES:,}"
-        )
     from scipy.stats import qmc
 
     quantities = [v.quantity() for v in varied]
-    unit = qmc.LatinHypercube(d=len(quantities), seed=seed).random(samples)
+    unit = qmc.LatinHypercube(d=len(quantities), seed=int(seed)).random(int(samples))
     rows = []
     for point in unit:
         row = []
