@@ -101,11 +101,15 @@ def verify(value, signature) -> bool:
     return hmac.compare_digest(expected, signature)
 
 
-def write_signed(path, value) -> None:
-    """Write ``{"value": value, "signature": sign(value)}`` as JSON, atomically."""
+def write_signed(path, value, schema: str | None = None, schema_version: int = 1) -> None:
+    """Write ``{"value": value, "signature": sign(value)}`` as JSON, atomically;
+    a document of fmu-moda's outputs starts with its ``schema`` and
+    ``schema_version`` (the signature covers the value, which
+    :func:`read_signed` returns)."""
     from . import atomic
 
-    atomic.write_text(path, json.dumps({"value": value, "signature": sign(value)}))
+    tag = {"schema": schema, "schema_version": schema_version} if schema else {}
+    atomic.write_text(path, json.dumps({**tag, "value": value, "signature": sign(value)}))
 
 
 def read_signed(path, limit: int = 16 * 2**20):

@@ -41,7 +41,7 @@ def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     assert len(rows) == 4
     assert (project_copy / "out" / "figures" / "ranks.png").is_file()  # one quantity: ranks and error over it
     summary = json.loads((project_copy / "out" / "study.json").read_text())
-    assert summary["schema"] == "fmu-moda-study" and summary["complete"] and summary["counts"]["done"] == 3
+    assert summary["schema"] == "fmu-moda.study" and summary["complete"] and summary["counts"]["done"] == 3
     # Run again: every case is done already.
     again = run_study(load_study(study_file(project_copy, GRID)), project_copy / "out", workers=2)
     assert [o.status for o in again.outcomes] == ["skipped"] * 3 and again.exit_code == 0

@@ -342,7 +342,9 @@ def test_several_workflows_go_on_past_a_bad_one_and_exit_with_the_worst_code(pro
     assert code == 2  # bad input (2) is worse than the head acceleration's failed gate (1)
     assert f"fmu-moda: error: {bad}:{line}:" in err and "Traceback" not in err
     assert "fmu-moda: gate failed: max-rank 5 > 2" in err and err.count("\n") == 2
-    reports = json.loads(out)  # the bundles that were written, in order
+    summary = json.loads(out)
+    assert (summary["schema"], summary["schema_version"]) == ("fmu-moda.deductions", 1)
+    reports = summary["deductions"]  # the bundles that were written, in order
     assert [report["system_rank"] for report in reports] == [2, 5]
     assert [report["passed"] for report in reports] == [True, False]
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [

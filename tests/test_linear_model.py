@@ -51,6 +51,20 @@ def test_json_and_npz_round_trip(tmp_path):
     np.testing.assert_array_equal(loaded.B, model.B)
 
 
+def test_json_and_npz_say_what_they_are_and_earlier_json_still_reads(tmp_path):
+    model = spring_mass()
+    data = json.loads(model.to_json())
+    assert (data["schema"], data["schema_version"]) == ("fmu-moda.linear-model", 1)
+    (tmp_path / "m.npz").write_bytes(model.to_npz_bytes())
+    with np.load(tmp_path / "m.npz") as archive:
+        assert (str(archive["schema"]), int(archive["schema_version"])) == ("fmu-moda.linear-model", 1)
+    # Written before the schema named what it is: a bare version number.
+    earlier = {key: value for key, value in data.items() if key != "schema_version"} | {"schema": 1}
+    np.testing.assert_array_equal(LinearModel.from_dict(earlier).A, model.A)
+    with pytest.raises(UserError, match=r"^m\.json: schema_version 2 is newer than this fmu-moda reads \(1\)"):
+        LinearModel.from_dict({**data, "schema_version": 2}, "m.json")
+
+
 def test_models_without_states_keep_their_shapes():
     rigid = LinearModel(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, 0.0]], [], ["a", "b"], ["y"])
     assert rigid.shape == (0, 2, 1)

@@ -2,6 +2,7 @@
 
 import hashlib
 import hmac
+import json
 import os
 import stat
 
@@ -70,3 +71,13 @@ def test_a_signed_file_reads_back_only_as_written(cache_folder, tmp_path):
     assert provenance.read_signed(path) is None and provenance.read_signed(tmp_path / "absent") is None
     provenance.write_signed(path, "x" * 100)
     assert provenance.read_signed(path, limit=50) is None
+
+
+def test_a_signed_file_may_say_what_it_is_and_reads_the_same_either_way(cache_folder, tmp_path):
+    tagged, plain = tmp_path / "tagged.json", tmp_path / "plain.json"
+    provenance.write_signed(tagged, {"a.txt": "ab12"}, "fmu-moda.study-manifest")
+    provenance.write_signed(plain, {"a.txt": "ab12"})
+    data = json.loads(tagged.read_text())
+    assert (data["schema"], data["schema_version"]) == ("fmu-moda.study-manifest", 1)
+    assert "schema" not in json.loads(plain.read_text())
+    assert provenance.read_signed(tagged) == provenance.read_signed(plain) == {"a.txt": "ab12"}

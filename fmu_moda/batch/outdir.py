@@ -21,6 +21,7 @@ STUDY_FILE, RESULTS_FILE, CASES_FOLDER = "study.json", "results.csv", "cases"
 #: with their SHA-256; each case folder and the figures folder carry a
 #: bundle's manifest of their own (:func:`fmu_moda.bundle.outdir.write_manifest`).
 MANIFEST_FILE = ".fmu-moda-study.json"
+MANIFEST_SCHEMA = "fmu-moda.study-manifest"
 FIGURES_FOLDER = "figures"
 
 
@@ -30,7 +31,7 @@ def write_study_manifest(outdir: Path) -> None:
     files = {
         name: provenance.file_digest(outdir / name) for name in (RESULTS_FILE, STUDY_FILE) if (outdir / name).is_file()
     }
-    provenance.write_signed(outdir / MANIFEST_FILE, files)
+    provenance.write_signed(outdir / MANIFEST_FILE, files, MANIFEST_SCHEMA)
 
 
 def foreign_entry(outdir: Path) -> str | None:

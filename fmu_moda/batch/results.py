@@ -24,7 +24,9 @@ from ..workflow.study_cases import Case
 from .outdir import CASES_FOLDER, FIGURES_FOLDER, RESULTS_FILE, STUDY_FILE, write_study_manifest
 
 #: The study summary's format, in ``study.json``.
-SCHEMA, SCHEMA_VERSION = "fmu-moda-study", 1
+SCHEMA, SCHEMA_VERSION = "fmu-moda.study", 1
+#: A failed case's record, in its ``failure.json``.
+FAILURE_SCHEMA, FAILURE_SCHEMA_VERSION = "fmu-moda.failure", 1
 FAILURE_FILE, REPORT_FILE = "failure.json", "deduction.json"
 
 
@@ -135,6 +137,8 @@ def record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
             (folder / FAILURE_FILE).write_text(
                 json.dumps(
                     {
+                        "schema": FAILURE_SCHEMA,
+                        "schema_version": FAILURE_SCHEMA_VERSION,
                         "case": case.id,
                         "values": case.values,
                         "workflow": case.source,

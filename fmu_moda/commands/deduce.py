@@ -22,6 +22,8 @@ from . import options
 
 #: The command's own progress lines (``--verify``'s), a child of the ``fmu_moda`` logger.
 _log = logging.getLogger(__name__)
+#: What ``--json`` prints for several workflows: ``deductions``, the ``deduction.json`` written, in order.
+DEDUCTIONS_SCHEMA, DEDUCTIONS_SCHEMA_VERSION = "fmu-moda.deductions", 1
 
 
 def _bundle_folders(workflows: list[Path], output: str | None) -> list[Path]:
@@ -90,9 +92,15 @@ def deduce_command(arguments) -> int:
                 for o in outcomes
             ],
         )
-    if arguments.json:  # one workflow's deduction.json as written; an array of them for several
+    if arguments.json:  # one workflow's deduction.json as written; a document of them all for several
         texts = [(o.outdir / "deduction.json").read_text().rstrip("\n") for o in outcomes if o.bundle is not None]
-        print(texts[0] if alone else "[\n" + ",\n".join(texts) + "\n]")
+        if alone:
+            print(texts[0])
+        else:
+            import json
+
+            tag = {"schema": DEDUCTIONS_SCHEMA, "schema_version": DEDUCTIONS_SCHEMA_VERSION}
+            print(json.dumps({**tag, "deductions": [json.loads(text) for text in texts]}, indent=1))
     return max(o.code for o in outcomes)
 
 

@@ -26,8 +26,9 @@ import numpy as np
 
 from ..errors import UserError
 
-#: Version of the JSON and npz layout written by :meth:`LinearModel.to_json`.
-SCHEMA_VERSION = 1
+#: The JSON and npz layout written by :meth:`LinearModel.to_json` (and
+#: ``fmu-moda linearize --format json|npz``): what it is, and its version.
+SCHEMA, SCHEMA_VERSION = "fmu-moda.linear-model", 1
 
 
 def _matrix(value, rows: int, cols: int, name: str) -> np.ndarray:
@@ -154,10 +155,13 @@ class LinearModel:
         )
 
     def to_dict(self) -> dict:
-        """Plain JSON-ready data with the keys A, B, C, D, states, inputs,
-        outputs (and x0, u0, y0 where the operating point is known)."""
+        """Plain JSON-ready data: ``schema`` and ``schema_version``
+        (:data:`SCHEMA`, :data:`SCHEMA_VERSION`), then the keys A, B, C, D,
+        states, inputs, outputs (and x0, u0, y0 where the operating point is
+        known)."""
         data = {
-            "schema": SCHEMA_VERSION,
+            "schema": SCHEMA,
+            "schema_version": SCHEMA_VERSION,
             "name": self.name,
             "A": self.A.tolist(),
             "B": self.B.tolist(),
@@ -177,7 +181,15 @@ class LinearModel:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "linear model") -> LinearModel:
-        """Inverse of :meth:`to_dict`; ``source`` names the data in errors."""
+        """Inverse of :meth:`to_dict`; ``source`` names the data in errors.
+        Data of earlier versions (``"schema": 1``, before the schema named
+        what it is) reads the same."""
+        version = data.get("schema_version") if isinstance(data, dict) and data.get("schema") == SCHEMA else None
+        if isinstance(version, int) and version > SCHEMA_VERSION:
+            raise UserError(
+                f"{source}: schema_version {version} is newer than this fmu-moda reads ({SCHEMA_VERSION}); "
+                "upgrade fmu-moda"
+            )
         try:
             return cls(
                 A=data["A"],
@@ -232,7 +244,8 @@ class LinearModel:
             input_units=units(self.input_units),
             output_units=units(self.output_units),
             name=np.array(self.name),
-            schema=np.array(SCHEMA_VERSION),
+            schema=np.array(SCHEMA),
+            schema_version=np.array(SCHEMA_VERSION),
             **point,
         )
         return buffer.getvalue()
