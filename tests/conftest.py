@@ -110,3 +110,31 @@ def workflows(project, tmp_path):
     shutil.copytree(project / "workflows", folder)
     shutil.copytree(project / "fmus", tmp_path / "fmus")
     return folder
+
+
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    """Headless Chromium (Debian's package) driven by Playwright, for the pages' browser tests."""
+    executable = shutil.which("chromium") or shutil.which("chromium-browser")
+    if executable is None:
+        pytest.fail(
+            "the browser test needs Chromium: install Debian's package (apt-get install chromium); "
+            ".ci/run installs it when missing"
+        )
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_FLAGS)
+        yield browser
+        browser.close()

@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import shutil
 import zipfile
 from html.parser import HTMLParser
 from pathlib import Path
@@ -28,15 +27,6 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 SHIPPED_WORKFLOWS = sorted(
     path.name for path in (REPOSITORY / "workflows").glob("*.yaml") if "components" in yaml.safe_load(path.read_text())
 )
-CHROMIUM_FLAGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 
 
 class _Page(HTMLParser):
@@ -198,23 +188,7 @@ def test_the_epsilon_search_measures_by_the_workflows_metric(project, tmp_path):
     assert chosen["magnitude"] == 2 < chosen["complex"]
 
 
-# --------------------------------------------------------------------------- in the browser
-
-
-@pytest.fixture(scope="module")
-def chromium():
-    executable = shutil.which("chromium") or shutil.which("chromium-browser")
-    if executable is None:
-        pytest.fail(
-            "the browser test needs Chromium: install Debian's package (apt-get install chromium); "
-            ".ci/run installs it when missing"
-        )
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_FLAGS)
-        yield browser
-        browser.close()
+# --------------------------------------------------------------------------- in the browser (conftest's chromium)
 
 
 def _nonblank(png: bytes) -> tuple[float, int]:

@@ -15,7 +15,9 @@ results
 outdir
     The study output folder and its signed manifest.
 figures
-    The study's maps of the deduced ranks.
+    The study's maps of the deduced ranks and of the FRF errors.
+study_page
+    ``study.html``, the study's page for people.
 progress
     A progress bar of the cases on stderr, for ``run_study``'s ``progress``.
 

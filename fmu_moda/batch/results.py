@@ -193,26 +193,10 @@ def write_figures(result: BatchResult) -> list[Path]:
     from ..bundle.outdir import check_replaced, write_manifest
 
     target = result.outdir / FIGURES_FOLDER
-    logs = [q.scale == "log" for q in study.quantities]
     # Drawn into a staging folder with a manifest, which replaces the
     # figures folder whole, and only if it holds nothing but figures drawn
     # before (a user's ranks.png there was overwritten).
     with atomic.staged_directory(target, check_previous=check_replaced(target)) as folder:
-        if not keys:
-            drawn = [study_figures.cases_figure(rows, components, folder / "ranks.png", title=study.name)]
-        elif len(keys) == 1:
-            drawn = [
-                study_figures.one_quantity_figure(
-                    rows, components, keys[0], logs[0], folder / "ranks.png", title=study.name
-                )
-            ]
-        elif len(keys) == 2:
-            drawn = [
-                study_figures.two_quantities_figure(
-                    rows, components, (keys[0], keys[1]), (logs[0], logs[1]), folder / "maps.png", title=study.name
-                )
-            ]
-        else:
-            drawn = [study_figures.pairs_figure(rows, keys, logs, folder / "pairs.png", title=study.name)]
+        drawn = study_figures.draw_study(study, rows, [outcome.report for outcome in result.outcomes], folder)
         write_manifest(folder)
     return [target / path.name for path in drawn]

@@ -51,6 +51,7 @@ from ..workflow.yaml_source import short
 from .cluster import check_scheduler, check_workers, connect_timeout, cores, probe, words
 from .outdir import check_outdir
 from .results import BatchResult, CaseOutcome, done, record, write_figures, write_summary
+from .study_page import write_page
 from .tasks import Fmu, case_task, linearize_task
 
 #: Seconds an FMU may take to answer one call, by default (``--task-timeout``).
@@ -96,7 +97,8 @@ def run_study(
     gates : Gates, optional
         Limits each case is checked against.
     figures : bool, optional
-        Draw the study's figures at the end (:func:`~fmu_moda.batch.results.write_figures`).
+        Draw the study's figures at the end (:func:`~fmu_moda.batch.results.write_figures`);
+        ``study.html`` (:mod:`~fmu_moda.batch.study_page`) is written either way.
     progress : callable, optional
         Called as ``progress(result, event)``: ``event`` is "started" (the
         skipped cases are known), "cluster" (it is up), "case" (one more
@@ -182,9 +184,9 @@ def _run_study(
         outdir.mkdir(parents=True, exist_ok=True)
         write_summary(result, complete=True)
         tell(result, "started")
-        if figures:
-            write_figures(result)
+        drawn = write_figures(result) if figures else None
         tell(result, "ended")
+        write_page(result, drawn)
         return result
 
     # No retries of a task whose worker died; no statistical profiler in the
@@ -276,9 +278,9 @@ def _run_study(
                 cluster.close()
     result.outcomes = order()
     write_summary(result, complete=True)
-    if figures:
-        write_figures(result)
+    drawn = write_figures(result) if figures else None
     tell(result, "ended")
+    write_page(result, drawn)  # after the progress's last line: it says where the page is
     return result
 
 

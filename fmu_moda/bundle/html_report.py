@@ -120,6 +120,15 @@ class _TolerantBytecodeCache(jinja2.FileSystemBytecodeCache):
             bucket.reset()
 
 
+def page_template(name: str) -> jinja2.Template:
+    """A template of ``templates/`` beside this module (``report.html.jinja``,
+    ``study.html.jinja``; both extend ``page.html.jinja``, the pages' frame
+    and style), in an environment that escapes every value and has the
+    pages' filters (``number``, ``percent``, ``error``, ...)."""
+    _template()
+    return _environment.get_template(name)
+
+
 def _template() -> jinja2.Template:
     global _environment
     if _environment is None:
