@@ -90,5 +90,6 @@ def test_the_jobs_commands_run_as_written(project, tmp_path):
     results = clone / "results.xml"
     xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd").validate(str(results))
     (suite,) = junitparser.JUnitXml.fromfile(str(results))
-    assert sorted(case.name for case in suite) == ["max-frf-error", "road_velocity -> tire_deflection"]
+    assert suite.name == "quarter_car_tire_deflection"
+    assert sorted(case.name for case in suite) == ["deduction", "max-frf-error: road_velocity -> tire_deflection"]
     assert suite.failures == suite.errors == 0

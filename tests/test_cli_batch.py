@@ -7,13 +7,11 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import junitparser
 import pytest
-import xmlschema
 
 from batch_studies import GRID, study_file
+from junit_checks import read_junit
 
 pytestmark = pytest.mark.slow
 
@@ -60,10 +58,11 @@ vary:
     assert {case for case, status in statuses.items() if status == "skipped"} == done_before
     assert sum(status == "done" for status in statuses.values()) == 8 - len(done_before)
     assert not [p for p in (out / "cases").iterdir() if p.name.startswith(".")]  # no half-written case
-    # --junit: one test suite per case, the skipped ones included.
-    xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd").validate(str(results))
-    suites = {suite.name: suite for suite in junitparser.JUnitXml.fromfile(str(results))}
-    assert {name.split(":")[0] for name in suites} == {f"case {case}" for case in statuses}
+    # --junit: one test suite per case, named by its id, the skipped ones included;
+    # no gate set, so each holds only its passed deduction.
+    suites = {suite.name: suite for suite in read_junit(results)}
+    assert set(suites) == set(statuses)
+    assert all([case.name for case in suite] == ["deduction"] for suite in suites.values())
     assert all(suite.tests == 1 and suite.failures == suite.errors == 0 for suite in suites.values())
 
 

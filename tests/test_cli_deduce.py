@@ -17,6 +17,8 @@ from fmpy.ssp.ssd import read_ssd
 
 from fmu_moda.cli import main
 
+from junit_checks import read_junit
+
 pytestmark = pytest.mark.slow  # builds FMUs or runs the command line end to end
 
 #: The paper's results, ranks in the order Tire, Suspension, Seat, LowerBody, UpperBody.
@@ -313,8 +315,6 @@ def test_several_workflows_in_one_command_each_get_their_bundle(project, tmp_pat
 
 
 def test_several_workflows_go_on_past_a_bad_one_and_exit_with_the_worst_code(project, tmp_path, capsys):
-    import junitparser
-
     tire, head = (
         project / "workflows" / name
         for name in ("quarter_car_tire_deflection.yaml", "quarter_car_head_acceleration.yaml")
@@ -352,12 +352,19 @@ def test_several_workflows_go_on_past_a_bad_one_and_exit_with_the_worst_code(pro
         "quarter_car_tire_deflection",
     ]
     assert json.loads((tmp_path / "out" / "quarter_car_head_acceleration" / "deduction.json").read_text()) == reports[1]
-    suites = list(junitparser.JUnitXml.fromfile(str(results)))
+    # A suite per workflow, named by its file's stem, each test case's classname its suite's.
+    suites = list(read_junit(results))
     assert [(suite.name, suite.failures, suite.errors) for suite in suites] == [
-        (str(tire), 0, 0),
-        (str(bad), 0, 1),
-        (str(head), 1, 0),
+        (tire.stem, 0, 0),
+        ("bad", 0, 1),
+        (head.stem, 1, 0),
     ]
+    assert [{(case.classname, case.name) for case in suite} for suite in suites] == [
+        {(tire.stem, "deduction"), (tire.stem, "max-rank")},
+        {("bad", "deduction")},
+        {(head.stem, "deduction"), (head.stem, "max-rank")},
+    ]
+    assert {p.name: p.value for p in suites[1].properties()} == {"workflow": str(bad)}
     # Without the bad one: the worst is the failed gate.
     code, _, _ = run(
         capsys, "deduce", tire, head, "-o", tmp_path / "again", "--no-figures", "--quiet", "--max-rank", "2"
@@ -489,10 +496,6 @@ def test_a_system_of_array_fmus_is_deduced_and_said_to_have_no_ssp(tmp_path, cap
 
 
 def test_junit_results_name_each_gate_and_replace_only_their_own_file(project, tmp_path, capsys):
-    import junitparser
-    import xmlschema
-
-    schema = xmlschema.XMLSchema(Path(__file__).parent / "data" / "junit.xsd")
     workflow = project / "workflows" / "quarter_car_tire_deflection.yaml"
     results = tmp_path / "results.xml"
     code, _, err = run(
@@ -509,19 +512,18 @@ def test_junit_results_name_each_gate_and_replace_only_their_own_file(project, t
         results,
     )
     assert code == 1  # the complex error 11.3 % > 5 %
-    schema.validate(str(results))
-    suite = next(iter(junitparser.JUnitXml.fromfile(str(results))))
-    assert (suite.name, suite.tests, suite.failures) == ("quarter car with driver", 2, 2)
-    assert {case.name: case.result[0].message for case in suite} == {
-        "max-frf-error": "max-frf-error (complex error) 0.1132 > threshold 0.05",
-        "road_velocity -> tire_deflection": "largest complex relative error over the FROI 11.32 % at 59.58 rad/s "
-        "> threshold 5 %; relative magnitude error 9.361 % at 49.54 rad/s",
+    (suite,) = read_junit(results)
+    # One failure for the one failed gate: the FRF gate on the one pair.
+    assert (suite.name, suite.tests, suite.failures) == ("quarter_car_tire_deflection", 2, 1)
+    assert {case.name: case.result[0].message if case.result else None for case in suite} == {
+        "deduction": None,
+        "max-frf-error: road_velocity -> tire_deflection": "max-frf-error (complex error) 0.1132 > threshold 0.05",
     }
     # A run that cannot be done replaces it with one error, so no earlier result stays behind.
     code, _, err = run(capsys, "deduce", tmp_path / "missing.yaml", "-o", tmp_path / "out2", "--junit", results)
     assert code == 2 and err.count("\n") == 1
-    schema.validate(str(results))
-    (case,) = next(iter(junitparser.JUnitXml.fromfile(str(results))))
+    (case,) = next(iter(read_junit(results)))
+    assert (case.classname, case.name) == ("missing", "deduction")
     assert type(case.result[0]).__name__ == "Error" and "missing.yaml: no such workflow file" in case.result[0].message
     # A file it did not write is refused before anything runs, and kept.
     foreign = tmp_path / "theirs.xml"

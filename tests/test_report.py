@@ -3,7 +3,9 @@ end in test_cli_deduce.py)."""
 
 from __future__ import annotations
 
-from fmu_moda.bundle.report import Gates, evaluate_gates, said_error, summary
+import copy
+
+from fmu_moda.bundle.report import Gates, apply_gates, evaluate_gates, said_error, summary
 
 
 def pair(output, complex_error, complex_at, magnitude_error, magnitude_at, metric="complex"):
@@ -37,6 +39,36 @@ def test_the_frf_gate_uses_the_chosen_metric():
     assert evaluate_gates(Gates(max_frf_error=0.1), 3, by_magnitude) == [
         {"gate": "max-frf-error", "limit": 0.1, "value": 0.03, "passed": True, "metric": "magnitude"}
     ]
+
+
+def test_applied_gates_replace_an_earlier_runs_and_keep_the_deductions_own():
+    # A report an earlier run judged with --max-frf-error 0.1 and --max-rank 2
+    # (both failed), its own epsilon: auto gate met.
+    own = {"gate": "epsilon-auto", "limit": 0.2, "value": 0.12, "passed": True, "metric": "complex"}
+    stored = {
+        "system_rank": 3,
+        "frequency_response_error": ERRORS,
+        "gates": evaluate_gates(Gates(max_frf_error=0.1, max_rank=2), 3, ERRORS) + [own],
+        "passed": False,
+    }
+    before = copy.deepcopy(stored)
+    assert apply_gates(stored, Gates()) == {**stored, "gates": [own], "passed": True}
+    assert apply_gates(stored, Gates(max_frf_error=0.12)) == {
+        **stored,
+        "gates": evaluate_gates(Gates(max_frf_error=0.12), 3, ERRORS) + [own],
+        "passed": True,
+    }
+    assert apply_gates(stored, Gates(max_rank=2))["passed"] is False
+    assert stored == before  # a new report; the stored one is not changed
+    failed_own = {**stored, "gates": [{**own, "passed": False}]}
+    assert apply_gates(failed_own, Gates(max_rank=5))["passed"] is False  # the deduction's own gate still counts
+
+
+def test_a_stored_reports_non_finite_error_fails_the_frf_gate():
+    # deduction.json writes an infinite error as "inf", and NaN as "nan" (strict JSON).
+    for written in ("inf", "nan", float("inf"), float("nan")):
+        (gate,) = evaluate_gates(Gates(max_frf_error=0.5), 1, [pair("y1", written, 1.0, 0.0, None), ERRORS[0]])
+        assert gate["passed"] is False and gate["value"] == float("inf")
 
 
 def test_an_exact_error_is_said_without_a_frequency():

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import atomic
+from ..bundle.report import Gates, apply_gates
 from ..version import __version__
 from ..workflow.study import Study
 from ..workflow.study_cases import Case
@@ -40,7 +41,8 @@ class CaseOutcome:
     status : {"done", "failed", "skipped"}
         Skipped: done by an earlier run (its folder exists).
     report : dict or None
-        The case's ``deduction.json`` content, where there is one.
+        The case's ``deduction.json`` content, where there is one, its
+        ``gates`` and ``passed`` those of the run at hand.
     reason : str
         Why it failed, in one line.
     seconds : float
@@ -107,12 +109,14 @@ class BatchResult:
         return 0 if all(outcome.passed for outcome in self.outcomes) else 1
 
 
-def done(outdir: Path, case: Case) -> CaseOutcome | None:
-    """The outcome an earlier run recorded for ``case``, if any."""
+def done(outdir: Path, case: Case, gates: Gates = Gates()) -> CaseOutcome | None:
+    """The outcome an earlier run recorded for ``case``, if any: its report
+    judged by the ``gates`` of this run (:func:`~fmu_moda.bundle.report.apply_gates`)."""
     folder = outdir / CASES_FOLDER / case.id
     try:
         if (folder / REPORT_FILE).is_file():
-            return CaseOutcome(case, "skipped", json.loads((folder / REPORT_FILE).read_text(encoding="utf-8")))
+            report = json.loads((folder / REPORT_FILE).read_text(encoding="utf-8"))
+            return CaseOutcome(case, "skipped", apply_gates(report, gates))
         if (folder / FAILURE_FILE).is_file():
             failure = json.loads((folder / FAILURE_FILE).read_text(encoding="utf-8"))
             return CaseOutcome(
@@ -123,8 +127,10 @@ def done(outdir: Path, case: Case) -> CaseOutcome | None:
     return None
 
 
-def record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
-    """Write one finished case atomically, and say what became of it."""
+def record(outdir: Path, case: Case, answer: dict, gates: Gates = Gates()) -> CaseOutcome:
+    """Write one finished case atomically, and say what became of it: its
+    report judged by ``gates``, as :func:`done` judges one read back (the
+    case's folder keeps the report as the worker wrote it, without them)."""
     from ..bundle.outdir import check_replaced, write_manifest
 
     target = outdir / CASES_FOLDER / case.id
@@ -151,7 +157,7 @@ def record(outdir: Path, case: Case, answer: dict) -> CaseOutcome:
         write_manifest(folder)  # what proves the case folder fmu-moda's when it is replaced (--force)
     if answer["status"] == "done":
         report = json.loads(answer["files"][REPORT_FILE])
-        return CaseOutcome(case, "done", report, seconds=answer["seconds"])
+        return CaseOutcome(case, "done", apply_gates(report, gates), seconds=answer["seconds"])
     return CaseOutcome(case, "failed", reason=answer["reason"], seconds=answer["seconds"])
 
 
@@ -178,6 +184,28 @@ def write_summary(result: BatchResult, complete: bool) -> None:
     }
     atomic.write_text(result.outdir / STUDY_FILE, json.dumps(summary, indent=1, default=str))
     write_study_manifest(result.outdir)
+
+
+def junit_suites(result: BatchResult) -> list:
+    """The JUnit test suites of a batch (``batch --junit``), one per distinct
+    case in the study's order, named by its id (:mod:`fmu_moda.bundle.junit`):
+    its gates as this run applied them, or its failure as one ``<error>``;
+    the case's number and varied values are the suite's first properties."""
+    from ..bundle import junit
+
+    suites, named = [], set()
+    for outcome in result.outcomes:
+        case = outcome.case
+        if case.id in named:  # a study that lists one case twice computes it once
+            continue
+        named.add(case.id)
+        properties = {"case number": case.number, **case.values}
+        if outcome.report is None:
+            reason = outcome.reason or outcome.status
+            suites.append(junit.error_suite(case.id, reason, outcome.seconds, {**properties, "workflow": case.source}))
+        else:
+            suites.append(junit.deduction_suite(outcome.report, case.id, outcome.seconds, properties))
+    return suites
 
 
 def write_figures(result: BatchResult) -> list[Path]:

@@ -95,7 +95,9 @@ def run_study(
     force : bool, optional
         Compute again the cases an earlier run did.
     gates : Gates, optional
-        Limits each case is checked against.
+        Limits each case is checked against: the cases computed now and those
+        an earlier run left in ``outdir`` alike, on the values their reports
+        hold (:func:`~fmu_moda.bundle.report.apply_gates`).
     figures : bool, optional
         Draw the study's figures at the end (:func:`~fmu_moda.batch.results.write_figures`);
         ``study.html`` (:mod:`~fmu_moda.batch.study_page`) is written either way.
@@ -165,7 +167,7 @@ def _run_study(
     retried: set[str] = set()
     todo, queued = [], set()
     for case in study.cases:
-        earlier = None if force else done(outdir, case)
+        earlier = None if force else done(outdir, case, gates)
         if earlier is not None:
             outcomes[case.id] = (
                 earlier
@@ -224,7 +226,7 @@ def _run_study(
         result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
         tell(result, "cluster")
         try:
-            futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, gates, bundles)
+            futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, bundles)
             last_summary = time.monotonic()
             finished = as_completed(list(futures))
             # A dying worker fails every task queued on it. Each case lost so
@@ -237,9 +239,7 @@ def _run_study(
             def retry_next() -> None:
                 if waiting and not retrying:
                     retrying.append(waiting.pop(0))
-                    again, _ = _submit(
-                        client, retrying, linearization_identity, task_timeout, gates, bundles, attempt=2
-                    )
+                    again, _ = _submit(client, retrying, linearization_identity, task_timeout, bundles, attempt=2)
                     futures.update(again)
                     finished.update(again)
 
@@ -262,7 +262,7 @@ def _run_study(
                     }
                 finally:
                     retry_next()
-                outcomes[case.id] = record(outdir, case, answer)
+                outcomes[case.id] = record(outdir, case, answer, gates)
                 result.outcomes.append(outcomes[case.id])  # in the study's order at each summary
                 if time.monotonic() - last_summary >= SUMMARY_SECONDS:
                     result.outcomes = order()
@@ -284,9 +284,7 @@ def _run_study(
     return result
 
 
-def _submit(
-    client, cases: list[Case], identity, timeout: float, gates: Gates, bundles: bool, attempt: int = 1
-) -> tuple[dict, dict]:
+def _submit(client, cases: list[Case], identity, timeout: float, bundles: bool, attempt: int = 1) -> tuple[dict, dict]:
     """Send the FMUs, the distinct linearisations and the cases to the cluster;
     the futures of the cases (to their case) and of the linearisations.
     A second ``attempt`` has task keys of its own."""
@@ -331,7 +329,6 @@ def _submit(
             own,
             needed,
             timeout,
-            gates,
             bundles,
             pure=False,
             retries=0,

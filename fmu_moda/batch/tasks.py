@@ -16,7 +16,6 @@ from pathlib import Path
 
 from .. import atomic, cache_folder
 from ..bundle.model_files import MODEL_JSON
-from ..bundle.report import Gates
 from ..errors import UserError
 from .results import REPORT_FILE
 
@@ -65,10 +64,15 @@ def case_task(
     contents: dict,
     linearizations: dict,
     timeout: float,
-    gates: Gates,
     bundles: bool,
 ) -> dict:
-    """One case on a worker: its deduction and bundle, the files returned."""
+    """One case on a worker: its deduction and bundle, the files returned.
+
+    The bundle holds what was measured and the workflow's own gates
+    (``epsilon: auto``); the gates of ``--max-frf-error`` and ``--max-rank``
+    are the client's to apply, to this case and to those an earlier run
+    left alike (:func:`fmu_moda.bundle.report.apply_gates`).
+    """
     from ..bundle.writer import write_bundle
     from ..fmu import LinearizationStats
     from ..moda.linear_model import LinearModel
@@ -102,7 +106,6 @@ def case_task(
             write_bundle(
                 deduction,
                 outdir,
-                gates,
                 progress=lambda line: None,
                 draw_figures=False,
                 linear_fmu=bundles,

@@ -3,19 +3,27 @@
 GitLab, Jenkins, GitHub's test reporters and most other CI dashboards read
 JUnit XML: ``<testsuites>`` holding ``<testsuite>`` elements of
 ``<testcase>`` elements, a failed case holding a ``<failure>`` and a case
-that could not run an ``<error>``. fmu-moda writes one test suite per
-deduction (``deduce --junit``; ``batch --junit``: one per case) with
+that could not run an ``<error>``. The dashboards know a test by its
+``classname`` and ``name`` across runs, and merge the cases that share both.
+fmu-moda writes one test suite per deduction, named by the caller (``deduce
+--junit``: the workflow file's stem; ``batch --junit``: the case id), and
+every test case's ``classname`` is its suite's name, so no two cases of a
+file share both. A suite holds
 
-- one test case per gate (``--max-frf-error``, ``--max-rank``, and the
-  target of ``epsilon: auto``), failed where the gate failed, with its value
-  and its threshold in the message;
-- one test case per input-output pair of the frequency-response check,
-  failed where the pair's error (by the workflow's metric,
-  ``criteria.frf_error``) exceeds ``--max-frf-error``, its message giving
-  both metrics;
+- ``deduction``: passed, the deduction done (its ranks in ``system-out``);
+- one test case per gate (``max-rank``, ``epsilon-auto``, ``verify``),
+  failed where the gate failed, with its value and threshold in the message;
+- for ``--max-frf-error``, which judges each input-output pair, one test
+  case per pair, ``max-frf-error: INPUT -> OUTPUT``, failed where that pair's
+  error (by the workflow's metric, ``criteria.frf_error``) exceeds the
+  threshold, its text giving both metrics;
 
-and the ranks and criteria as the suite's properties. A deduction that
-could not be done (bad input) is one test case with an ``<error>``.
+so each failure is one gate's verdict on one thing, and a pair is a test
+case only where a gate judges it. The ranks, the criteria and each pair's
+largest error (``frf-error INPUT -> OUTPUT``) are the suite's properties,
+and each pair's errors in words its ``system-out``, gates or none. A
+deduction that could not be done (bad input) is the one test case
+``deduction``, with an ``<error>``.
 
 The file is written atomically, and only where nothing is or where an
 earlier ``--junit`` of fmu-moda wrote it (:func:`check_junit_path`, through
@@ -40,12 +48,17 @@ from ..errors import UserError
 ROOT_NAME = "fmu-moda"
 #: An existing file larger than this is not a JUnit file of fmu-moda's.
 MAX_EXISTING_BYTES = 64 * 2**20
+#: The test case of the deduction itself: passed, or an ``<error>`` where it could not be done.
+DEDUCTION_CASE = "deduction"
 
 
-def _case(classname: str, name: str, failure: str | None = None, output: str = "") -> ElementTree.Element:
+def _case(
+    classname: str, name: str, failure: str | None = None, output: str = "", details: str | None = None
+) -> ElementTree.Element:
+    """A test case; failed with the message ``failure`` (its text ``details``, or the message again)."""
     case = ElementTree.Element("testcase", classname=classname, name=name, time="0")
     if failure is not None:
-        ElementTree.SubElement(case, "failure", message=failure, type="gate").text = failure
+        ElementTree.SubElement(case, "failure", message=failure, type="gate").text = details or failure
     if output:
         ElementTree.SubElement(case, "system-out").text = output
     return case
@@ -58,7 +71,7 @@ def _gate_message(gate: dict) -> str:
             f"epsilon: auto found no epsilon with a frequency-response error{metric} of at most "
             f"{gate['limit']:g}; the smallest is {gate['value']:.4g}"
         )
-    return f"{gate['gate']}{metric} {gate['value']:.4g} > threshold {gate['limit']:g}"
+    return f"{gate['gate']}{metric} {float(gate['value']):.4g} > threshold {gate['limit']:g}"
 
 
 def _said_error(value, frequency) -> str:
@@ -68,24 +81,52 @@ def _said_error(value, frequency) -> str:
     return f"{100 * float(value):.4g} % at {float(frequency):.4g} rad/s"
 
 
-def _pair_message(error: dict, limit: float | None) -> tuple[str, bool]:
-    """What a pair's test case says, and whether it failed: the metric the
-    gate uses first (against the limit, if set), then the other (a report
-    from before the complex error has the magnitude's only)."""
+def _pair_words(error: dict) -> str:
+    """A pair's errors in words: the metric the gate uses first, then the
+    other (a report from before the complex error has the magnitude's only)."""
     metric = error.get("metric", "magnitude")
     words = {"complex": "complex relative error", "magnitude": "relative magnitude error"}
-    value = error["max_relative_error"]
-    failed = limit is not None and (value == "inf" or value > limit)
-    said = f"largest {words[metric]} over the FROI {_said_error(value, error['frequency'])}"
-    if failed:
-        said += f" > threshold {100 * limit:g} %"
+    said = f"largest {words[metric]} over the FROI {_said_error(error['max_relative_error'], error['frequency'])}"
     for other in (name for name in words if name != metric and name in error):
         said += f"; {words[other]} {_said_error(error[other]['max_relative_error'], error[other]['frequency'])}"
-    return said, failed
+    return said
+
+
+def _pair(error: dict) -> str:
+    return f"{error['input']} -> {error['output']}"
+
+
+def _frf_cases(classname: str, gate: dict, errors: list[dict]) -> list[ElementTree.Element]:
+    """The ``--max-frf-error`` gate's verdict on each pair: a test case each,
+    failed where the pair's error is above the threshold or not a number."""
+    if not errors:  # no pair to judge: the gate's own verdict
+        return [_case(classname, gate["gate"], None if gate["passed"] else _gate_message(gate))]
+    cases = []
+    limit, metric = gate["limit"], gate.get("metric")
+    for error in errors:
+        value = float(error["max_relative_error"])  # strict JSON's "inf" too
+        words = _pair_words(error)
+        failed = not value <= limit
+        message = f"{gate['gate']}{f' ({metric} error)' if metric else ''} {value:.4g} > threshold {limit:g}"
+        cases.append(
+            _case(
+                classname,
+                f"{gate['gate']}: {_pair(error)}",
+                message if failed else None,
+                f"{words}; threshold {100 * limit:g} %",
+                details=f"{message}: {words}",
+            )
+        )
+    return cases
 
 
 def _suite(
-    name: str, cases: list[ElementTree.Element], properties: dict, seconds: float, timestamp: str | None
+    name: str,
+    cases: list[ElementTree.Element],
+    properties: dict,
+    seconds: float,
+    timestamp: str | None,
+    output: str = "",
 ) -> ElementTree.Element:
     failures = sum(case.find("failure") is not None for case in cases)
     errors = sum(case.find("error") is not None for case in cases)
@@ -105,68 +146,74 @@ def _suite(
         for key, value in properties.items():
             ElementTree.SubElement(listed, "property", name=key, value=str(value))
     suite.extend(cases)
+    if output:
+        ElementTree.SubElement(suite, "system-out").text = output
     return suite
 
 
-def deduction_suite(report: dict, name: str | None = None, seconds: float = 0.0) -> ElementTree.Element:
-    """The test suite of one deduction.
+def deduction_suite(
+    report: dict, name: str, seconds: float = 0.0, properties: dict | None = None
+) -> ElementTree.Element:
+    """The test suite of one deduction, as the module's docstring lays it out.
 
     Parameters
     ----------
     report : dict
-        The content of ``deduction.json`` (:func:`fmu_moda.bundle.report.build_report`).
-    name : str, optional
-        The suite's name; the system's name by default.
+        The content of ``deduction.json`` (:func:`fmu_moda.bundle.report.build_report`),
+        its gates those of the run at hand (:func:`fmu_moda.bundle.report.apply_gates`).
+    name : str
+        The suite's name, and the ``classname`` of its test cases: unique in
+        the file (the workflow file's stem, a case id).
     seconds : float, optional
         The wall time of the deduction.
+    properties : dict, optional
+        More properties of the suite, listed first (a case's varied values).
 
     Returns
     -------
     xml.etree.ElementTree.Element
         A ``<testsuite>``.
     """
-    system = report["system"]
-    classname = f"fmu-moda.{system}"
-    cases = []
+    errors = report["frequency_response_error"]
+    ranks = ", ".join(f"{component} {rank}" for component, rank in report["ranks"].items())
+    cases = [_case(name, DEDUCTION_CASE, output=f"{report['system']}: system rank {report['system_rank']} ({ranks})")]
     for gate in report["gates"]:
-        cases.append(
-            _case(
-                f"{classname}.gates",
-                gate["gate"],
-                None if gate["passed"] else _gate_message(gate),
-                f"{gate['gate']}: value {gate['value']:.6g}, threshold {gate['limit']:g}",
+        if gate["gate"] == "max-frf-error":
+            cases += _frf_cases(name, gate, errors)
+        else:
+            cases.append(
+                _case(
+                    name,
+                    gate["gate"],
+                    None if gate["passed"] else _gate_message(gate),
+                    f"{gate['gate']}: value {float(gate['value']):.6g}, threshold {gate['limit']:g}",
+                )
             )
-        )
-    limit = next((gate["limit"] for gate in report["gates"] if gate["gate"] == "max-frf-error"), None)
-    for error in report["frequency_response_error"]:
-        said, failed = _pair_message(error, limit)
-        cases.append(
-            _case(
-                f"{classname}.frf-error",
-                f"{error['input']} -> {error['output']}",
-                said if failed else None,
-                said + ("" if limit is not None else " (no --max-frf-error set)"),
-            )
-        )
     criteria = report["criteria"]
-    properties = {
+    listed = {
+        **(properties or {}),
+        "system": report["system"],
         "system_rank": report["system_rank"],
         **{f"rank {component}": rank for component, rank in report["ranks"].items()},
         "froi": criteria["froi"],
         "alpha": criteria["alpha"],
         "epsilon": criteria["epsilon"],
+        "frf_error": criteria.get("frf_error", "magnitude"),
+        **{f"frf-error {_pair(error)}": error["max_relative_error"] for error in errors},
         "algorithm": report["algorithm"],
         "workflow": report["workflow"],
         "fmu-moda": report["tool"]["version"],
     }
-    return _suite(name or system, cases, properties, seconds, report.get("provenance", {}).get("created"))
+    output = "\n".join(f"{_pair(error)}: {_pair_words(error)}" for error in errors)
+    return _suite(name, cases, listed, seconds, report.get("provenance", {}).get("created"), output)
 
 
-def error_suite(name: str, message: str, seconds: float = 0.0) -> ElementTree.Element:
-    """The test suite of a deduction that could not be done: one ``<error>``."""
-    case = ElementTree.Element("testcase", classname=f"fmu-moda.{name}", name="deduction", time="0")
+def error_suite(name: str, message: str, seconds: float = 0.0, properties: dict | None = None) -> ElementTree.Element:
+    """The test suite of a deduction that could not be done: the test case
+    ``deduction`` with an ``<error>``, its ``classname`` the suite's ``name``."""
+    case = ElementTree.Element("testcase", classname=name, name=DEDUCTION_CASE, time="0")
     ElementTree.SubElement(case, "error", message=message, type="error").text = message
-    return _suite(name, [case], {}, seconds, None)
+    return _suite(name, [case], properties or {}, seconds, None)
 
 
 def to_xml(suites: list[ElementTree.Element]) -> bytes:

@@ -111,7 +111,9 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
 ``gates``
     Each gate the user set: ``gate``, ``limit``, ``value``, ``passed``;
     ``max-frf-error`` and ``epsilon-auto`` also the ``metric`` of their
-    value.
+    value. A study's case keeps only the deduction's own (``epsilon-auto``):
+    each run of the study applies its ``--max-frf-error`` and ``--max-rank``
+    to the values kept (:func:`apply_gates`).
 ``operating_point``
     Where the deduced model's components are linearised: ``trim``
     (``"start"`` or ``"equilibrium"``), the ``values`` set, the
@@ -133,6 +135,7 @@ and a number that is not finite is the string ``"inf"``, ``"-inf"`` or
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -183,12 +186,21 @@ def _model_facts(model, eigenvalues: np.ndarray | None = None) -> dict:
     }
 
 
+#: The gates a command sets (``--max-frf-error``, ``--max-rank``): applied to a
+#: report's measured values by each run (:func:`apply_gates`). The others, of
+#: ``epsilon: auto`` and ``--verify``, are the deduction's own.
+COMMAND_GATES = ("max-frf-error", "max-rank")
+
+
 def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[dict]:
     """The outcome of each gate that is set; the FRF gate takes each pair's
-    ``max_relative_error``, of its ``metric``."""
+    ``max_relative_error``, of its ``metric`` (a number, or strict JSON's
+    ``"inf"`` and ``"nan"`` of a stored report; an error that is not a
+    number fails the gate)."""
     outcomes = []
     if gates.max_frf_error is not None:
-        worst = max((e["max_relative_error"] for e in errors), default=0.0)
+        values = [float(e["max_relative_error"]) for e in errors]
+        worst = max((math.inf if math.isnan(v) else v for v in values), default=0.0)
         outcomes.append(
             {
                 "gate": "max-frf-error",
@@ -208,6 +220,33 @@ def evaluate_gates(gates: Gates, system_rank: int, errors: list[dict]) -> list[d
             }
         )
     return outcomes
+
+
+def apply_gates(report: dict, gates: Gates) -> dict:
+    """``report`` judged by ``gates``, as the run at hand gives them.
+
+    The gates of ``gates`` are evaluated on the report's measured values
+    (``system_rank``, ``frequency_response_error``) in place of any that an
+    earlier run set, the report's own gates (``epsilon: auto``'s,
+    ``--verify``'s) are kept as they are, and ``passed`` follows from them
+    all. Used for a deduction just made and for one read back from its
+    ``deduction.json`` alike, so a verdict never depends on the gates of the
+    run that computed it.
+
+    Parameters
+    ----------
+    report : dict
+        The content of ``deduction.json`` (:func:`build_report`).
+    gates : Gates
+
+    Returns
+    -------
+    dict
+        A new report (``report`` is not changed) with ``gates`` and ``passed`` set.
+    """
+    own = [gate for gate in report["gates"] if gate["gate"] not in COMMAND_GATES]
+    outcomes = evaluate_gates(gates, report["system_rank"], report["frequency_response_error"]) + own
+    return {**report, "passed": all(gate["passed"] for gate in outcomes), "gates": outcomes}
 
 
 def epsilon_search_gate(search, metric: str = METRICS[0]) -> list[dict]:

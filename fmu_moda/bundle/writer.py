@@ -46,7 +46,7 @@ from .linear_fmu import SUFFIX as LINEAR_FMU_SUFFIX
 from .linear_fmu import write_linear_fmu
 from .model_files import MODEL_JSON, MODEL_MAT, write_model_files
 from .outdir import check_outdir, check_replaced, write_manifest
-from .report import Gates, build_report, epsilon_search_gate, evaluate_gates, summary
+from .report import Gates, apply_gates, build_report, epsilon_search_gate, summary
 from .simulation_check import check_written
 from .ssp import write_ssp
 from .ssp_master import fmpy_master_support
@@ -350,15 +350,15 @@ def write_bundle(
             started.wait()
         if figure_jobs:
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
-        outcomes = (
-            evaluate_gates(gates, deduction.result.system_rank, errors)
-            + epsilon_search_gate(deduction.result.epsilon_search, deduction.spec.frf_metric)
-            + verify_gate(verification)
+        # The deduction's own gates; those of the command are applied to the
+        # report's values as a study applies them to a case read back (apply_gates).
+        own = epsilon_search_gate(deduction.result.epsilon_search, deduction.spec.frf_metric) + verify_gate(
+            verification
         )
         # The errors computed each model's eigenvalues (the poles of its pairs).
         first = next(iter(pairs.values()), None)
         eigenvalues = {"full": first[0].poles(), "deduced": first[1].poles()} if first else None
-        report = build_report(deduction, errors, files, outcomes, verification, eigenvalues, simulation)
+        report = apply_gates(build_report(deduction, errors, files, own, verification, eigenvalues, simulation), gates)
         text = report_text(report)
         atomic.write_text(folder / REPORT_FILE, text)
         write_page(json.loads(text), folder)  # the page shows deduction.json as written

@@ -58,15 +58,9 @@ def batch_command(arguments) -> int:
         dask_logs=arguments.verbose,
     )
     if arguments.junit:
-        junit.write_junit(
-            arguments.junit,
-            [
-                junit.error_suite(f"case {o.case.id}: {o.case.source}", o.reason, o.seconds)
-                if o.report is None
-                else junit.deduction_suite(o.report, f"case {o.case.id}: {o.case.source}", o.seconds)
-                for o in result.outcomes
-            ],
-        )
+        from ..batch.results import junit_suites
+
+        junit.write_junit(arguments.junit, junit_suites(result))
     if arguments.json:
         print((outdir / "study.json").read_text(), end="")
     elif not arguments.quiet:

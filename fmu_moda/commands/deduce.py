@@ -82,13 +82,13 @@ def deduce_command(arguments) -> int:
         if outcome.bundle is not None:
             _said(outcome, arguments)
     if arguments.junit:
-        # A suite per workflow, named by its system alone or by its file among several.
+        # A suite per workflow, named by its file's stem: unique, as each has a bundle folder of that name.
         junit.write_junit(
             arguments.junit,
             [
-                junit.deduction_suite(o.bundle.report, None if alone else str(o.workflow), o.seconds)
+                junit.deduction_suite(o.bundle.report, o.workflow.stem, o.seconds)
                 if o.bundle is not None
-                else junit.error_suite(o.workflow.stem if alone else str(o.workflow), o.error, o.seconds)
+                else junit.error_suite(o.workflow.stem, o.error, o.seconds, {"workflow": str(o.workflow)})
                 for o in outcomes
             ],
         )
