@@ -42,12 +42,32 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
 
 
+def _common_options() -> argparse.ArgumentParser:
+    """The options of every command: how much it says on stderr."""
+    common = argparse.ArgumentParser(add_help=False)
+    said = common.add_mutually_exclusive_group()
+    said.add_argument(
+        "-q", "--quiet", action="store_true", help="print no progress and no summary, only warnings and errors"
+    )
+    said.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="print the debug lines too (for batch, also Dask's own warnings and errors)",
+    )
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fmu-moda", description=DESCRIPTION, epilog=EPILOG)
+    common = _common_options()
     parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    export = commands.add_parser(
+    def command(name: str, **settings) -> argparse.ArgumentParser:
+        return commands.add_parser(name, parents=[common], **settings)
+
+    export = command(
         "export",
         help="export Modelica models as FMUs",
         description="Export a Modelica model as an FMU (ME and CS), or every "
@@ -60,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--force", action="store_true", help="rebuild a folder even where up to date")
     export.set_defaults(run=export_command)
 
-    linearize = commands.add_parser(
+    linearize = command(
         "linearize",
         help="linearise an FMU to named A, B, C, D",
         description="Linearise an FMU (FMI 2.0 or 3.0, Model Exchange) after initialisation about its operating point.",
@@ -102,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     linearize.set_defaults(run=linearize_command)
 
-    deduce = commands.add_parser(
+    deduce = command(
         "deduce",
         help="deduce the proper model of a workflow's system (IO-MODA)",
         description="Run IO-MODA on each workflow file and write its deduced model as "
@@ -160,7 +180,6 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="also write the gates as JUnit XML, for CI test reports (one test suite per workflow)",
     )
-    deduce.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     deduce.add_argument(
         "--json",
         action="store_true",
@@ -168,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     deduce.set_defaults(run=deduce_command)
 
-    batch = commands.add_parser(
+    batch = command(
         "batch",
         help="run the deductions of a study (many workflows or parameter values) on Dask",
         description="Run every case of a study file on a Dask cluster (a local one by "
@@ -198,16 +217,16 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--no-figures", action="store_true", help="draw no figures of the study")
     batch.add_argument("--junit", metavar="FILE", help="also write JUnit XML, one test suite per case")
     batch.add_argument(
-        "-v",
-        "--verbose",
-        action="store_true",
-        help="let Dask's own warnings and errors (scheduler, workers) through to stderr",
+        "--dashboard",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="serve Dask's dashboard from the local cluster and print its address "
+        "(default: when stderr is a terminal; an existing --scheduler's is printed where it serves one)",
     )
-    batch.add_argument("--quiet", action="store_true", help="print no progress and no summary")
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=batch_command)
 
-    schema = commands.add_parser(
+    schema = command(
         "schema",
         help="print the JSON Schema of workflow files, or of study files (for editors)",
         description="Print the JSON Schema (draft 2020-12) of workflow files, which "
@@ -219,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     schema.set_defaults(run=schema_command)
 
-    info = commands.add_parser("info", help="show an FMU's interfaces, variables and capabilities")
+    info = command("info", help="show an FMU's interfaces, variables and capabilities")
     info.add_argument("fmu", help="an .fmu file or an unzipped FMU folder")
     info.set_defaults(run=info_command)
     return parser
@@ -231,8 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _refuse_empty_paths(arguments)
         atomic.remove_stale_scratch()
-        quiet = getattr(arguments, "quiet", False)
-        with logs.print_to_stderr(quiet=quiet), warnings_said_once(_is_fmu_warning, quiet):
+        quiet = arguments.quiet
+        with logs.print_to_stderr(quiet=quiet, verbose=arguments.verbose), warnings_said_once(_is_fmu_warning, quiet):
             code = interrupts.run_interruptible(arguments.run, arguments)
         sys.stdout.flush()
         return code

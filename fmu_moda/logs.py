@@ -39,19 +39,22 @@ class _Stderr(logging.Handler):
 
 
 @contextlib.contextmanager
-def print_to_stderr(quiet: bool = False) -> Iterator[None]:
+def print_to_stderr(quiet: bool = False, verbose: bool = False) -> Iterator[None]:
     """Print the library's log lines on stderr while the block runs.
 
     Parameters
     ----------
     quiet : bool, optional
         Print only warnings and errors, not the progress lines (INFO).
+    verbose : bool, optional
+        Print the debug lines too (DEBUG); ``quiet`` wins.
     """
     logger = logging.getLogger(LOGGER)
-    handler = _Stderr(logging.WARNING if quiet else logging.INFO)
+    shown = logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
+    handler = _Stderr(shown)
     level = logger.level
     logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
+    logger.setLevel(min(shown, logging.INFO))
     try:
         yield
     finally:

@@ -22,10 +22,27 @@ from misbehaving_fmus import misbehaving
 pytestmark = pytest.mark.slow
 
 
+def dashboard_answers(link):
+    """Whether the dashboard at ``link`` serves its status page (HTTP 200)."""
+    import urllib.request
+
+    with urllib.request.urlopen(link, timeout=30) as page:
+        return page.status == 200 and b"Dask" in page.read()
+
+
 def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     study = load_study(study_file(project_copy, GRID))
-    result = run_study(study, project_copy / "out", workers=2)
+    events, served = [], []
+
+    def progress(result, event):
+        events.append((event, result.cluster))
+        if event == "cluster":  # the cluster is up: its dashboard serves now, not after the run
+            served.append(result.dashboard and dashboard_answers(result.dashboard))
+
+    result = run_study(study, project_copy / "out", workers=2, progress=progress, dashboard=True)
     assert [o.status for o in result.outcomes] == ["done"] * 3 and result.exit_code == 0
+    assert events[0] == ("connecting", "starting a local Dask cluster of 2 worker processes")
+    assert served == [True] and result.dashboard.startswith("http://")
     # Each distinct linearisation once, all by an FMU (the cache is new): the
     # suspension's ranks 1 and 2, which have k_s, once per value; its rigid
     # rank 0 (masses only) and the other components' 8 variants once.
@@ -101,7 +118,7 @@ def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path
     environment = dict(os.environ)
     processes = [
         subprocess.Popen(
-            [dask, "scheduler", "--no-dashboard", "--port", "0", "--scheduler-file", str(scheduler_file)],
+            [dask, "scheduler", "--dashboard-address", ":0", "--port", "0", "--scheduler-file", str(scheduler_file)],
             env=environment,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -127,8 +144,14 @@ def test_a_study_on_a_dask_scheduler_and_two_dask_workers(project_copy, tmp_path
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         study = load_study(study_file(project_copy, GRID))
-        result = run_study(study, project_copy / "out", scheduler=address, bundles=True)
+        events = []
+        result = run_study(
+            study, project_copy / "out", scheduler=address, bundles=True, progress=lambda r, e: events.append(e)
+        )
         assert [o.status for o in result.outcomes] == ["done"] * 3
+        # The scheduler's own dashboard, reported without a local one (dashboard=False).
+        assert events[:3] == ["connecting", "started", "cluster"]
+        assert dashboard_answers(result.dashboard)
         for outcome in result.outcomes:  # the whole bundle came back, with how it simulates
             assert (project_copy / "out" / "cases" / outcome.case.id / "quarter_car_with_driver.ssp").is_file()
             assert outcome.report["bundle_simulation"]["forms"][0]["form"] == "ssp"

@@ -15,7 +15,7 @@ def test_dask_logs_are_critical_only_unless_asked_for(monkeypatch, dask_logs, le
 
     def run(*arguments):
         seen["client"] = logging.getLogger("distributed").level
-        seen["cluster"] = arguments[-1]  # LocalCluster's silence_logs
+        seen["cluster"] = arguments[-2]  # LocalCluster's silence_logs
         return "result"
 
     monkeypatch.setattr(batch, "_run_study", run)
@@ -25,8 +25,9 @@ def test_dask_logs_are_critical_only_unless_asked_for(monkeypatch, dask_logs, le
     assert logging.getLogger("distributed").level == before  # put back after the run
 
 
-def test_batch_verbose_asks_for_them(monkeypatch):
+@pytest.mark.parametrize("option", ["--verbose", "-v"])
+def test_batch_verbose_asks_for_them(option):
     from fmu_moda.cli import build_parser
 
-    assert build_parser().parse_args(["batch", "s.yaml", "--verbose"]).verbose
+    assert build_parser().parse_args(["batch", "s.yaml", option]).verbose
     assert not build_parser().parse_args(["batch", "s.yaml"]).verbose

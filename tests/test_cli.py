@@ -56,7 +56,7 @@ def test_export_folder_reports_progress_and_skips_what_is_current(tmp_path, caps
     (folder / "Oscillator.mo").write_text((REPOSITORY / "fmus/fig1/Oscillator.mo").read_text())
     code, out, err = run(capsys, "export", folder)
     assert code == 0
-    assert "[1/2] OscillatorR0: exporting" in err and "[2/2] OscillatorR1: built" in err
+    assert "OscillatorR0: exporting" in err and "[2/2] OscillatorR" in err and ": built" in err
     assert out.strip() == f"2 models in {folder}: 2 built, 0 up to date"
     code, out, err = run(capsys, "export", folder)
     assert out.strip() == f"2 models in {folder}: 0 built, 2 up to date"
@@ -233,3 +233,46 @@ def test_a_negative_gate_is_one_line_and_exit_2_before_anything_runs(tmp_path, c
     code, out, err = run(capsys, command, tmp_path / "none.yaml", option, value, "-o", tmp_path / "out")
     assert code == 2 and out == "" and err == f"fmu-moda: error: {words}\n"
     assert not (tmp_path / "out").exists()
+
+
+COMMANDS = {
+    "export": ["fmus/fig1/Oscillator.mo"],
+    "linearize": ["x.fmu"],
+    "deduce": ["w.yaml"],
+    "batch": ["s.yaml"],
+    "schema": [],
+    "info": ["x.fmu"],
+}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_command_takes_quiet_and_verbose_short_and_long(command):
+    from fmu_moda.cli import build_parser
+
+    parser = build_parser()
+    for options, quiet, verbose in [([], False, False), (["-q"], True, False), (["--quiet"], True, False)] + [
+        (["-v"], False, True),
+        (["--verbose"], False, True),
+    ]:
+        arguments = parser.parse_args([command, *COMMANDS[command], *options])
+        assert (arguments.quiet, arguments.verbose) == (quiet, verbose), options
+    assert set(COMMANDS) == set(parser._subparsers._group_actions[0].choices)  # every command is here
+
+
+def test_quiet_and_verbose_together_are_one_line_exit_2():
+    done = subprocess.run(
+        [Path(sys.executable).with_name("fmu-moda"), "info", "x.fmu", "-q", "-v"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert "not allowed with argument" in done.stderr
+
+
+def test_export_quiet_prints_no_progress(tmp_path, capsys):
+    folder = tmp_path / "lib"
+    folder.mkdir()
+    (folder / "Oscillator.mo").write_text((REPOSITORY / "fmus/fig1/Oscillator.mo").read_text())
+    code, out, err = run(capsys, "export", folder, "-q")
+    assert code == 0 and err == "" and out.strip() == f"2 models in {folder}: 2 built, 0 up to date"

@@ -138,9 +138,14 @@ def batch(project_copy, *arguments, study=GRID, environment=None):
     )
 
 
-def one_line(done) -> str:
+def one_line(done, progress: str | None = None) -> str:
+    """The one error line of a refused batch, after the ``progress`` line if given."""
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
-    (line,) = done.stderr.strip().splitlines()
+    lines = done.stderr.strip().splitlines()
+    if progress is not None:
+        assert lines[0] == progress
+        lines = lines[1:]
+    (line,) = lines
     assert line.startswith("fmu-moda: error: ")
     return line
 
@@ -198,7 +203,8 @@ def test_an_unreachable_scheduler_writes_nothing_and_names_the_address(project_c
         port = closed.getsockname()[1]
     address = f"tcp://127.0.0.1:{port}"
     line = one_line(
-        batch(project_copy, "--scheduler", address, environment={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"})
+        batch(project_copy, "--scheduler", address, environment={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}),
+        f"connecting to the Dask scheduler at {address} ...",  # said while it waits for an answer
     )
     assert f"--scheduler {address}: no Dask scheduler answered: nothing listens there (connection refused" in line
     assert not (project_copy / "out").exists()
@@ -216,10 +222,29 @@ def test_a_silent_server_fails_within_the_connect_timeout(project_copy):
             project_copy, "--scheduler", address, environment={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
         )
         seconds = time.monotonic() - started
-    line = one_line(done)
+    line = one_line(done, f"connecting to the Dask scheduler at {address} ...")
     assert (
         f"--scheduler {address}: a server there accepted the connection but did not answer as a Dask "
         "scheduler within 2 s" in line
     )
     assert seconds < 60  # Python's start and the study's validation, and 2 s (it was 166 s)
     assert not (project_copy / "out").exists()
+
+
+def test_a_log_gets_plain_progress_lines_and_the_dashboard_when_asked(project_copy):
+    # stderr is a pipe here, as in a CI job: no bar redraws, no dashboard by default.
+    study_path = study_file(project_copy, GRID)
+    command = [sys.executable, "-m", "fmu_moda.cli", "batch", str(study_path), "-o", str(project_copy / "out")]
+    plain = subprocess.run([*command, "--workers", "1"], capture_output=True, text=True, timeout=600)
+    assert plain.returncode == 0, plain.stderr
+    assert "\r" not in plain.stderr and "\x1b" not in plain.stderr
+    lines = plain.stderr.splitlines()
+    assert lines[0] == "starting a local Dask cluster of 1 worker process ..."
+    assert lines[1] == "cases 0/3 (0 done, 0 failed, 0 skipped)"
+    assert lines[-2].startswith("cases 3/3 (3 done, 0 failed, 0 skipped) in ")
+    assert lines[-1] == f"wrote {project_copy / 'out' / 'study.html'}"  # the page to open, last
+    assert not any("dashboard" in line for line in lines)
+    asked = subprocess.run([*command, "--force", "--dashboard"], capture_output=True, text=True, timeout=600)
+    assert asked.returncode == 0, asked.stderr
+    [said] = [line for line in asked.stderr.splitlines() if "dashboard" in line]
+    assert said.startswith("Dask dashboard: http://") and said.endswith("/status")

@@ -190,10 +190,12 @@ def test_the_frf_gate_uses_the_workflows_metric(project, tmp_path, capsys):
     workflow = project / "workflows" / "quarter_car_head_acceleration.yaml"
     code, out, err = run(capsys, "deduce", workflow, "-o", tmp_path / "a", "--max-frf-error", "0.15", "--no-figures")
     assert code == 1 and "fmu-moda: gate failed: max-frf-error (complex error) 0.221 > 0.15" in err
+    flat = " ".join(out.split())  # the summary's long lines are wrapped
     assert (
         "road_velocity -> head_acceleration: largest complex error over the FROI 22.10 % at 100 rad/s; "
         "magnitude 11.28 % at 83.1 rad/s"
-    ) in out
+    ) in flat
+    assert all(len(line) <= 100 for line in out.splitlines() if " bundle: " not in line)  # a path is not cut
     assert "gate max-frf-error (complex error) <= 0.15: 0.221 FAILED" in out
     by_magnitude = tmp_path / "magnitude.yaml"
     by_magnitude.write_text(

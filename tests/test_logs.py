@@ -25,6 +25,18 @@ def test_quiet_prints_warnings_but_no_progress(capsys):
     assert capsys.readouterr().err == "Tire: a warning of the FMU\n"
 
 
+def test_verbose_prints_the_debug_lines_too(capsys):
+    for verbose, quiet, expected in [
+        (True, False, "a detail\nlinearised Tire.fmu\n"),
+        (False, False, "linearised Tire.fmu\n"),
+        (True, True, ""),  # quiet wins
+    ]:
+        with logs.print_to_stderr(quiet=quiet, verbose=verbose):
+            logging.getLogger("fmu_moda.bundle.simulation_check").debug("a detail")
+            logging.getLogger("fmu_moda.pipeline.deduction").info("linearised Tire.fmu")
+        assert capsys.readouterr().err == expected
+
+
 def test_the_handler_is_gone_after_the_block_and_the_level_restored(capsys):
     logger = logging.getLogger(logs.LOGGER)
     handlers, level = list(logger.handlers), logger.level

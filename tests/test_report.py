@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 
+import pytest
+
 from fmu_moda.bundle.report import Gates, apply_gates, evaluate_gates, said_error, summary
 
 
@@ -135,3 +137,31 @@ def test_the_epsilon_search_is_a_gate_of_its_own():
     assert epsilon_search_gate(EpsilonSearch(0.01, rows, None), "magnitude") == [
         {"gate": "epsilon-auto", "limit": 0.01, "value": 0.08, "passed": False, "metric": "magnitude"}
     ]
+
+
+def test_summary_lines_are_wrapped_at_spaces_and_keep_paths_whole():
+    from fmu_moda.bundle.report import SUMMARY_WIDTH, _wrapped
+
+    path = "/a/very/long/path/" + "x" * 120 + ".fmu"
+    line = "  a note: " + " ".join(["word"] * 40) + " " + path
+    wrapped = _wrapped(line).split("\n")
+    assert " ".join(" ".join(wrapped).split()) == " ".join(line.split())  # nothing lost
+    assert all(len(part) <= SUMMARY_WIDTH for part in wrapped if path not in part)
+    assert path in wrapped[-1] and all(part.startswith("      ") for part in wrapped[1:])
+    assert _wrapped("  short") == "  short"
+
+
+@pytest.mark.parametrize(
+    ("fmu", "workflow", "shown"),
+    [
+        ("../fmus/a.fmu", "workflows/w.yaml", "fmus/a.fmu"),
+        ("a.fmu", "w.yaml", "a.fmu"),
+        ("../fmus/a.fmu", "/p/workflows/w.yaml", "/p/fmus/a.fmu"),
+        ("/abs/a.fmu", "workflows/w.yaml", "/abs/a.fmu"),
+        ("a.fmu", None, "a.fmu"),
+    ],
+)
+def test_an_fmu_is_shown_relative_to_where_the_command_runs(fmu, workflow, shown):
+    from fmu_moda.bundle.report import _as_from_here
+
+    assert _as_from_here(fmu, workflow) == shown

@@ -191,8 +191,13 @@ def test_the_report_the_summary_and_the_page_say_it(tire):
     assert ssp["algebraic_loops"] == "1 algebraic loop(s), delayed loop gain 0.544: iterated once a step, not solved"
     lines = bundle.summary.splitlines()
     start = lines.index("  how the bundle simulates, a step on each input from rest against the deduced model:")
-    assert lines[start + 1] == (
-        f"    quarter_car_with_driver.ssp in fmpy's SSP master: {100 * ssp['max_relative_error']:.3g} % at its "
+    # The form's line, wrapped at 100 characters with its continuations indented 8 spaces.
+    end = start + 2
+    while lines[end].startswith(" " * 8):
+        end += 1
+    assert all(len(line) <= 100 for line in lines[start + 1 : end])
+    assert " ".join(line.strip() for line in lines[start + 1 : end]) == (
+        f"quarter_car_with_driver.ssp in fmpy's SSP master: {100 * ssp['max_relative_error']:.3g} % at its "
         f"step {1e3 * ssp['step_size']:.3g} ms (road_velocity -> tire_deflection); {ssp['note']}"
     )
     assert lines[-1] == f"  bundle: {folder}"

@@ -92,6 +92,8 @@ class BatchResult:
     study: Study
     outdir: Path
     outcomes: list[CaseOutcome] = field(default_factory=list)
+    #: What the run is doing to get its cluster ("starting a local Dask cluster of 2 worker processes").
+    cluster: str = ""
     dashboard: str | None = None
     #: Distinct linearisations the cases needed, and how many of them the
     #: FMUs computed (the rest came from the cache).

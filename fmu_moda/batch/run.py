@@ -60,6 +60,10 @@ DEFAULT_TASK_TIMEOUT = 300.0
 SUMMARY_SECONDS = 1.0
 
 
+#: Seconds an existing scheduler's dashboard has to answer before the batch goes on without its address.
+DASHBOARD_TIMEOUT = 2.0
+
+
 def run_study(
     study: Study,
     outdir: str | os.PathLike,
@@ -73,6 +77,7 @@ def run_study(
     figures: bool = True,
     progress: Callable[[BatchResult, str], None] | None = None,
     dask_logs: bool = False,
+    dashboard: bool = False,
 ) -> BatchResult:
     """Run every case of ``study`` on Dask and write the results under ``outdir``.
 
@@ -102,13 +107,20 @@ def run_study(
         Draw the study's figures at the end (:func:`~fmu_moda.batch.results.write_figures`);
         ``study.html`` (:mod:`~fmu_moda.batch.study_page`) is written either way.
     progress : callable, optional
-        Called as ``progress(result, event)``: ``event`` is "started" (the
-        skipped cases are known), "cluster" (it is up), "case" (one more
-        finished) or "ended".
+        Called as ``progress(result, event)``: ``event`` is "connecting"
+        (the cluster is being started or reached: ``result.cluster`` says
+        which), "started" (the skipped cases are known), "cluster" (it is
+        up: ``result.dashboard`` is the Dask dashboard's address, or None),
+        "case" (one more finished) or "ended".
     dask_logs : bool, optional
         Let Dask's own warnings and errors through to stderr (``batch
         --verbose``); by default only critical ones: the scheduler's 72 lines
         about a worker that died say what the case's reason says in one.
+    dashboard : bool, optional
+        Serve Dask's dashboard from the local cluster (it needs bokeh, and
+        adds about half a second to the cluster's start). An existing
+        scheduler (``scheduler``) serves its own, if any: its address is
+        reported either way.
 
     Returns
     -------
@@ -144,13 +156,14 @@ def run_study(
             figures,
             progress,
             logging.WARNING if dask_logs else logging.CRITICAL,
+            dashboard,
         )
     finally:
         logger.setLevel(level)
 
 
 def _run_study(
-    study, outdir, workers, scheduler, task_timeout, bundles, force, gates, figures, progress, silence_logs: int
+    study, outdir, workers, scheduler, task_timeout, bundles, force, gates, figures, progress, silence_logs, dashboard
 ) -> BatchResult:
     import dask
     from distributed import Client, LocalCluster, as_completed
@@ -196,6 +209,8 @@ def _run_study(
     with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.profile.enabled": False}):
         # The cluster first: nothing is written to OUTDIR before a scheduler answers.
         if scheduler:
+            result.cluster = f"connecting to the Dask scheduler at {short(scheduler)}"
+            tell(result, "connecting")
             timeout = connect_timeout()
             probe(scheduler, timeout)
             try:
@@ -206,11 +221,14 @@ def _run_study(
                 ) from None
         else:
             interrupts.quiet_resource_tracker()
+            n_workers = workers or cores()
+            result.cluster = f"starting a local Dask cluster of {n_workers} worker process{'es' * (n_workers > 1)}"
+            tell(result, "connecting")
             cluster = LocalCluster(
-                n_workers=workers or cores(),
+                n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=":0" if _has_dashboard() else None,
+                dashboard_address=":0" if dashboard and _has_dashboard() else None,
                 silence_logs=silence_logs,
             )
             client = Client(cluster)
@@ -223,7 +241,7 @@ def _run_study(
                 cluster.close()
             raise
         tell(result, "started")
-        result.dashboard = getattr(client, "dashboard_link", None) if _has_dashboard() else None
+        result.dashboard = _dashboard_link(client, local=cluster is not None, asked=dashboard)
         tell(result, "cluster")
         try:
             futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, bundles)
@@ -357,3 +375,20 @@ def _has_dashboard() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("bokeh") is not None
+
+
+def _dashboard_link(client, local: bool, asked: bool) -> str | None:
+    """The address of the Dask dashboard, or None where there is none: a local
+    cluster has one where it was asked for and bokeh is installed; an existing
+    scheduler where its status page answers (its HTTP server runs without
+    bokeh too, with no dashboard on it)."""
+    if local:
+        return client.dashboard_link if asked and _has_dashboard() else None
+    import urllib.request
+
+    try:
+        link = client.dashboard_link
+        with urllib.request.urlopen(link, timeout=DASHBOARD_TIMEOUT) as page:
+            return link if page.status == 200 else None
+    except Exception:  # no dashboard there (404), or it did not answer in time
+        return None

@@ -396,7 +396,8 @@ def summary(report: dict, outdir) -> str:
             if variant.get("identified")
             else ""
         )
-        lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {variant['fmu']}{identified}")
+        fmu = _as_from_here(variant["fmu"], report.get("workflow"))
+        lines.append(f"  {name.ljust(width)}  rank {rank} of {full[name]}  {fmu}{identified}")
     for window in (report["epsilon_window"], report["alpha_window"]):
         if window:
             lines.append(
@@ -451,4 +452,30 @@ def summary(report: dict, outdir) -> str:
         lines.append(f"  linear FMU: {linear['file']} (FMI {linear['fmi_version']}, the deduced model as one FMU)")
     lines += summary_lines(report.get("bundle_simulation"))
     lines.append(f"  bundle: {outdir}")
-    return "\n".join(lines)
+    return "\n".join(_wrapped(line) for line in "\n".join(lines).split("\n"))
+
+
+#: The summary's lines are wrapped at this width (at spaces: a path stays whole).
+SUMMARY_WIDTH = 100
+
+
+def _wrapped(line: str) -> str:
+    """A summary line of more than :data:`SUMMARY_WIDTH` characters on several,
+    each after the first indented four more spaces than the line."""
+    if len(line) <= SUMMARY_WIDTH:
+        return line
+    import textwrap
+
+    indent = " " * (len(line) - len(line.lstrip(" ")) + 4)
+    return textwrap.fill(line, SUMMARY_WIDTH, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False)
+
+
+def _as_from_here(fmu: str, workflow: str | None) -> str:
+    """An FMU's path as the workflow writes it (relative to the workflow's
+    folder), made relative to where the command runs, as the workflow's own
+    path is (lexically: ``workflows/../fmus/a.fmu`` is ``fmus/a.fmu``)."""
+    import os
+
+    if workflow is None or Path(fmu).is_absolute():
+        return fmu
+    return os.path.normpath(Path(workflow).parent / fmu)

@@ -41,7 +41,7 @@ from ..moda.frequency_response import METRICS
 from ..pipeline.deduction import Deduction
 from ..pipeline.verification import verify_gate
 from . import drawing
-from .html_report import write_page
+from .html_report import PAGE_FILE, write_page
 from .linear_fmu import SUFFIX as LINEAR_FMU_SUFFIX
 from .linear_fmu import write_linear_fmu
 from .model_files import MODEL_JSON, MODEL_MAT, write_model_files
@@ -362,6 +362,7 @@ def write_bundle(
         text = report_text(report)
         atomic.write_text(folder / REPORT_FILE, text)
         write_page(json.loads(text), folder)  # the page shows deduction.json as written
+        report_line(f"wrote {outdir / REPORT_FILE} and {outdir / PAGE_FILE}")
         # Last: it marks the bundle as complete, and as fmu-moda's to replace.
         write_manifest(folder)
     return Bundle(outdir, report, summary(report, outdir))

@@ -8,6 +8,7 @@ and a line for each failed case. A study's progress bar is
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..errors import UserError
@@ -44,6 +45,7 @@ def batch_command(arguments) -> int:
     study = load_study(study_path)
     quiet = arguments.quiet or arguments.json
     bar = None if quiet else progress_bar(len(study.cases))
+    dashboard = sys.stderr.isatty() if arguments.dashboard is None else arguments.dashboard
     result = run_study(
         study,
         outdir,
@@ -56,6 +58,7 @@ def batch_command(arguments) -> int:
         figures=not arguments.no_figures,
         progress=bar,
         dask_logs=arguments.verbose,
+        dashboard=dashboard,
     )
     if arguments.junit:
         from ..batch.results import junit_suites
