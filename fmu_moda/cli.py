@@ -219,9 +219,10 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument(
         "--dashboard",
         action=argparse.BooleanOptionalAction,
-        default=None,
-        help="serve Dask's dashboard from the local cluster and print its address "
-        "(default: when stderr is a terminal; an existing --scheduler's is printed where it serves one)",
+        default=True,
+        help="serve Dask's dashboard from the local cluster and print its address (default; "
+        "--no-dashboard starts the cluster about half a second sooner); an existing --scheduler's "
+        "is printed where it serves one",
     )
     batch.add_argument("--json", action="store_true", help="print study.json to stdout instead of the summary")
     batch.set_defaults(run=batch_command)

@@ -232,10 +232,10 @@ def test_a_silent_server_fails_within_the_connect_timeout(project_copy):
 
 
 def test_a_log_gets_plain_progress_lines_and_the_dashboard_when_asked(project_copy):
-    # stderr is a pipe here, as in a CI job: no bar redraws, no dashboard by default.
+    # stderr is a pipe here, as in a CI job: no bar redraws; the dashboard unless left out.
     study_path = study_file(project_copy, GRID)
     command = [sys.executable, "-m", "fmu_moda.cli", "batch", str(study_path), "-o", str(project_copy / "out")]
-    plain = subprocess.run([*command, "--workers", "1"], capture_output=True, text=True, timeout=600)
+    plain = subprocess.run([*command, "--workers", "1", "--no-dashboard"], capture_output=True, text=True, timeout=600)
     assert plain.returncode == 0, plain.stderr
     assert "\r" not in plain.stderr and "\x1b" not in plain.stderr
     lines = plain.stderr.splitlines()
@@ -244,7 +244,7 @@ def test_a_log_gets_plain_progress_lines_and_the_dashboard_when_asked(project_co
     assert lines[-2].startswith("cases 3/3 (3 done, 0 failed, 0 skipped) in ")
     assert lines[-1] == f"wrote {project_copy / 'out' / 'study.html'}"  # the page to open, last
     assert not any("dashboard" in line for line in lines)
-    asked = subprocess.run([*command, "--force", "--dashboard"], capture_output=True, text=True, timeout=600)
+    asked = subprocess.run([*command, "--force"], capture_output=True, text=True, timeout=600)
     assert asked.returncode == 0, asked.stderr
     [said] = [line for line in asked.stderr.splitlines() if "dashboard" in line]
     assert said.startswith("Dask dashboard: http://") and said.endswith("/status")

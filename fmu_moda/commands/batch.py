@@ -8,7 +8,6 @@ and a line for each failed case. A study's progress bar is
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..errors import UserError
@@ -45,7 +44,6 @@ def batch_command(arguments) -> int:
     study = load_study(study_path)
     quiet = arguments.quiet or arguments.json
     bar = None if quiet else progress_bar(len(study.cases))
-    dashboard = sys.stderr.isatty() if arguments.dashboard is None else arguments.dashboard
     result = run_study(
         study,
         outdir,
@@ -58,7 +56,7 @@ def batch_command(arguments) -> int:
         figures=not arguments.no_figures,
         progress=bar,
         dask_logs=arguments.verbose,
-        dashboard=dashboard,
+        dashboard=arguments.dashboard,
     )
     if arguments.junit:
         from ..batch.results import junit_suites
