@@ -87,6 +87,8 @@ def test_every_json_document_of_deduce_batch_and_linearize_has_the_one_tag_style
     provenance.write_signed(listed, provenance.read_signed(listed))
     assert "schema" not in json.loads(listed.read_text())
     again = fmu_moda("batch", study, "-o", out / "study", "--workers", "1", "--bundles", "--no-figures", "--json")
-    assert again.returncode != 2 and "not a study folder" not in again.stderr, again.stderr  # not refused
+    # Not refused; and its failed case, kept from the first run, fails this one as it did that one.
+    assert again.returncode == 3 and "not a study folder" not in again.stderr, again.stderr
+    assert "failed: failed in an earlier run: " in again.stderr and "A is not Hurwitz" in again.stderr
     assert json.loads(again.stdout)["counts"]["done"] == 0  # nothing computed again
     assert tag(json.loads(listed.read_text())) == ("fmu-moda.study-manifest", 1)

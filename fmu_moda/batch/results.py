@@ -105,8 +105,9 @@ class BatchResult:
 
     @property
     def exit_code(self) -> int:
-        """3 if a case failed, else 1 if a gate failed in some case, else 0."""
-        if any(outcome.status == "failed" for outcome in self.outcomes):
+        """3 if a case failed (in this run or, kept, in an earlier one: it has
+        no report), else 1 if a gate failed in some case, else 0."""
+        if any(outcome.report is None for outcome in self.outcomes):
             return 3
         return 0 if all(outcome.passed for outcome in self.outcomes) else 1
 

@@ -71,6 +71,6 @@ def batch_command(arguments) -> int:
             f"{failed} failed; {outdir / 'results.csv'}"
         )
     for outcome in result.outcomes:
-        if outcome.status == "failed":
+        if outcome.report is None:  # failed now, or in the earlier run it is kept from
             say(f"fmu-moda: case {outcome.case.id} ({outcome.case.source}) failed: {outcome.reason}")
     return result.exit_code
