@@ -62,13 +62,16 @@ def test_the_oracle_is_the_float64_chain_where_float64_is_exact():
     np.testing.assert_allclose(outcome.ratios, exact, rtol=1e-8)  # measured 1e-12
 
 
-@pytest.mark.parametrize("masses", [40, 50])
+@pytest.mark.parametrize("masses", [40])
 def test_long_chains_at_epsilon_0_01_are_decided_as_in_800_bits(masses):
+    # 40 masses, the shortest chain whose smallest σ float64 does not resolve
+    # (50 masses, 172.6, took 2.5 times as long for the same property:
+    # benchmarks/bench_extended_precision.py runs the longer chains).
     model = chain(masses, c=DAMPING)
     exact = chain_ratios_oracle(masses)
     largest = max(exact, key=lambda r: float(r.mid()))
-    # The exact verdict: eliminated (147.5 for 40 masses, 172.6 for 50),
-    # while float64's σ below 1e-16 σ_1 are noise and pass it.
+    # The exact verdict: eliminated (147.5 for 40 masses), while float64's σ
+    # below 1e-16 σ_1 are noise and pass it.
     assert largest > 100 and float(largest.rad()) < 1e-6
     plain = check_controllability_observability(model, 0.01)
     # Undecided because a σ lies below what float64 resolves: a ratio unbounded above.
