@@ -28,7 +28,7 @@ import sys
 from collections.abc import Callable
 from importlib import resources
 
-from .. import atomic, cache_entries
+from .. import cache_entries
 from ..cache_folder import cache_root
 from ..errors import UserError
 from ..version import __version__
@@ -131,22 +131,18 @@ def front_library(progress: Callable[[str], None] | None = None) -> bytes:
 
 def _compile(log) -> bytes:
     from ..fmu import build
-    from ..fmu.description import parse_interface
 
-    description = _build_description("{00000000-0000-0000-0000-000000000000}")
-    with atomic.scratch_directory("container-front") as folder:
-        (folder / "sources").mkdir()
-        (folder / "modelDescription.xml").write_bytes(description)
-        (folder / "sources" / SOURCE).write_bytes(_source())
-        interface = parse_interface(description, "the container's front library")
-        try:
-            library = build.build_platform_binary(folder, interface, log)
-        except UserError as problem:
-            raise UserError(
-                f"cannot build the container FMU's front library: {problem}; its C should always "
-                "compile, so please report this (or leave the container out)"
-            ) from None
-        return library.read_bytes()
+    files = {
+        "modelDescription.xml": _build_description("{00000000-0000-0000-0000-000000000000}"),
+        f"sources/{SOURCE}": _source(),
+    }
+    try:
+        return build.compile_sources(files, "the container's front library", log)
+    except UserError as problem:
+        raise UserError(
+            f"cannot build the container FMU's front library: {problem}; its C should always "
+            "compile, so please report this (or leave the container out)"
+        ) from None
 
 
 def put_front(entries: dict[str, bytes], identifier: str, progress: Callable[[str], None] | None = None) -> bool:

@@ -128,6 +128,35 @@ def build_platform_binary(folder: str | Path, interface: FmuInterface, log: str 
     return library
 
 
+def compile_sources(files: dict[str, bytes], source: str, log: str | Path) -> bytes:
+    """The library compiled from a source FMU made of ``files`` in a scratch folder.
+
+    Parameters
+    ----------
+    files : dict of str to bytes
+        The FMU's files by their path in it: ``modelDescription.xml`` and
+        the sources it names under ``sources/``.
+    source : str
+        What the FMU is, for messages.
+    log : path-like
+        Where the compiler's output goes.
+
+    Returns
+    -------
+    bytes
+        The compiled library (:func:`build_platform_binary`, whose
+        :class:`UserError` it raises).
+    """
+    from .description import parse_interface
+
+    with atomic.scratch_directory("build-sources") as folder:
+        for name, data in files.items():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            (folder / name).write_bytes(data)
+        interface = parse_interface(files[archive.MODEL_DESCRIPTION], source)
+        return build_platform_binary(folder, interface, log).read_bytes()
+
+
 @dataclass(frozen=True)
 class _CompilerSetup:
     """What CMake found out about the platform and its compilers in one build

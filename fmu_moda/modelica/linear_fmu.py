@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import atomic, cache_entries, output_paths
+from .. import cache_entries, output_paths
 from ..cache_folder import cache_root
 from ..errors import UserError
 from ..moda.linear_model import LinearModel
@@ -383,7 +383,6 @@ def _binary(fmi_version: str, progress) -> tuple[bytes, bool]:
 def _compile(fmi_version: str, log: Path) -> bytes:
     """Compile the runtime in a scratch FMU of one state, named :func:`compiled_name`."""
     from ..fmu import build
-    from ..fmu.description import parse_interface
 
     identifier, runtime = compiled_name(fmi_version), RUNTIMES[fmi_version]
     model = LinearModel([[0.0]], [[0.0]], [[0.0]], [[0.0]], ["x"], ["u"], ["y"], name=identifier)
@@ -403,16 +402,10 @@ def _compile(fmi_version: str, log: Path) -> bytes:
     }
     if fmi_version == "3.0":
         files["sources/buildDescription.xml"] = build_description(identifier, [runtime])
-    with atomic.scratch_directory("linear-fmu") as folder:
-        for name, data in files.items():
-            (folder / name).parent.mkdir(parents=True, exist_ok=True)
-            (folder / name).write_bytes(data)
-        interface = parse_interface(files["modelDescription.xml"], f"the linear FMU runtime {identifier}")
-        try:
-            library = build.build_platform_binary(folder, interface, log)
-        except UserError as problem:
-            raise UserError(
-                f"cannot build the linear FMU: {problem}; its C should always compile, so please report "
-                "this (or leave the linear FMU out with --no-linear-fmu)"
-            ) from None
-        return library.read_bytes()
+    try:
+        return build.compile_sources(files, f"the linear FMU runtime {identifier}", log)
+    except UserError as problem:
+        raise UserError(
+            f"cannot build the linear FMU: {problem}; its C should always compile, so please report "
+            "this (or leave the linear FMU out with --no-linear-fmu)"
+        ) from None
