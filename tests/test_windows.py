@@ -39,10 +39,10 @@ def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed,
     components, assemble = random_chain(16, seed)
     runs = {"skipping": 0, "every step": 0}
     skipped = {"up": 0, "down": 0}
-    original_failing, original_passes = windows_module._failing_at, windows_module._passes_change_nothing
+    original_failing, original_passes = windows_module._newly_failing, windows_module._passes_change_nothing
 
-    def passes_counted(run, engine, newly):
-        unchanged = original_passes(run, engine, newly)
+    def passes_counted(path, engine, newly):
+        unchanged = original_passes(path, engine, newly)
         skipped["down"] += bool(newly) and unchanged
         return unchanged
 
@@ -52,8 +52,12 @@ def test_the_epsilon_window_skips_no_run_that_would_change_it(monkeypatch, seed,
             patch.setattr(windows_module, "_passes_change_nothing", passes_counted)
             skipping = deduce(components, assemble, criteria, options)
         with monkeypatch.context() as patch:
-            patch.setattr(windows_module, "_failing_at", lambda run, at: original_failing(run, at) | run.deciding)
-            patch.setattr(windows_module, "_passes_change_nothing", lambda run, engine, newly: not newly)
+            patch.setattr(
+                windows_module,
+                "_newly_failing",
+                lambda path, start, stop: original_failing(path, start, stop) | path.run.deciding,
+            )
+            patch.setattr(windows_module, "_passes_change_nothing", lambda path, engine, newly: not newly)
             every_step = deduce(components, assemble, criteria, options)
         assert skipping.to_dict()["epsilon_window"] == every_step.to_dict()["epsilon_window"]
         assert skipping.ranks == every_step.ranks

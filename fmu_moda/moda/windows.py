@@ -11,6 +11,7 @@ are :mod:`~fmu_moda.moda.intervals`.
 
 from __future__ import annotations
 
+import bisect
 import time
 from dataclasses import replace
 
@@ -20,39 +21,80 @@ from .engine_data import Bound, Criteria, DeductionResult, Window
 from .stages import Candidates, Run, run_stages
 
 
-def epsilon_path(
-    run: Run, engine: Candidates, failing: frozenset = frozenset(), passing: frozenset = frozenset()
-) -> tuple[Bound | None, Bound | None]:
-    """The interval of ε over which every c/o verdict of a run, and so its
-    path, stays the same: a candidate passes for ε ≤ its breakpoint
-    1/ratio (Eq. 9) and fails above it. Candidates in ``failing`` (ranks
-    as tuples) count as failed, those in ``passing`` as passed."""
-    low = high = None  # the deciding candidates
-    for _, key, candidate in run.checked:
-        passed = (candidate.passed or key in passing) and key not in failing
-        if passed and (high is None or candidate.breakpoint < high.breakpoint):
-            high = candidate
-        elif not passed and (low is None or candidate.breakpoint > low.breakpoint):
-            low = candidate
-    return tuple(
-        None if c is None else Bound(c.breakpoint, engine.label(c.ranks), float(np.max(c.ratios)), ranks=dict(c.ranks))
-        for c in (low, high)
+class _Path:
+    """The checked candidates of a run ordered by breakpoint, so that the
+    ε window's steps past one breakpoint after another are a walk along a
+    list, not a pass over every candidate at each step.
+
+    ``passing`` holds the entries that pass the c/o check in the run, by
+    increasing breakpoint; ``failing`` those that fail, by decreasing
+    breakpoint. Among equal breakpoints the order is the trace's
+    (a stable sort), so the first of them is the one a pass over the trace
+    would find first. An entry is ``(iteration index, ranks as a tuple,
+    candidate)``, as in :attr:`Run.checked`.
+    """
+
+    def __init__(self, run: Run):
+        self.run = run
+        entries = run.checked
+        passing = [entry for entry in entries if entry[2].passed]
+        failing = [entry for entry in entries if not entry[2].passed]
+        passing.sort(key=lambda entry: entry[2].breakpoint)
+        failing.sort(key=lambda entry: -entry[2].breakpoint)
+        self.passing, self.failing = passing, failing
+        self.passing_breakpoints = [entry[2].breakpoint for entry in passing]
+        self.failing_breakpoints = [-entry[2].breakpoint for entry in failing]  # increasing, for bisect
+
+    def first_passing_from(self, epsilon: float) -> int:
+        """Index in ``passing`` of the first entry whose breakpoint is at least ``epsilon``."""
+        return bisect.bisect_left(self.passing_breakpoints, epsilon)
+
+    def first_failing_below(self, epsilon: float) -> int:
+        """Index in ``failing`` of the first entry whose breakpoint is below ``epsilon``."""
+        return bisect.bisect_right(self.failing_breakpoints, -epsilon)
+
+    def high(self, start: int = 0):
+        """The passing entry of smallest breakpoint from ``passing[start]`` on, or None."""
+        return self.passing[start][2] if start < len(self.passing) else None
+
+    def low(self, start: int = 0):
+        """The failing entry of largest breakpoint from ``failing[start]`` on, or None."""
+        return self.failing[start][2] if start < len(self.failing) else None
+
+
+def _bound(candidate, engine: Candidates) -> Bound | None:
+    """A window's end at a candidate's breakpoint, labelled by its ranks."""
+    if candidate is None:
+        return None
+    return Bound(
+        candidate.breakpoint,
+        engine.label(candidate.ranks),
+        float(np.max(candidate.ratios)),
+        ranks=dict(candidate.ranks),
     )
 
 
-def _failing_at(run: Run, epsilon: float) -> set:
-    """The candidates of ``run`` that pass there but fail the c/o check at ``epsilon`` (Eq. 9)."""
-    return {key for _, key, candidate in run.checked if candidate.passed and candidate.breakpoint < epsilon}
+def epsilon_path(run: Run, engine: Candidates) -> tuple[Bound | None, Bound | None]:
+    """The interval of ε over which every c/o verdict of a run, and so its
+    path, stays the same: a candidate passes for ε ≤ its breakpoint
+    1/ratio (Eq. 9) and fails above it. The low end is the failed
+    candidate of largest breakpoint, the high end the passing one of
+    smallest breakpoint."""
+    path = _Path(run)
+    return _bound(path.low(), engine), _bound(path.high(), engine)
 
 
-def _passing_at(run: Run, epsilon: float) -> set:
-    """The candidates of ``run`` that fail there but pass the c/o check at ``epsilon`` (Eq. 9)."""
-    return {key for _, key, candidate in run.checked if not candidate.passed and epsilon <= candidate.breakpoint}
+def _newly_failing(path: _Path, start: int, stop: int) -> set:
+    """The candidates (ranks as tuples) of ``path.passing[start:stop]``: they
+    pass in the run but fail the c/o check (Eq. 9) once ε exceeds their
+    breakpoints."""
+    return {key for _, key, _ in path.passing[start:stop]}
 
 
-def _passes_change_nothing(run: Run, engine: Candidates, newly: set) -> bool:
-    """Whether the candidates ``newly`` passing the c/o check leave every
-    selection of ``run`` as it was: in the forward order, each is in a
+def _passes_change_nothing(path: _Path, engine: Candidates, newly: list) -> bool:
+    """Whether the checked candidates ``newly`` (entries of ``path.failing``),
+    passing the c/o check, leave every
+    selection of the run as it was: in the forward order, each is in a
     stage 1 iteration whose selection passed with a smaller ρ (Eq. 10-11
     then select it again). In the reverse order a failed candidate had a
     smaller ρ than the selection (it was checked first), and in stage 2
@@ -62,10 +104,9 @@ def _passes_change_nothing(run: Run, engine: Candidates, newly: set) -> bool:
         return True
     if engine.options.order != "forward":
         return False
-    for k, key, candidate in run.checked:
-        if key not in newly:
-            continue
-        selected = run.selections.get(k)  # None in stage 2, and where none passed
+    selections = path.run.selections
+    for k, _, candidate in newly:
+        selected = selections.get(k)  # None in stage 2, and where none passed
         if selected is None or not engine.rho(candidate.ranks) > selected.rho:
             return False
     return True
@@ -86,36 +127,49 @@ def _epsilon_window(components, engine: Candidates, criteria: Criteria, run: Run
     failed candidate of stage 1 that passes with a larger ρ than its
     iteration's selection changes nothing either
     (:func:`_passes_change_nothing`). Such steps need no run; the path
-    interval just extends to the next breakpoint.
+    interval just extends to the next breakpoint, the next entry of the
+    run's candidates ordered by breakpoint (:class:`_Path`), so that the
+    steps of one run cost as much together as one pass over its candidates.
     """
-    low, high = epsilon_path(run, engine)
 
-    def widen(edge: Bound | None, end: int, factor: float) -> Bound | None:
-        # end 1: upwards, to at most ε = 1; end 0: downwards.
-        current, failing, passing = run, frozenset(), frozenset()
-        while edge is not None and (end == 0 or edge.value < 1.0):
-            epsilon = min(edge.value * factor, 1.0)
-            if end == 1:
-                newly = _failing_at(current, epsilon) - failing
-                if not newly & current.deciding:
-                    failing = failing | newly
-                    edge = epsilon_path(current, engine, failing)[end]
-                    continue
-            else:
-                newly = _passing_at(current, epsilon) - passing
-                if _passes_change_nothing(current, engine, newly):
-                    passing = passing | newly
-                    edge = epsilon_path(current, engine, passing=passing)[end]
-                    continue
+    def upwards(current: Run):
+        # The passing candidates below the index have failed; the edge is the
+        # next one, and a run is needed only where a failing one decided an
+        # iteration.
+        path, index = _Path(current), 0
+        edge = path.high()
+        while edge is not None and edge.breakpoint < 1.0:
+            epsilon = min(edge.breakpoint * (1 + STEP), 1.0)
+            stop = path.first_passing_from(epsilon)
+            if not _newly_failing(path, index, stop) & current.deciding:
+                index, edge = stop, path.high(stop)
+                continue
             current = run_stages(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks)
-            failing, passing = frozenset(), frozenset()
             engine.counters.window_runs += 1
             if current is None or current.ranks != run.ranks:  # None: it rose above them
                 break
-            edge = epsilon_path(current, engine)[end]
+            path, index = _Path(current), 0
+            edge = path.high()
         return edge
 
-    window = Window("epsilon", criteria.epsilon, widen(low, 0, 1 - STEP), widen(high, 1, 1 + STEP))
+    def downwards(current: Run):
+        path, index = _Path(current), 0
+        edge = path.low()
+        while edge is not None:
+            epsilon = edge.breakpoint * (1 - STEP)
+            stop = path.first_failing_below(epsilon)
+            if _passes_change_nothing(path, engine, path.failing[index:stop]):
+                index, edge = stop, path.low(stop)
+                continue
+            current = run_stages(components, engine, replace(criteria, epsilon=epsilon), ceiling=run.ranks)
+            engine.counters.window_runs += 1
+            if current is None or current.ranks != run.ranks:
+                break
+            path, index = _Path(current), 0
+            edge = path.low()
+        return edge
+
+    window = Window("epsilon", criteria.epsilon, _bound(downwards(run), engine), _bound(upwards(run), engine))
     return _with_errors(window, engine)
 
 
@@ -150,16 +204,19 @@ def _alpha_window(run: Run, engine: Candidates, alpha: float) -> Window:
     converged goes on: either way a rank differs, as ranks only rise. So
     the path interval is the window; no second run is needed.
     """
-    low = high = None
+    low = high = None  # the deciding candidates; labelled once, at the end
     for iteration in run.trace:
         if iteration.stage != 2 or not iteration.candidates or iteration.candidates[0].delta_cse is None:
             continue
         best = max((c for c in iteration.candidates if c.delta_cse is not None), key=lambda c: c.delta_cse)
-        bound = Bound(best.delta_cse, engine.label(best.ranks), best.delta_cse, ranks=dict(best.ranks))
-        if iteration.chosen is not None and (high is None or bound.value < high.value):
-            high = bound
+        if iteration.chosen is not None and (high is None or best.delta_cse < high.delta_cse):
+            high = best
         elif iteration.chosen is None:
-            low = bound
+            low = best
+    low, high = (
+        None if c is None else Bound(c.delta_cse, engine.label(c.ranks), c.delta_cse, ranks=dict(c.ranks))
+        for c in (low, high)
+    )
     warnings = tuple(
         f"alpha {alpha:g} is within 5 % of the breakpoint {bound.value:.4g} (the change of the "
         f"CSEs by the {bound.candidate}): a slightly different alpha changes the ranks"
