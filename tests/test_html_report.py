@@ -23,6 +23,8 @@ from fmu_moda.bundle.writer import write_bundle
 from fmu_moda.cli import main
 from fmu_moda.pipeline.deduction import deduce_workflow
 
+from browser_checks import watched_page
+
 REPOSITORY = Path(__file__).resolve().parents[1]
 SHIPPED_WORKFLOWS = sorted(
     path.name for path in (REPOSITORY / "workflows").glob("*.yaml") if "components" in yaml.safe_load(path.read_text())
@@ -211,22 +213,15 @@ def test_every_shipped_workflows_page_renders_in_chromium(project, tmp_path, chr
     figures = report["bundle"]["figures"]
     expected_images = 1 + ("epsilon" in figures) + len(figures["bode"]) + len(figures["pole_zero"])
 
-    context = chromium.new_context(viewport={"width": 1200, "height": 900})
-    page = context.new_page()
-    problems, requests = [], []
-    page.on("console", lambda message: message.type in ("error", "warning") and problems.append(message.text))
-    page.on("pageerror", lambda error: problems.append(str(error)))
-    page.on("requestfailed", lambda request: problems.append(f"failed: {request.url}"))
-    page.on("request", lambda request: requests.append(request.url))
     url = (out / PAGE_FILE).as_uri()
-    page.goto(url, wait_until="load")
-    images = page.evaluate("""async () => {
-        const images = Array.from(document.images);
-        const decoded = await Promise.all(images.map(image => image.decode().then(() => true, () => false)));
-        return images.map((image, i) => [decoded[i], image.naturalWidth, image.naturalHeight]);
-    }""")
-    screenshot = page.screenshot(full_page=True)
-    context.close()
+    with watched_page(chromium, url) as watched:
+        images = watched.page.evaluate("""async () => {
+            const images = Array.from(document.images);
+            const decoded = await Promise.all(images.map(image => image.decode().then(() => true, () => false)));
+            return images.map((image, i) => [decoded[i], image.naturalWidth, image.naturalHeight]);
+        }""")
+        screenshot = watched.page.screenshot(full_page=True)
+    problems, requests = watched.problems, watched.requests
     (tmp_path / f"{Path(workflow).stem}.png").write_bytes(screenshot)  # to look at after a failure
 
     assert problems == []

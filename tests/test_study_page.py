@@ -26,6 +26,7 @@ from fmu_moda.errors import UserError
 from fmu_moda.workflow.study import load_study
 
 from batch_studies import GRID, study_file
+from browser_checks import watched_page
 
 
 @pytest.fixture(scope="module")
@@ -43,15 +44,8 @@ def summary(outdir: Path) -> dict:
 
 def opened(chromium, path: Path) -> dict:
     """What Chromium shows of a page: its problems, requests, images, links and tables' cells."""
-    context = chromium.new_context(viewport={"width": 1200, "height": 900})
-    page = context.new_page()
-    problems, requests = [], []
-    page.on("console", lambda message: message.type in ("error", "warning") and problems.append(message.text))
-    page.on("pageerror", lambda error: problems.append(str(error)))
-    page.on("requestfailed", lambda request: problems.append(f"failed: {request.url}"))
-    page.on("request", lambda request: requests.append(request.url))
-    page.goto(path.as_uri(), wait_until="load")
-    shown = page.evaluate("""async () => {
+    with watched_page(chromium, path.as_uri()) as watched:
+        shown = watched.page.evaluate("""async () => {
         const images = Array.from(document.images);
         const decoded = await Promise.all(images.map(image => image.decode().then(() => true, () => false)));
         const cells = id => Array.from(document.querySelectorAll(`table#${id} tr`)).slice(1)
@@ -65,8 +59,7 @@ def opened(chromium, path: Path) -> dict:
             text: document.body.innerText,
         };
     }""")
-    context.close()
-    return {**shown, "problems": problems, "requests": requests, "url": path.as_uri()}
+    return {**shown, "problems": watched.problems, "requests": watched.requests, "url": path.as_uri()}
 
 
 @pytest.mark.slow
