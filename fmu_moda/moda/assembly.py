@@ -29,6 +29,8 @@ A, B and C.
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -246,7 +248,7 @@ class Assembler:
         except UserError:  # e.g. the baseline's loop is singular: this system may not be
             return self._scratch(components, name).model
         solved, models = known.solved, tuple(components.values())
-        changed = [j for j, (old, new) in enumerate(zip(solved.components, models)) if old is not new]
+        changed = list(itertools.compress(itertools.count(), map(operator.is_not, solved.components, models)))
         if any(
             models[j].inputs != solved.components[j].inputs or models[j].outputs != solved.components[j].outputs
             for j in changed

@@ -11,6 +11,7 @@ in :mod:`~fmu_moda.moda.stages`, :mod:`~fmu_moda.moda.windows` and
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -31,6 +32,70 @@ class ComponentVariants:
 
     name: str
     max_rank: int
+
+
+class Ranks(Mapping):
+    """Component ranks by name, as the engine's candidates carry them.
+
+    An immutable mapping over one tuple of names that every candidate of a
+    deduction shares and a tuple of ranks (:attr:`key`, in the components'
+    order), so that a candidate is made and compared without a dict over
+    every component. ``dict(ranks)`` gives the plain mapping.
+
+    Examples
+    --------
+    >>> ranks = Ranks.zeros(("Tire", "Body")).raised(1)
+    >>> ranks["Body"], ranks.key, dict(ranks)
+    (1, (0, 1), {'Tire': 0, 'Body': 1})
+    """
+
+    __slots__ = ("names", "key", "_index")
+
+    def __init__(self, names: tuple[str, ...], key: tuple[int, ...], index: Mapping[str, int] | None = None):
+        self.names, self.key = names, key
+        self._index = index if index is not None else {name: k for k, name in enumerate(names)}
+
+    @classmethod
+    def zeros(cls, names: Sequence[str]) -> Ranks:
+        """Every component at rank 0."""
+        names = tuple(names)
+        return cls(names, (0,) * len(names))
+
+    def position(self, name: str) -> int:
+        """The index of component ``name`` in :attr:`names` and :attr:`key`."""
+        return self._index[name]
+
+    def raised(self, position: int) -> Ranks:
+        """The same ranks with the component at ``position`` one rank higher."""
+        key = self.key
+        return Ranks(self.names, key[:position] + (key[position] + 1,) + key[position + 1 :], self._index)
+
+    def lowered(self, position: int) -> Ranks:
+        """The same ranks with the component at ``position`` one rank lower."""
+        key = self.key
+        return Ranks(self.names, key[:position] + (key[position] - 1,) + key[position + 1 :], self._index)
+
+    def __getitem__(self, name: str) -> int:
+        return self.key[self._index[name]]
+
+    def __iter__(self):
+        return iter(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, Ranks) and other.names == self.names:
+            return self.key == other.key
+        return Mapping.__eq__(self, other)
+
+    __hash__ = None  # a mapping, as dict
+
+    def __repr__(self) -> str:
+        return repr(dict(zip(self.names, self.key)))
+
+    def __reduce__(self):
+        return type(self), (self.names, self.key)
 
 
 @dataclass(frozen=True)
@@ -188,8 +253,8 @@ class CandidateTrace:
     ----------
     component : str
         The component whose rank this candidate raises.
-    ranks : dict of str to int
-        The candidate's component ranks.
+    ranks : Ranks
+        The candidate's component ranks (a mapping of str to int).
     sigma, ratios : ndarray or None
         σ values and adjacent ratios of the c/o check; None if not checked.
     passed : bool or None
@@ -218,7 +283,7 @@ class CandidateTrace:
     """
 
     component: str
-    ranks: dict
+    ranks: Mapping
     sigma: np.ndarray | None = None
     ratios: np.ndarray | None = None
     passed: bool | None = None
@@ -262,8 +327,9 @@ class IterationTrace:
         1 (critical system eigenvalues) or 2 (convergence).
     iteration : int
         i, counted from 1 within the stage.
-    baseline : dict of str to int
-        Component ranks of the baseline the candidates grow from.
+    baseline : Ranks
+        Component ranks of the baseline the candidates grow from (a mapping
+        of str to int).
     candidates : list of CandidateTrace
     chosen : str or None
         Component of the chosen candidate, None if none became the baseline.
@@ -275,7 +341,7 @@ class IterationTrace:
 
     stage: int
     iteration: int
-    baseline: dict
+    baseline: Mapping
     candidates: list = field(default_factory=list)
     chosen: str | None = None
     outcome: str = ""

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import UserError
 from .controllability import COCheck, check_controllability_observability, ratio_errors
-from .engine_data import CandidateTrace, ComponentVariants, Counters, Criteria, IterationTrace, Options
+from .engine_data import CandidateTrace, ComponentVariants, Counters, Criteria, IterationTrace, Options, Ranks
 from .linear_model import LinearModel
 from .spectrum import NotHurwitz, require_hurwitz, separation_floor, spectrum
 
@@ -155,15 +155,14 @@ class Candidates:
         """The model of a candidate; if it raises component ``grown``, its
         baseline (that component one rank lower) goes to an assembler that
         can update that system's assembly."""
-        key = tuple(ranks.values())
+        key = _key(ranks)
         if key not in self.models:
             start = time.perf_counter()
+            ranks = ranks if isinstance(ranks, Ranks) else Ranks(tuple(ranks), key)
             if self.incremental and grown is not None:
-                baseline = dict(ranks)
-                baseline[grown] -= 1
-                model = self.assemble(dict(ranks), baseline=baseline)
+                model = self.assemble(ranks, baseline=ranks.lowered(ranks.position(grown)))
             else:
-                model = self.assemble(dict(ranks))
+                model = self.assemble(ranks)
             self.counters.seconds_assembling += time.perf_counter() - start
             self.counters.candidates_assembled += 1
             if not isinstance(model, LinearModel):
@@ -172,7 +171,7 @@ class Candidates:
         return self.models[key]
 
     def spectrum(self, ranks: Mapping[str, int], grown: str | None = None):
-        key = tuple(ranks.values())
+        key = _key(ranks)
         if key not in self.spectra:
             A = self.model(ranks, grown).A
             start = time.perf_counter()
@@ -195,7 +194,7 @@ class Candidates:
         and kept for later runs. The windows' runs, just past each
         breakpoint, take float64's verdicts where none was computed: on
         the chain of 100 at ε = 0.01 they would have asked for 190."""
-        key = tuple(candidate.ranks.values())
+        key = _key(candidate.ranks)
         if key not in self.checks:
             model, options = self.model(candidate.ranks, candidate.component), self.options
             values = self.spectrum(candidate.ranks)
@@ -242,18 +241,18 @@ class Candidates:
                 outcome, self.model(ranks), epsilon, sigma=self.options.sigma, normalise=self.options.normalise
             )
         except NotDecided:
-            self.undecidable.add(tuple(ranks.values()))
+            self.undecidable.add(_key(ranks))
             return outcome  # its verdict stays float64's, marked as not decided
         finally:
             self.counters.seconds_extended += time.perf_counter() - start
             self.counters.extended_precision += 1
-        self.checks[tuple(ranks.values())] = outcome
+        self.checks[_key(ranks)] = outcome
         return outcome
 
     def cse_change(self, cses: np.ndarray, candidate: CandidateTrace, floor: float) -> tuple[float, np.ndarray]:
         """ΔCSE of a candidate against ``cses`` (Eq. 13-14), remembered: the
         window runs ask again for the same pairs."""
-        key = (cses.tobytes(), tuple(candidate.ranks.values()), floor)
+        key = (cses.tobytes(), _key(candidate.ranks), floor)
         if key not in self.cse_changes:
             self.cse_changes[key] = cse_change(
                 cses, candidate.eigenvalues, self.options.cse_change, self.options.cse_matching, floor
@@ -272,7 +271,7 @@ class Candidates:
 
     def ratio_error(self, ranks: Mapping[str, int]) -> float:
         """Estimated rounding error of a checked candidate's largest σ ratio."""
-        options, check = self.options, self.checks[tuple(ranks.values())]
+        options, check = self.options, self.checks[_key(ranks)]
         if check.bits != 53:  # extended precision: the difference of its last two precisions
             k = int(np.argmax(check.ratios))
             return float(check.ratio_high[k] - check.ratios[k])
@@ -295,6 +294,12 @@ def _spectral_radius(eigenvalues: np.ndarray) -> float:
     return float(np.abs(eigenvalues).max()) if eigenvalues.size else 0.0
 
 
+def _key(ranks: Mapping[str, int]) -> tuple:
+    """A candidate's ranks as a tuple, in the components' order: the key of
+    its model, spectrum and c/o check."""
+    return ranks.key if isinstance(ranks, Ranks) else tuple(ranks.values())
+
+
 def _takes_baseline(assemble) -> bool:
     """Whether ``assemble`` takes the keyword ``baseline``."""
     try:
@@ -303,15 +308,13 @@ def _takes_baseline(assemble) -> bool:
         return False
 
 
-def _grow(components: Sequence[ComponentVariants], baseline: Mapping[str, int]) -> list[CandidateTrace]:
+def _grow(components: Sequence[ComponentVariants], baseline: Ranks) -> list[CandidateTrace]:
     """The candidates of one iteration: each raises one component's rank by one."""
-    grown = []
-    for component in components:
-        if baseline[component.name] < component.max_rank:
-            ranks = dict(baseline)
-            ranks[component.name] += 1
-            grown.append(CandidateTrace(component.name, ranks))
-    return grown
+    return [
+        CandidateTrace(component.name, baseline.raised(position))
+        for position, (component, rank) in enumerate(zip(components, baseline.key))
+        if rank < component.max_rank
+    ]
 
 
 def _stage1_select(
@@ -354,7 +357,7 @@ def validate(components: Sequence[ComponentVariants]) -> None:
 
 @dataclass
 class Run:
-    ranks: dict
+    ranks: Ranks
     stage1_ranks: dict
     trace: list
     cses: np.ndarray
@@ -365,7 +368,7 @@ class Run:
         """The candidates with a c/o verdict: (index of their iteration in
         the trace, ranks as a tuple, candidate), for the ε window's steps."""
         return [
-            (k, tuple(candidate.ranks.values()), candidate)
+            (k, _key(candidate.ranks), candidate)
             for k, iteration in enumerate(self.trace)
             for candidate in iteration.candidates
             if candidate.breakpoint is not None
@@ -400,7 +403,7 @@ def run_stages(
     options, counters = engine.options, engine.counters
     epsilon = criteria.epsilon
     trace: list[IterationTrace] = []
-    baseline = {component.name: 0 for component in components}
+    baseline = Ranks.zeros(component.name for component in components)
     baseline_eigenvalues = np.zeros(0, dtype=complex)
     deciding = set()  # the candidates whose verdict decided an iteration
 
@@ -409,14 +412,14 @@ def run_stages(
     i = 0
     while True:
         i += 1
-        iteration = IterationTrace(1, i, dict(baseline), _grow(components, baseline))
+        iteration = IterationTrace(1, i, baseline, _grow(components, baseline))
         trace.append(iteration)
         if not iteration.candidates:
             iteration.outcome = "every component is at its maximum rank: stage 1 ends"
             break
         selected = _stage1_select(iteration.candidates, engine, epsilon, certify)
         if selected is not None:
-            deciding.add(tuple(selected.ranks.values()))
+            deciding.add(selected.ranks.key)
         if selected is None:  # Eq. 12
             iteration.outcome = "no candidate passes the c/o check: stage 1 ends"
             break
@@ -428,7 +431,7 @@ def run_stages(
             )
             break
         selected.chosen, iteration.chosen = True, selected.component
-        baseline, baseline_eigenvalues = dict(selected.ranks), selected.eigenvalues
+        baseline, baseline_eigenvalues = selected.ranks, selected.eigenvalues
         if ceiling is not None and baseline[selected.component] > ceiling[selected.component]:
             counters.seconds_stage1 += time.perf_counter() - start
             return None
@@ -455,7 +458,7 @@ def run_stages(
     i = 0
     while True:
         i += 1
-        iteration = IterationTrace(2, i, dict(baseline), _grow(components, baseline), critical_eigenvalues=cses)
+        iteration = IterationTrace(2, i, baseline, _grow(components, baseline), critical_eigenvalues=cses)
         trace.append(iteration)
         candidates = iteration.candidates
         if options.stage2_co_check and options.co_check:
@@ -472,12 +475,12 @@ def run_stages(
             engine.spectral_radius(candidate)
             candidate.delta_cse, matched[candidate.component] = engine.cse_change(cses, candidate, floor)
         best = max(candidates, key=lambda c: c.delta_cse)  # first of equal changes
-        deciding.add(tuple(best.ranks.values()))
+        deciding.add(best.ranks.key)
         if best.delta_cse < criteria.alpha:  # Eq. 15
             iteration.outcome = f"converged: largest change of the CSEs {best.delta_cse:.4g} < alpha {criteria.alpha:g}"
             break
         best.chosen, iteration.chosen = True, best.component
-        baseline = dict(best.ranks)
+        baseline = best.ranks
         if ceiling is not None and baseline[best.component] > ceiling[best.component]:
             counters.seconds_stage2 += time.perf_counter() - start
             return None
@@ -487,4 +490,4 @@ def run_stages(
             f"selected {best.component}: it changes the CSEs by {best.delta_cse:.4g} >= alpha {criteria.alpha:g}"
         )
     counters.seconds_stage2 += time.perf_counter() - start
-    return Run(dict(baseline), stage1_ranks, trace, cses, deciding)
+    return Run(baseline, stage1_ranks, trace, cses, deciding)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import operator
 import os
 import time
 from collections.abc import Callable, Mapping
@@ -24,7 +25,7 @@ from ..errors import UserError
 from ..fmu import LinearizationStats, archive, identify, linearize
 from ..moda.assembly import Assembler
 from ..moda.engine import deduce
-from ..moda.engine_data import DeductionResult
+from ..moda.engine_data import DeductionResult, Ranks
 from ..moda.epsilon_search import search_epsilon
 from ..moda.frequency_response import largest_error
 from ..moda.linear_model import LinearModel
@@ -248,31 +249,34 @@ def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple
     operating point. A candidate is an update of its baseline's assembly
     (:class:`~fmu_moda.moda.assembly.Assembler`)."""
     assembler = Assembler(spec.interconnection())
+    names = tuple(c.name for c in spec.components)
+    variants = [component_models[name] for name in names]
     assembled: dict[tuple, tuple[LinearModel, dict]] = {}  # ranks -> the system and its components
 
-    def parts(ranks: Mapping[str, int]) -> dict:
-        return (
-            trim.models(ranks)
-            if trim is not None
-            else {c.name: component_models[c.name][ranks[c.name]] for c in spec.components}
-        )
+    def key_of(ranks: Mapping[str, int]) -> tuple:
+        # The engine's candidates carry their ranks as a tuple already.
+        return ranks.key if isinstance(ranks, Ranks) and ranks.names == names else tuple(ranks[n] for n in names)
+
+    def parts(ranks: Mapping[str, int], key: tuple) -> dict:
+        return trim.models(ranks) if trim is not None else dict(zip(names, map(operator.getitem, variants, key)))
 
     def assemble(ranks: Mapping[str, int], baseline: Mapping[str, int] | None = None) -> LinearModel:
-        key = tuple(ranks[c.name] for c in spec.components)
+        key = key_of(ranks)
         if key not in assembled:
             near = None
             if baseline is not None:
-                known = assembled.get(tuple(baseline[c.name] for c in spec.components))
+                baseline_key = key_of(baseline)
+                known = assembled.get(baseline_key)
                 # A baseline not yet assembled whose variants need trimming
                 # would cost an equilibrium of its own: assemble from scratch.
                 near = (
                     known[1]
                     if known is not None
-                    else parts(baseline)
+                    else parts(baseline, baseline_key)
                     if trim is None or not trim.needs_equilibrium(baseline)
                     else None
                 )
-            components = parts(ranks)
+            components = parts(ranks, key)
             assembled[key] = (
                 assembler.connect(components, name=f"{spec.system} ranks {' '.join(map(str, key))}", baseline=near),
                 components,

@@ -26,6 +26,7 @@ start values.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -33,6 +34,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..fmu import linearize
+from ..moda.engine_data import Ranks
 from ..moda.equilibrium import Equilibrium, Evaluation, Start, solve_equilibrium
 from ..moda.linear_model import LinearModel
 from ..moda.wiring import Interconnection
@@ -172,6 +174,13 @@ class Trim:
                 )
         self._equilibria: dict[tuple, Equilibrium] = {}
         self.evaluations = 0
+        # Every candidate's components at the start, when none is trimmed:
+        # by position and rank, for the engine's candidates (ranks as tuples).
+        self._names = tuple(c.name for c in spec.components)
+        self._start_models = [
+            {variant.rank: self.variants[c.name, variant.rank].model for variant in c.variants} for c in spec.components
+        ]
+        self._trims = self.trim != "start" and bool(self.nonlinear)
 
     def _probe(self, variant: _Variant) -> bool:
         """Whether ``variant`` is affine: linearised again at a probe point.
@@ -188,7 +197,9 @@ class Trim:
         return bool(np.abs(here - there).max(initial=0) <= AFFINE_TOLERANCE * (np.abs(here).max(initial=0) + 1e-300))
 
     def _key(self, ranks: Mapping[str, int]) -> tuple:
-        return tuple(ranks[c.name] for c in self.spec.components)
+        if isinstance(ranks, Ranks) and ranks.names == self._names:  # the engine's candidates
+            return ranks.key
+        return tuple(ranks[name] for name in self._names)
 
     def equilibrium(self, ranks: Mapping[str, int]) -> Equilibrium:
         """The equilibrium of the candidate with ``ranks``."""
@@ -214,12 +225,12 @@ class Trim:
 
     def needs_equilibrium(self, ranks: Mapping[str, int]) -> bool:
         """Whether the candidate with ``ranks`` has nonlinear variants to trim."""
-        return self.trim != "start" and not all(
-            self.variants[c.name, ranks[c.name]].linear for c in self.spec.components
-        )
+        return self._trims and not all(self.variants[c.name, ranks[c.name]].linear for c in self.spec.components)
 
     def models(self, ranks: Mapping[str, int]) -> dict[str, LinearModel]:
         """Each component's model of the candidate with ``ranks``, at its operating point."""
+        if not self._trims:  # every candidate at its start
+            return dict(zip(self._names, map(operator.getitem, self._start_models, self._key(ranks))))
         chosen = {c.name: self.variants[c.name, ranks[c.name]] for c in self.spec.components}
         if not self.needs_equilibrium(ranks):
             return {name: variant.model for name, variant in chosen.items()}
