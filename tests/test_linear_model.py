@@ -127,3 +127,18 @@ def test_the_operating_point_is_optional_checked_and_kept_by_json_and_npz(tmp_pa
         dataclasses.replace(model, u0=[0.0])
     with pytest.raises(UserError, match=r"Fig. 1 subsystem: y0\[1\] is inf; a model's operating point must be finite"):
         dataclasses.replace(model, y0=[float("inf")])
+
+
+def test_an_assembled_model_is_the_checked_one_and_still_refuses_what_is_not_finite():
+    # LinearModel.assembled skips the checks an assembly's parts already
+    # passed, but not finiteness: a NaN or Inf entry is refused as ever.
+    A, B, C, D = np.array([[-1.0, 2.0], [0.0, -3.0]]), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))
+    names = (("K.x", "K.v"), ("u",), ("y",))
+    units = (("m", "m/s"), (None,), ("N",))
+    fast = LinearModel.assembled(A, B, C, D, *names, *units, "system")
+    checked = LinearModel(A, B, C, D, *names, *units, "system")
+    assert fast.to_dict() == checked.to_dict() and fast.x0 is None and fast.shape == (2, 1, 1)
+    with pytest.raises(UserError, match=r"A\[2,1\] is nan"):
+        LinearModel.assembled(np.array([[-1.0, 2.0], [np.nan, -3.0]]), B, C, D, *names, *units, "system")
+    huge = np.full((2, 2), 1e308)  # its sum overflows: every check runs, and passes
+    assert np.array_equal(LinearModel.assembled(huge, B, C, D, *names, *units).A, huge)

@@ -306,7 +306,13 @@ def _update(
     name: str,
 ) -> LinearModel | None:
     """The system of ``components``: the baseline with the components at
-    positions ``changed`` replaced; None if the new loop is near singular."""
+    positions ``changed`` replaced; None if the new loop is near singular.
+
+    Each changed component's part of the loop, of B and of C comes from its
+    :class:`~fmu_moda.moda.wiring.Pieces`, computed once per model and
+    position, so that an update costs a few products of the changed rows
+    and columns, whatever the number of components.
+    """
     solved = baseline.solved
     wiring, base = solved.wiring, solved.model
     models = list(components.values())
@@ -314,19 +320,23 @@ def _update(
     new = [pieces_of(models[j], wiring, j) for j in changed]
     nx_old, m, n_used = base.A.shape[0], len(interconnection.inputs), wiring.used
 
-    # The loop's rows that change: the used outputs of the changed components.
-    rows = np.concatenate([pieces.used_rows for pieces in new]).astype(int)
+    # The loop's rows that change: the used outputs of the changed
+    # components, each component's at an offset among them.
+    if len(new) == 1:
+        rows, offsets = new[0].used_rows, (0,)
+    else:
+        rows = np.concatenate([pieces.used_rows for pieces in new]).astype(int)
+        offsets = np.cumsum([0] + [len(pieces.used_rows) for pieces in new[:-1]])
     p = len(rows)
-    local = np.full(n_used, -1)
-    local[rows] = np.arange(p)
     delta_K, delta_R = np.zeros((p, n_used)), np.zeros((p, m))  # ΔK and Δ(D_c E) on those rows
     for pieces_list, sign in ((new, 1.0), (old, -1.0)):
-        for pieces in pieces_list:
-            r, c, v = pieces.feedthrough
-            source, fed_by = wiring.source_of_driven[c], wiring.input_of_driven[c]
-            loop, fed = source >= 0, fed_by >= 0
-            np.add.at(delta_K, (local[r[loop]], source[loop]), -sign * v[loop])
-            np.add.at(delta_R, (local[r[fed]], fed_by[fed]), sign * v[fed])
+        for pieces, offset in zip(pieces_list, offsets):
+            local, source, values = pieces.loop
+            if values.size:
+                np.add.at(delta_K, (local + offset, source), -sign * values)
+            local, system_input, values = pieces.fed
+            if values.size:
+                np.add.at(delta_R, (local + offset, system_input), sign * values)
 
     # W = K^-1 E (E selects the changed rows) and G = B_linked W[links];
     # with S = I + ΔK W, K'^-1 E = W S^-1 (push-through identity), so both
@@ -345,29 +355,39 @@ def _update(
 
     # The new state layout: the changed components' blocks resized, the
     # others shifted by the change in size of the blocks before them.
-    old_blocks = [slice(int(solved.state_offsets[j]), int(solved.state_offsets[j + 1])) for j in changed]
-    blocks, shift = [], 0
-    for j, old_block in zip(changed, old_blocks):
+    offsets_x = solved.state_offsets
+    old_blocks, blocks, shift = [], [], 0
+    for j in changed:
+        old_block = slice(int(offsets_x[j]), int(offsets_x[j + 1]))
         start = old_block.start + shift
         blocks.append(slice(start, start + models[j].A.shape[0]))
+        old_blocks.append(old_block)
         shift = blocks[-1].stop - old_block.stop
     nx = nx_old + shift
-    old_runs, new_runs = _runs(old_blocks, nx_old), _runs(blocks, nx)
+    runs = list(zip(_runs(old_blocks, nx_old), _runs(blocks, nx)))
     # Y' in a changed component's new state columns is W' times its C at its rows.
-    C_blocks = []
-    for j, pieces in zip(changed, new):
-        C_block = np.zeros((p, models[j].A.shape[0]))
-        C_block[local[pieces.used_rows]] = models[j].C[pieces.read]
-        C_blocks.append(C_block)
+    if len(new) == 1:
+        C_blocks = [new[0].C_read]
+    else:
+        C_blocks = []
+        for j, pieces, offset in zip(changed, new, offsets):
+            C_block = np.zeros((p, models[j].A.shape[0]))
+            C_block[offset : offset + len(pieces.used_rows)] = pieces.C_read
+            C_blocks.append(C_block)
 
-    def moved(old_matrix: np.ndarray, shape: tuple, rows: bool, columns: bool = True) -> np.ndarray:
-        """``old_matrix`` with its state rows and/or columns in the new
-        layout; zero in the changed components' blocks."""
-        whole = [(slice(None), slice(None))]
-        result = np.zeros(shape)
-        for old_rows, new_rows in zip(old_runs, new_runs) if rows else whole:
-            for old_columns, new_columns in zip(old_runs, new_runs) if columns else whole:
-                result[new_rows, new_columns] = old_matrix[old_rows, old_columns]
+    def moved_rows(old_matrix: np.ndarray, columns: int) -> np.ndarray:
+        """``old_matrix`` with its state rows in the new layout; zero in the
+        changed components' blocks."""
+        result = np.zeros((nx, columns))
+        for old_rows, new_rows in runs:
+            result[new_rows] = old_matrix[old_rows]
+        return result
+
+    def moved_columns(old_matrix: np.ndarray) -> np.ndarray:
+        """``old_matrix`` with its state columns in the new layout."""
+        result = np.zeros((old_matrix.shape[0], nx))
+        for old_columns, new_columns in runs:
+            result[:, new_columns] = old_matrix[:, old_columns]
         return result
 
     def with_blocks(matrix: np.ndarray, factor: np.ndarray) -> np.ndarray:
@@ -379,27 +399,24 @@ def _update(
 
     def solution_x(at: np.ndarray) -> np.ndarray:
         """Y'_x at the used rows ``at``, in the new layout."""
-        return with_blocks(moved(solved.solution[at, :nx_old] - W[at] @ T_x, (len(at), nx), False), W[at])
+        return with_blocks(moved_columns(solved.solution[at, :nx_old] - W[at] @ T_x), W[at])
 
-    linked, outputs = wiring.linked_source, wiring.system_output_rows
-    G_moved = moved(G, (nx, p), True, columns=False)
-    A = moved(base.A, (nx, nx), True)
-    A -= G_moved @ moved(T_x, (p, nx), False)
+    G_moved = moved_rows(G, p)
+    A = np.zeros((nx, nx))
+    for old_rows, new_rows in runs:
+        for old_columns, new_columns in runs:
+            A[new_rows, new_columns] = base.A[old_rows, old_columns]
+    A -= G_moved @ moved_columns(T_x)
     with_blocks(A, G_moved)
-    B = moved(base.B + G @ U, (nx, m), True, columns=False)
+    B = moved_rows(base.B + G @ U, m)
     # The changed components' own rows: their A, and B_c over the new solution.
     for j, pieces, block in zip(changed, new, blocks):
-        model = models[j]
-        A[block, block] += model.A
-        links = wiring.link_of_driven[pieces.driven_columns]
-        via_link = links >= 0
-        B_j = model.B[:, pieces.driving[via_link]]
-        drivers = linked[links[via_link]]  # the used outputs that drive this component
-        A[block] += B_j @ solution_x(drivers)
-        B[block] += B_j @ (solved.solution[drivers, nx_old:] + W[drivers] @ U)
-        fed_by = wiring.input_of_driven[pieces.driven_columns]
-        fed = fed_by >= 0
-        np.add.at(B[block].T, fed_by[fed], model.B[:, pieces.driving[fed]].T)  # a view: adds into B
+        A[block, block] += models[j].A
+        drivers = pieces.drivers  # the used outputs that drive this component
+        A[block] += pieces.B_linked @ solution_x(drivers)
+        B[block] += pieces.B_linked @ (solved.solution[drivers, nx_old:] + W[drivers] @ U)
+        np.add.at(B[block].T, pieces.fed_inputs, pieces.B_fed.T)  # a view: adds into B
+    outputs = wiring.system_output_rows
     C = solution_x(outputs)
     D = base.D + W[outputs] @ U
 
@@ -407,17 +424,17 @@ def _update(
     names = list(components)
     for j, old_block in reversed(list(zip(changed, old_blocks))):  # from the last: earlier offsets still hold
         states[old_block] = [f"{names[j]}.{state}" for state in models[j].states]
-        state_units[old_block] = list(models[j].state_units)
-    return LinearModel(
+        state_units[old_block] = models[j].state_units
+    return LinearModel.assembled(
         A,
         B,
         C,
         D,
-        states,
+        tuple(states),
         base.inputs,
         base.outputs,
-        state_units=state_units,
-        input_units=base.input_units,
-        output_units=base.output_units,
-        name=name,
+        tuple(state_units),
+        base.input_units,
+        base.output_units,
+        name,
     )

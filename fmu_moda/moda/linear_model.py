@@ -128,6 +128,51 @@ class LinearModel:
             if len(set(names)) != len(names):
                 raise ValueError(f"duplicate {label} names in {names}")
 
+    @classmethod
+    def assembled(
+        cls,
+        A: np.ndarray,
+        B: np.ndarray,
+        C: np.ndarray,
+        D: np.ndarray,
+        states: tuple[str, ...],
+        inputs: tuple[str, ...],
+        outputs: tuple[str, ...],
+        state_units: tuple,
+        input_units: tuple,
+        output_units: tuple,
+        name: str = "",
+    ) -> LinearModel:
+        """A model of float arrays of the right shapes, with tuples of
+        distinct names and of their units (one each), as an assembly of
+        checked components makes it: only the finiteness of the matrices is
+        checked here, by their sum (a NaN or Inf entry makes it non-finite;
+        then, or where the sum merely overflows, every check of the
+        constructor runs and says which entry it is)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(A.sum() + B.sum() + C.sum() + D.sum())
+        if not finite:
+            return cls(A, B, C, D, states, inputs, outputs, state_units, input_units, output_units, name)
+        model = object.__new__(cls)
+        for label, value in (
+            ("A", A),
+            ("B", B),
+            ("C", C),
+            ("D", D),
+            ("states", states),
+            ("inputs", inputs),
+            ("outputs", outputs),
+            ("state_units", state_units),
+            ("input_units", input_units),
+            ("output_units", output_units),
+            ("name", name),
+            ("x0", None),
+            ("u0", None),
+            ("y0", None),
+        ):
+            object.__setattr__(model, label, value)
+        return model
+
     @property
     def shape(self) -> tuple[int, int, int]:
         """(number of states, number of inputs, number of outputs)."""

@@ -207,6 +207,19 @@ class Pieces:
     read: np.ndarray  # ... and which outputs they are (rows of C)
     driven_columns: np.ndarray  # driven positions of the inputs driven ...
     driving: np.ndarray  # ... and which inputs they are (columns of B)
+    # For an update of the loop (fmu_moda.moda.assembly): the feedthrough
+    # entries from a connection, as (row among used_rows, used position of
+    # the source, value), and from a system input, as (row among used_rows,
+    # system input, value); the used outputs that drive this component
+    # through connections with B's columns they drive, and the system inputs
+    # that drive it with theirs.
+    loop: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
+    fed: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
+    drivers: np.ndarray | None = None
+    B_linked: np.ndarray | None = None
+    fed_inputs: np.ndarray | None = None
+    B_fed: np.ndarray | None = None
+    C_read: np.ndarray | None = None  # C's rows of the outputs read
 
 
 #: The pieces of each component model, kept while the model lives.
@@ -222,13 +235,27 @@ def pieces_of(model: LinearModel, wiring: Wiring, position: int) -> Pieces:
         rows, columns = np.nonzero(model.D)
         keep = (used[rows] >= 0) & (driven[columns] >= 0)
         rows, columns = rows[keep], columns[keep]
+        values, local = model.D[rows, columns], (np.cumsum(used >= 0) - 1)[rows]
+        source, system_input = wiring.source_of_driven[driven[columns]], wiring.input_of_driven[driven[columns]]
+        in_loop, fed = source >= 0, system_input >= 0
+        driven_columns, driving = driven[driven >= 0], np.flatnonzero(driven >= 0)
+        links = wiring.link_of_driven[driven_columns]
+        via_link, fed_by = links >= 0, wiring.input_of_driven[driven_columns]
+        read = np.flatnonzero(used >= 0)
         pieces = by_place[(id(wiring), position)] = Pieces(
             wiring,
-            (used[rows], driven[columns], model.D[rows, columns]),
+            (used[rows], driven[columns], values),
             used[used >= 0],
-            np.flatnonzero(used >= 0),
-            driven[driven >= 0],
-            np.flatnonzero(driven >= 0),
+            read,
+            driven_columns,
+            driving,
+            loop=(local[in_loop], source[in_loop], values[in_loop]),
+            fed=(local[fed], system_input[fed], values[fed]),
+            drivers=wiring.linked_source[links[via_link]],
+            B_linked=model.B[:, driving[via_link]],
+            fed_inputs=fed_by[fed_by >= 0],
+            B_fed=model.B[:, driving[fed_by >= 0]],
+            C_read=model.C[read],
         )
     return pieces
 
