@@ -195,3 +195,42 @@ def test_fmi3_components_are_written_and_their_loops_found(example_fmus, example
     assert algebraic_loops(system) == algebraic_loops(quarter_car_system(example_fmus, digits))
     verdict = fmpy_master_support(system)
     assert verdict.simulates is False and "FMI 2.0 Co-Simulation FMUs only" in verdict.reason
+
+
+@pytest.mark.parametrize("kind", ["chain", "random", "defective"])
+def test_a_large_loop_blocks_radius_is_arpacks_and_the_dense_one(kind):
+    # Oracle: numpy's eigenvalues of the dense block. Above
+    # SPARSE_RADIUS_SIGNALS the radius is ARPACK's (tolerance 1e-10
+    # relative); measured 2e-15 on a chain-like block of 4,000 signals.
+    import scipy.sparse
+
+    from fmu_moda.bundle import ssp_master
+
+    n = ssp_master.SPARSE_RADIUS_SIGNALS + 100
+    rng = np.random.default_rng(7)
+    if kind == "chain":  # a chain's loop: each signal reads its neighbours
+        block = scipy.sparse.diags([rng.uniform(-0.5, 0.5, n - 1), rng.uniform(-0.5, 0.5, n - 1)], [-1, 1])
+    elif kind == "random":
+        block = scipy.sparse.random(n, n, density=5 / n, random_state=7, data_rvs=rng.standard_normal) * 0.4
+    else:  # a Jordan-like block (non-normal) plus a small random part
+        block = scipy.sparse.diags([np.full(n - 1, 0.9)], [1]) + scipy.sparse.random(
+            n, n, density=2 / n, random_state=3
+        )
+    block = scipy.sparse.csr_matrix(block)
+    dense = np.abs(np.linalg.eigvals(block.toarray())).max()
+    assert ssp_master._spectral_radius(block) == pytest.approx(dense, rel=1e-8)
+
+
+def test_a_radius_near_one_is_decided_by_the_dense_eigenvalues(monkeypatch):
+    import scipy.sparse
+    import scipy.sparse.linalg
+
+    from fmu_moda.bundle import ssp_master
+
+    n = ssp_master.SPARSE_RADIUS_SIGNALS + 1
+    block = scipy.sparse.csr_matrix(scipy.sparse.diags([np.full(n - 1, 1.0)], [1]) + scipy.sparse.eye(n) * 0.5)
+    calls = []
+    monkeypatch.setattr(
+        scipy.sparse.linalg, "eigs", lambda *args, **kw: calls.append(1) or np.array([1.0 + 1e-8])
+    )  # ARPACK says 1 + 1e-8: too near the threshold to trust
+    assert ssp_master._spectral_radius(block) == pytest.approx(0.5, rel=1e-12) and calls == [1]

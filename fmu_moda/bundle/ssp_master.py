@@ -106,9 +106,39 @@ def delayed_loop_gain(models: Mapping[str, LinearModel], connections: Sequence[t
     for part in range(count):
         members = np.flatnonzero(labels == part)
         if members.size > 1:
-            block = loop[members][:, members].toarray()
-            radius = max(radius, float(np.abs(np.linalg.eigvals(block)).max()))
+            radius = max(radius, _spectral_radius(loop[members][:, members]))
     return radius
+
+
+#: A loop block of more signals than this has its spectral radius from ARPACK
+#: (a few sparse products) instead of all its eigenvalues: the loop of a chain
+#: of 1,000 rigid components is one block of 4,000 signals (33 s dense).
+SPARSE_RADIUS_SIGNALS = 400
+#: ARPACK's relative tolerance on the radius; where the radius is this close
+#: to 1 (the verdict's threshold) the dense eigenvalues decide instead.
+SPARSE_RADIUS_TOLERANCE = 1e-10
+
+
+def _spectral_radius(block) -> float:
+    """The largest eigenvalue magnitude of a sparse square ``block``.
+
+    Written here because scipy has no spectral-radius function: small blocks
+    take numpy's eigenvalues; large ones ARPACK's eigenvalue of largest
+    magnitude (scipy.sparse.linalg.eigs), checked: it falls back to the
+    dense eigenvalues where ARPACK does not converge or where the radius is
+    within 1e-6 of 1, the threshold of :func:`fmpy_master_support`.
+    """
+    if block.shape[0] > SPARSE_RADIUS_SIGNALS:
+        from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
+
+        try:
+            found = eigs(block.astype(float), k=1, which="LM", tol=SPARSE_RADIUS_TOLERANCE, return_eigenvectors=False)
+            radius = float(np.abs(found).max())
+            if abs(radius - 1.0) > 1e-6:
+                return radius
+        except (ArpackNoConvergence, ArpackError):
+            pass
+    return float(np.abs(np.linalg.eigvals(block.toarray())).max())
 
 
 @dataclass(frozen=True)
