@@ -44,6 +44,7 @@ from ..errors import UserError
 from .hankel import gramian_factors, stable_part, stable_part_hankel_singular_values
 from .hankel_error import ratio_bounds, separated_error, sigma_error
 from .linear_model import LinearModel
+from .norms import column_norms, frobenius, row_norms
 from .pbh import pbh_test
 from .spectrum import Spectrum, require_hurwitz, separation_floor, spectrum
 
@@ -68,8 +69,8 @@ _EPS = np.finfo(float).eps
 def _round_off_zero(vectors: np.ndarray, axis: int, atol: float) -> np.ndarray:
     """Which columns (axis 0) or rows (axis 1) are zero: at most ``atol``, or
     at round-off level, n eps, relative to the whole matrix."""
-    norms = np.linalg.norm(vectors, axis=axis)
-    return norms <= max(atol, max(vectors.shape) * _EPS * np.linalg.norm(vectors))
+    norms = column_norms(vectors) if axis == 0 else row_norms(vectors)
+    return norms <= max(atol, max(vectors.shape) * _EPS * frobenius(vectors))
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,6 +267,12 @@ def _normalise(B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return B, C
 
 
+def _normalised(B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 4 on B and C without a column or row at round-off level: what
+    :func:`_normalise` makes of them, with nothing to zero."""
+    return B / column_norms(B), C / row_norms(C)[:, None]
+
+
 def _ratios(values: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(values[1:] > 0, values[:-1] / np.where(values[1:] > 0, values[1:], 1.0), np.inf)
@@ -351,8 +358,9 @@ def check_controllability_observability(
         separated = values.marginal(separation_floor(froi, unstable_margin))
     kept_modes = values.eigenvalues[separated]
 
-    zero_inputs = [name for name, zero in zip(model.inputs, _round_off_zero(model.B, 0, zero_atol)) if zero]
-    zero_outputs = [name for name, zero in zip(model.outputs, _round_off_zero(model.C, 1, zero_atol)) if zero]
+    zero_b, zero_c = _round_off_zero(model.B, 0, zero_atol), _round_off_zero(model.C, 1, zero_atol)
+    zero_inputs = [name for name, zero in zip(model.inputs, zero_b) if zero] if zero_b.any() else []
+    zero_outputs = [name for name, zero in zip(model.outputs, zero_c) if zero] if zero_c.any() else []
     if model.A.shape[0] and (zero_inputs or zero_outputs):
         what = "; ".join(
             [f"input {name} drives no state" for name in zero_inputs]
@@ -361,7 +369,9 @@ def check_controllability_observability(
         passed, reason = _verdict(empty, what, epsilon, kept_modes)
         return COCheck(empty, empty, passed, reason, False, what, kept_modes, epsilon)
 
-    A, B, C = prepare(model) if normalise else (model.A, model.B, model.C)
+    # No column of B or row of C is at round-off level here (their check
+    # above, at zero_atol, covers Eq. 4's at 0): Eq. 4 divides by nonzero norms.
+    A, B, C = (model.A, *_normalised(model.B, model.C)) if normalise else (model.A, model.B, model.C)
     if A.shape[0] == 0:
         return COCheck(empty, empty, True, "no states to check", False, "", kept_modes, epsilon)
     redundant, uncertain = pbh_test(A, B, C, values) if redundancy == "basis_free" else ("", False)

@@ -18,6 +18,7 @@ import scipy.linalg
 from slycot import ab09md, sb03od
 
 from ..errors import UserError
+from .norms import frobenius
 from .spectrum import require_finite, require_hurwitz
 
 
@@ -147,9 +148,12 @@ def stable_part(A, B, C, separated, eigenvalues=None) -> tuple[np.ndarray, float
     AB09MD separated modes and gives no factors), for :func:`sigma_error`."""
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if not separated.any():
-        require_finite(A=A, B=B, C=C)
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(A.sum() + B.sum() + C.sum())
+        if not finite:  # a NaN or Inf entry, or a sum that overflows: look closer
+            require_finite(A=A, B=B, C=C)
         Lc, Lo = gramian_factors(A, B, C)
-        return scipy.linalg.svdvals(Lo @ Lc), float(np.linalg.norm(Lc) * np.linalg.norm(Lo))
+        return scipy.linalg.svdvals(Lo @ Lc), float(frobenius(Lc) * frobenius(Lo))
     if separated.all():
         return np.zeros(0), 0.0
     real = np.sort((np.linalg.eigvals(A) if eigenvalues is None else eigenvalues).real)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from .norms import column_norms, frobenius, row_norms
 from .spectrum import Spectrum, spectrum
 
 _EPS = np.finfo(float).eps
@@ -20,16 +21,22 @@ _EPS = np.finfo(float).eps
 
 def _spectral_norm(matrix: np.ndarray) -> float:
     """‖M‖₂; of a single row or column its Euclidean length, without the SVD."""
-    return float(np.linalg.norm(matrix) if min(matrix.shape) == 1 else np.linalg.norm(matrix, 2))
+    return float(frobenius(matrix) if min(matrix.shape) == 1 else np.linalg.norm(matrix, 2))
 
 
 def _clusters(values: np.ndarray) -> list[np.ndarray]:
     """Indices of eigenvalues grouped where they agree to 1e-8 relative:
     there single eigenvectors are ill-determined, their span is not."""
+    groups = _groups(values)
+    return list(np.arange(values.size)[:, None]) if groups is None else groups
+
+
+def _groups(values: np.ndarray) -> list[np.ndarray] | None:
+    """:func:`_clusters`, or None where no two agree (each eigenvalue a group of its own)."""
     scale = np.maximum(np.abs(values), np.finfo(float).tiny)
     close = np.abs(values[:, None] - values[None, :]) <= CLUSTER_RTOL * np.maximum(scale[:, None], scale[None, :])
     if np.count_nonzero(close) == values.size:  # no two agree: each eigenvalue is a group of its own
-        return list(np.arange(values.size)[:, None])
+        return None
     groups, seen = [], np.zeros(values.size, dtype=bool)
     for i in range(values.size):
         if not seen[i]:
@@ -122,9 +129,19 @@ def pbh_test(A: np.ndarray, B: np.ndarray, C: np.ndarray, values: Spectrum | Non
         )
 
     # The couplings of every eigenvector at once, for the simple eigenvalues.
-    seen = np.linalg.norm(C @ values.right, axis=0) / scale_c
-    reached = np.linalg.norm(values.left.conj().T @ B, axis=1) / scale_b
-    for members in _clusters(values.eigenvalues):
+    seen = column_norms(C @ values.right) / scale_c
+    reached = row_norms(values.left.conj().T @ B) / scale_b
+    groups = _groups(values.eigenvalues)
+    if groups is None:  # all simple: the first mode, in order, unreached or unseen
+        unreached, unseen = reached <= tolerance, seen <= tolerance
+        found = np.flatnonzero(unreached | unseen)
+        if not found.size:
+            return "", False
+        i = int(found[0])
+        if unreached[i]:
+            return describe("no input reaches", i, reached[i], tolerance[i])
+        return describe("no output sees", i, seen[i], tolerance[i])
+    for members in groups:
         if members.size == 1:
             i = members[0]
             if reached[i] <= tolerance[i]:

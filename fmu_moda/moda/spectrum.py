@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import UserError
+from .norms import column_norms, one_norm
 
 _EPS = np.finfo(float).eps
 
@@ -79,7 +80,10 @@ def spectrum(A: np.ndarray) -> Spectrum:
     False
     """
     n = A.shape[0]
-    require_finite(A=A)
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(A.sum())
+    if not finite:  # a NaN or Inf entry, or a sum that overflows: look closer
+        require_finite(A=A)
     if n == 0:
         empty = np.zeros(0, dtype=complex)
         return Spectrum(
@@ -90,16 +94,14 @@ def spectrum(A: np.ndarray) -> Spectrum:
     # arbitrary scaling of the states.
     balanced, (scaling, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     values, left, right = scipy.linalg.eig(balanced, left=True, right=True)
-    right, left = right / np.linalg.norm(right, axis=0), left / np.linalg.norm(left, axis=0)
+    right, left = right / column_norms(right), left / column_norms(left)
     with np.errstate(divide="ignore"):
         condition = np.minimum(1.0 / np.abs(np.einsum("ij,ij->j", left.conj(), right)), 1.0 / _EPS)
-    residual = np.linalg.norm(balanced @ right - right * values, axis=0)
-    perturbation = residual + n * _EPS * np.linalg.norm(np.abs(balanced) @ np.abs(right), axis=0)
+    residual = column_norms(balanced @ right - right * values)
+    perturbation = residual + n * _EPS * column_norms(np.abs(balanced) @ np.abs(right))
     # First order, κ δ, for simple eigenvalues; at most sqrt(δ ‖A‖), the
     # error of a defective double eigenvalue, where κ is meaningless.
-    error = np.minimum(condition * perturbation, np.sqrt(perturbation * np.linalg.norm(balanced, 1))) + _EPS * np.abs(
-        values
-    )
+    error = np.minimum(condition * perturbation, np.sqrt(perturbation * one_norm(balanced))) + _EPS * np.abs(values)
     return Spectrum(values, right, left, condition, error, scaling)
 
 
@@ -150,7 +152,7 @@ def require_hurwitz(values: Spectrum | np.ndarray, label: str = "") -> None:
         margins = values.size * _EPS * np.abs(values)
     else:
         values, margins = values.eigenvalues, values.error
-    if values.size and np.any(values.real >= -margins):
+    if values.size and (values.real >= -margins).any():
         raise NotHurwitz(label, values, margins)
 
 

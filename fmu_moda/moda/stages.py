@@ -15,8 +15,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -25,7 +24,7 @@ from ..errors import UserError
 from .controllability import COCheck, check_controllability_observability, ratio_errors
 from .engine_data import CandidateTrace, ComponentVariants, Counters, Criteria, IterationTrace, Options, Ranks
 from .linear_model import LinearModel
-from .spectrum import NotHurwitz, require_hurwitz, separation_floor, spectrum
+from .spectrum import NotHurwitz, Spectrum, require_hurwitz, separation_floor, spectrum
 
 
 def critical_eigenvalues(eigenvalues: np.ndarray, froi: float) -> np.ndarray:
@@ -142,14 +141,10 @@ class Candidates:
     def label(self, ranks: Mapping[str, int]) -> str:
         return "candidate with ranks " + ", ".join(f"{name}={ranks[name]}" for name in ranks)
 
-    @contextmanager
-    def labelled(self, ranks: Mapping[str, int]):
-        """Name the candidate in a NotHurwitz raised in the block: the label
-        (all N ranks) is made only for the error, not for every candidate."""
-        try:
-            yield
-        except NotHurwitz as error:
-            raise NotHurwitz(self.label(ranks), error.eigenvalues, error.margins) from None
+    def named(self, error: NotHurwitz, ranks: Mapping[str, int]) -> NotHurwitz:
+        """``error`` naming the candidate: the label (all N ranks) is made
+        only for the error, not for every candidate."""
+        return NotHurwitz(self.label(ranks), error.eigenvalues, error.margins)
 
     def model(self, ranks: Mapping[str, int], grown: str | None = None) -> LinearModel:
         """The model of a candidate; if it raises component ``grown``, its
@@ -179,8 +174,10 @@ class Candidates:
             self.counters.seconds_eigenvalues += time.perf_counter() - start
             self.counters.eigendecompositions += 1
             if self.options.unstable == "refuse":
-                with self.labelled(ranks):
+                try:
                     require_hurwitz(values)  # Eq. 1: A must be Hurwitz
+                except NotHurwitz as error:
+                    raise self.named(error, ranks) from None
             self.spectra[key] = values
         return self.spectra[key]
 
@@ -199,7 +196,7 @@ class Candidates:
             model, options = self.model(candidate.ranks, candidate.component), self.options
             values = self.spectrum(candidate.ranks)
             start = time.perf_counter()
-            with self.labelled(candidate.ranks):
+            try:
                 outcome = check_controllability_observability(
                     model,
                     epsilon,
@@ -212,6 +209,8 @@ class Candidates:
                     froi=self.froi,
                     values=values,
                 )
+            except NotHurwitz as error:
+                raise self.named(error, candidate.ranks) from None
             self.counters.co_checks += 1
             if outcome.balanced:
                 self.counters.seconds_balancing += time.perf_counter() - start
@@ -220,13 +219,19 @@ class Candidates:
             # Its eigenvectors served the PBH test and nothing after it: kept
             # for every candidate, they would hold 2 n² complex numbers each
             # (32 MB per candidate of 1,000 states).
-            self.spectra[key] = replace(values, right=_NO_VECTORS, left=_NO_VECTORS)
+            self.spectra[key] = Spectrum(
+                values.eigenvalues, _NO_VECTORS, _NO_VECTORS, values.condition, values.error, values.scaling
+            )
         outcome = self.checks[key]
-        if outcome.balanced and certify and not outcome.decided(epsilon) and key not in self.undecidable:
+        decided = outcome.decided(epsilon)
+        if outcome.balanced and certify and not decided and key not in self.undecidable:
             outcome = self.referee(candidate.ranks, outcome, epsilon)
+            decided = outcome.decided(epsilon)
         candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
-        candidate.passed, candidate.reason = outcome.verdict(epsilon)
-        candidate.precision, candidate.decided = outcome.precision, outcome.decided(epsilon)
+        # A balanced check's own verdict is Eq. 9's at its ε; at another ε, decided again.
+        passed_reason = (outcome.passed, outcome.reason) if outcome.balanced and outcome.epsilon == epsilon else None
+        candidate.passed, candidate.reason = passed_reason or outcome.verdict(epsilon)
+        candidate.precision, candidate.decided = outcome.precision, decided
         candidate.margin = outcome.margin(epsilon)
         return candidate.passed
 
