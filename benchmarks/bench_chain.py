@@ -12,12 +12,15 @@ of the 2N variants is linearised once from the FMU, and IO-MODA runs at each
 epsilon (0.01 and 0.12) in the forward and the reverse order on the same
 linear models. Printed per run: the time of validation, linearisation and
 each engine stage; the numbers of candidates, c/o checks, balanced
-realizations and eigendecompositions; the time in the LAPACK-level solvers
-(Schur form, SLICOT SB03OD Lyapunov solves and the SVD of the balanced
-realization; eigenvalues), and the engine's own time against 1.5 x the
-solver time. The stage times, the assembly time and the counts are of the
-deduction itself; the engine and solver times also include the further
-runs that find the epsilon window (and the assembly those alone need).
+realizations and eigendecompositions; the time in the solvers
+(``solver_clock``: LAPACK and SLICOT, the Schur form, SB03OD Lyapunov solves
+and SVD of the balanced realization and the eigenvalues; and Arb's calls
+in the extended-precision referee), the engine's own time (the total less
+the assembly), the total over the solver time, and, without the referee,
+the total less the referee's time over the LAPACK and SLICOT time alone.
+The stage times, the assembly time and the counts are of the deduction
+itself; the engine, total and solver times also include the further runs
+that find the epsilon window (and the assembly those alone need).
 
 Also printed per run, for the old rule that declared a candidate exactly
 redundant when its smallest Hankel singular value was at most 1e-12 of the
@@ -32,7 +35,13 @@ eliminations. Then the number of window runs, the candidates whose c/o verdict f
 did not decide (decided again in extended precision) and their time, and
 the epsilon window, the interval of epsilon with the same ranks.
 
+With ``--against REV``, this benchmark runs in child processes, on this
+tree and on the fmu_moda of the git revision REV (a temporary worktree)
+in turn, ``--repeat`` times each (A B A B ...), and prints the minimum and
+median of each row's total and ratios for both, and new / old.
+
 Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilons 0.01 0.12]
+      [--against REV [--repeat 3]]
 (1.5-2.5 minutes on two shared cores for the three sizes, N = 100 most of it; ``--sizes 10 30``
 takes about fifteen seconds).
 """
@@ -42,6 +51,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -173,7 +183,10 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                     assembly=c.seconds_assembling,
                     lyapunov=clock.seconds["lyapunov"],
                     eigenvalues=clock.seconds["eigenvalues"],
+                    arb=clock.seconds["extended"],
+                    lapack=clock.lapack,
                     solver=clock.total,
+                    total=total,
                     engine=engine,
                     ranks=result.ranks,
                     flagged=flagged,
@@ -199,10 +212,16 @@ def main(argv=None):
     parser.add_argument("--epsilons", type=float, nargs="+", default=[0.01, 0.12])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--against", metavar="REV", help="also run this benchmark on the fmu_moda of a git revision; print new / old"
+        "--against",
+        metavar="REV",
+        help="run this benchmark on this tree and on the fmu_moda of a git revision in turn; print both and new / old",
     )
+    parser.add_argument("--repeat", type=int, default=3, help="with --against: runs of each tree, interleaved")
     parser.add_argument("--json", metavar="FILE", help=argparse.SUPPRESS)  # the rows, for --against
     arguments = parser.parse_args(argv)
+    if arguments.against:
+        interleaved(arguments.against, arguments.repeat, argv if argv is not None else sys.argv[1:])
+        return
     criteria = Criteria(arguments.froi, arguments.alpha, arguments.epsilons[0])
     for fmu in OSCILLATOR:
         library.ensure_fmu(fmu)
@@ -213,7 +232,8 @@ def main(argv=None):
     epsilons = ", ".join(f"{epsilon:g}" for epsilon in arguments.epsilons)
     print(
         f"FROI {criteria.froi:g} rad/s, alpha {criteria.alpha:g}, epsilon {epsilons}; times in seconds.\n"
-        "solver = Lyapunov (Schur, SB03OD, SVD) + eigenvalues; engine = engine total - assembly\n"
+        "solver = LAPACK and SLICOT (Schur, SB03OD, SVD; balancing and eigenvalues) + Arb in the referee (arb);\n"
+        "engine = total - assembly; tot/sol = total / solver; w/o ref. = (total - ext. s) / LAPACK and SLICOT\n"
         f"old = checked candidates with sigma_n <= {OLD_RULE:g} sigma_1, the old rule's exact redundancy; "
         "of those not exactly redundant by the PBH test,\nwrong = kept by Eq. 9, near = eliminated by Eq. 9 "
         "anyway; pbh = eliminated by the PBH test where Eq. 9 alone keeps them; w.runs = window runs;\n"
@@ -236,9 +256,11 @@ def main(argv=None):
         "assembly",
         "lyapunov",
         "eigvals",
+        "arb",
         "engine",
-        "1.5xsolver",
-        "engine/solver",
+        "total",
+        "tot/sol",
+        "w/o ref.",
         "old",
         "wrong",
         "near",
@@ -250,7 +272,7 @@ def main(argv=None):
     )
     line = (
         "{:>4} {:>7} {:>8} {:>4} {:>6} {:>7} {:>7} {:>7} {:>6} {:>5} {:>8} {:>5} {:>8} {:>8} {:>7} {:>7} "
-        "{:>10} {:>13} {:>5} {:>5} {:>5} {:>5} {:>6} {:>4} {:>6}  {}"
+        "{:>7} {:>7} {:>7} {:>8} {:>5} {:>5} {:>5} {:>5} {:>6} {:>4} {:>6}  {}"
     )
     print(line.format(*header))
     every = []
@@ -258,6 +280,7 @@ def main(argv=None):
         rows = bench(size, criteria, arguments.epsilons, arguments.seed)
         every += rows
         for row in rows:
+            ratio, without = ratios(row)
             print(
                 line.format(
                     size,
@@ -275,9 +298,11 @@ def main(argv=None):
                     f"{row['assembly']:.3f}",
                     f"{row['lyapunov']:.3f}",
                     f"{row['eigenvalues']:.3f}",
+                    f"{row['arb']:.3f}",
                     f"{row['engine']:.3f}",
-                    f"{1.5 * row['solver']:.3f}",
-                    f"{row['engine'] / row['solver']:.2f}" if row["solver"] else "-",
+                    f"{row['total']:.3f}",
+                    f"{ratio:.2f}",
+                    f"{without:.2f}",
                     row["flagged"],
                     row["kept"],
                     row["near"],
@@ -300,47 +325,70 @@ def main(argv=None):
                 )
     if arguments.json:
         Path(arguments.json).write_text(json.dumps(every, default=str))
-    if arguments.against:
-        compare(every, against(arguments.against, argv))
 
 
-#: What --against compares: the assembly time per candidate, the total time
-#: (assembly + engine) and the total over the solver time.
-COMPARED = ("assembly/candidate ms", "total s", "total/solver")
+def ratios(row: dict) -> tuple[float, float]:
+    """total / solver, and (total - the referee's seconds) / the LAPACK and
+    SLICOT solvers' alone."""
+    total = row["total"]
+    return (
+        total / row["solver"] if row["solver"] else float("nan"),
+        (total - row["extended_seconds"]) / row["lapack"] if row["lapack"] else float("nan"),
+    )
 
 
-def _compared(row: dict) -> dict:
-    total = row["assembly"] + row["engine"]
-    return {
-        "assembly/candidate ms": 1e3 * row["assembly"] / max(row["candidates"], 1),
-        "total s": total,
-        "total/solver": total / row["solver"] if row["solver"] else float("nan"),
-    }
-
-
-def against(revision: str, argv) -> list[dict]:
-    """The rows of this benchmark run with the fmu_moda of ``revision`` (a
-    temporary git worktree, the same Python and FMUs)."""
+def interleaved(revision: str, repeat: int, argv: list[str]) -> None:
+    """This benchmark on this tree and on the fmu_moda of ``revision`` (a
+    temporary git worktree, the same Python and FMUs), in child processes
+    taking turns, ``repeat`` times each; the minimum and median of each
+    row's total and ratios."""
+    import statistics
     import subprocess
-    import sys
 
+    options, skip = [], 0
+    for option in argv:  # the options without --against and --repeat
+        if skip:
+            skip -= 1
+        elif option in ("--against", "--repeat"):
+            skip = 1
+        elif not option.startswith(("--against=", "--repeat=")):
+            options.append(option)
+    runs: dict[str, list[list[dict]]] = {"new": [], "old": []}
     with tempfile.TemporaryDirectory() as scratch, worktree(revision, Path(scratch)) as tree:
-        options = [a for a in (argv if argv is not None else sys.argv[1:])]
-        k = options.index("--against")
-        options = options[:k] + options[k + 2 :] + ["--json", str(Path(scratch) / "old.json")]
-        print(f"\n{revision}:", flush=True)
-        subprocess.run([sys.executable, __file__, *options], check=True, env=dict(os.environ, PYTHONPATH=str(tree)))
-        return json.loads((Path(scratch) / "old.json").read_text())
+        for k in range(repeat):
+            for label, path in (("new", REPOSITORY), ("old", tree)):
+                output = Path(scratch) / f"{label}{k}.json"
+                print(f"run {k + 1} of {repeat}, {label} ({'this tree' if label == 'new' else revision})", flush=True)
+                subprocess.run(
+                    [sys.executable, __file__, *options, "--json", str(output)],
+                    check=True,
+                    env=dict(os.environ, PYTHONPATH=str(path)),
+                    stdout=subprocess.DEVNULL,
+                )
+                runs[label].append(json.loads(output.read_text()))
 
+    def figures(rows: list[dict]) -> dict:
+        totals = [row["total"] for row in rows]
+        with_ref, without = zip(*(ratios(row) for row in rows))
+        return {
+            "total": (min(totals), statistics.median(totals)),
+            "tot/sol": (min(with_ref), statistics.median(with_ref)),
+            "w/o ref.": (min(without), statistics.median(without)),
+        }
 
-def compare(new: list[dict], old: list[dict]) -> None:
-    print(f"\nnew / old: {', '.join(COMPARED)} (new, old, ratio)")
-    for row, previous in zip(new, old):
-        cells = []
-        for key in COMPARED:
-            a, b = _compared(row)[key], _compared(previous)[key]
-            cells.append(f"{key} {a:.3g} vs {b:.3g} ({a / b:.2f})")
-        print(f"{row['size']:>4} {row['epsilon']:>7g} {row['order']:>8}  " + "; ".join(cells))
+    print(
+        f"\n{repeat} interleaved runs each; min / median; new = this tree, old = {revision} (a revision without "
+        "extended_precision.arb_eig counts no Arb time as solver time: compare its w/o ref.)"
+    )
+    print(f"{'N':>4} {'epsilon':>7} {'order':>8}  {'':4} {'total s':>15} {'tot/sol':>13} {'w/o ref.':>13}")
+    for position, row in enumerate(runs["new"][0]):
+        both = {label: figures([run[position] for run in runs[label]]) for label in runs}
+        for label in ("new", "old"):
+            cells = [f"{a:.3g} / {b:.3g}" for a, b in both[label].values()]
+            where = f"{row['size']:>4} {row['epsilon']:>7g} {row['order']:>8}  {label:4} "
+            print(where + " ".join(f"{cell:>13}" for cell in cells))
+        speed = both["new"]["total"][1] / both["old"]["total"][1]
+        print(f"{'':>4} {'':>7} {'':>8}  new / old median total {speed:.2f}")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,14 @@
-"""Wall-clock time spent inside the LAPACK-backed solvers the engine calls.
+"""Wall-clock time spent inside the solvers the engine calls.
 
 Shared by the engine benchmarks. The engine's own counters time whole
-checks; this measures the solver calls alone (the Schur form, the SB03OD
-Lyapunov solves and the SVD of the balanced realization; the balancing and
-eigendecompositions of the spectra), by wrapping them for the duration of a
-``with`` block.
+checks; this measures the solver calls alone, by wrapping them for the
+duration of a ``with`` block: ``lyapunov``, the LAPACK and SLICOT calls of
+the balanced realization (the Schur form, the SB03OD Lyapunov solves and the
+SVD); ``eigenvalues``, those of the spectra (LAPACK's balancing and
+eigendecomposition); ``extended``, the referee's calls into Arb
+(python-flint: its eigendecompositions, solve and matrix products, the
+helpers ``arb_eig``, ``arb_solve`` and ``arb_product`` of
+``fmu_moda.moda.extended_precision``; absent from revisions without them).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import time
 import numpy as np
 import scipy.linalg
 
+import fmu_moda.moda.extended_precision as extended_precision
 import fmu_moda.moda.hankel as hankel
 
 
@@ -21,7 +26,7 @@ class SolverClock:
     """Wall-clock time inside the solvers the engine calls, by patching them."""
 
     def __init__(self):
-        self.seconds = {"lyapunov": 0.0, "eigenvalues": 0.0}
+        self.seconds = {"lyapunov": 0.0, "eigenvalues": 0.0, "extended": 0.0}
         self._saved = []
 
     def _wrap(self, module, name, bucket):
@@ -46,6 +51,10 @@ class SolverClock:
         self._wrap(np.linalg, "eigvals", "eigenvalues")
         self._wrap(scipy.linalg, "matrix_balance", "eigenvalues")
         self._wrap(scipy.linalg, "eig", "eigenvalues")
+        # The referee's Arb calls (its Python loops between them are not solver time).
+        for name in ("arb_eig", "arb_solve", "arb_product"):
+            if hasattr(extended_precision, name):
+                self._wrap(extended_precision, name, "extended")
         return self
 
     def __exit__(self, *exc):
@@ -54,4 +63,10 @@ class SolverClock:
 
     @property
     def total(self) -> float:
+        """Every solver's time: LAPACK, SLICOT and Arb."""
         return sum(self.seconds.values())
+
+    @property
+    def lapack(self) -> float:
+        """The LAPACK and SLICOT calls' time alone."""
+        return self.seconds["lyapunov"] + self.seconds["eigenvalues"]

@@ -238,3 +238,20 @@ def test_the_breakpoint_is_the_largest_epsilon_that_passes_to_the_last_bit(ratio
     assert check.at(epsilon).passed
     assert not check.at(float(np.nextafter(epsilon, 1.0))).passed
     assert epsilon == pytest.approx(1 / ratio, rel=4e-16)
+
+
+@pytest.mark.parametrize("outputs", [("tire_deflection",), ("head_acceleration",)])
+def test_passes_is_the_verdict_without_its_reason_at_every_epsilon(outputs):
+    # The runs of the windows take COCheck.passes; the deduction's own run
+    # takes verdict(): the same outcome, at and between the breakpoints.
+    wiring = quarter_car_interconnection(outputs)
+    for ranks in ((1, 0, 0, 0, 0), (1, 1, 0, 0, 0), (1, 1, 1, 0, 0), (1, 1, 1, 1, 1), (0, 0, 0, 0, 0)):
+        named = dict(zip(("Tire", "Suspension", "Seat", "LowerBody", "UpperBody"), ranks))
+        check = check_controllability_observability(quarter_car(named, wiring), 0.12)
+        points = [0.01, 0.1, 0.12, 0.5, 1.0]
+        if check.breakpoint:
+            points += [check.breakpoint, check.breakpoint * (1 + 1e-15)]
+        for epsilon in points:
+            assert check.passes(epsilon) == check.verdict(epsilon)[0], (ranks, epsilon)
+    redundant = COCheck(np.ones(2), np.ones(1), False, "", True, redundant="no input reaches the mode")
+    assert not redundant.passes(1.0) and not redundant.verdict(1.0)[0]

@@ -41,7 +41,7 @@ import scipy.sparse.linalg
 
 from ..errors import UserError
 from .linear_model import LinearModel
-from .wiring import Interconnection, Wiring, pieces_of, wiring_of
+from .wiring import Interconnection, Pieces, Wiring, pieces_of, wiring_of
 
 
 def _singular_loop_error(K: np.ndarray, names: Sequence[str]) -> UserError:
@@ -216,6 +216,7 @@ class Assembler:
         self.interconnection = interconnection
         self.capacity = baselines
         self._baselines: dict[tuple, _Baseline] = {}  # by the ids of their component models, oldest first
+        self._changes: dict[tuple, tuple] = {}  # by the ids of the models replaced and replacing, wiring, position
         self.updates = 0  # systems updated from a baseline
         self.from_scratch = 0  # systems (and baselines) assembled from scratch
 
@@ -258,11 +259,24 @@ class Assembler:
             return dataclasses.replace(solved.model, name=name)
         if len(changed) > max(3, len(models) // 3):  # an update would cost as much as a new assembly
             return self._scratch(components, name).model
-        model = _update(known, components, changed, self.interconnection, name)
+        changes = [self._change(solved.components[j], models[j], solved.wiring, j) for j in changed]
+        model = _update(known, components, changed, changes, self.interconnection, name)
         if model is None:  # the new loop is (nearly) singular: let the assembly from scratch say so
             return self._scratch(components, name).model
         self.updates += 1
         return model
+
+    def _change(self, old: LinearModel, new: LinearModel, wiring: Wiring, position: int) -> _Change:
+        """What replacing ``old`` by ``new`` at ``position`` changes in the
+        loop, computed once per pair (the models kept with it, so that their
+        ids stay theirs)."""
+        key = (id(old), id(new), id(wiring), position)
+        known = self._changes.get(key)
+        if known is None:
+            inputs = len(self.interconnection.inputs)
+            change = _change_of(pieces_of(old, wiring, position), pieces_of(new, wiring, position), inputs)
+            known = self._changes[key] = (old, new, wiring, change)
+        return known[3]
 
     def _scratch(self, components: Mapping[str, LinearModel], name: str) -> _Solved:
         self.from_scratch += 1
@@ -275,7 +289,7 @@ class Assembler:
             solved = self._scratch(components, "baseline")
             inverse = solved.factor.solve(np.eye(solved.wiring.used)) if solved.factor is not None else np.zeros((0, 0))
             coupling = scipy.sparse.csr_matrix(solved.linked_input) @ inverse[solved.wiring.linked_source]
-            known = _Baseline(solved, inverse, coupling)
+            known = _Baseline(solved, np.hstack([inverse.T, coupling.T]))
             if len(self._baselines) >= self.capacity:
                 del self._baselines[next(iter(self._baselines))]
         self._baselines[key] = known  # the most recently used last
@@ -288,8 +302,47 @@ class _Baseline:
     once for the many candidates updated from it."""
 
     solved: _Solved
-    inverse: np.ndarray  # K^-1 = (I - D_c M)^-1
-    coupling: np.ndarray  # B_linked K^-1[links]: how a change of each used output reaches the states
+    # [K^-T, (B_linked K^-1[links])^T], K = I - D_c M: a row per used output,
+    # its column of K^-1 and how a change of it reaches the states (G).
+    right_sides: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class _Change:
+    """What replacing one component's model by another changes in the loop,
+    at one position of one wiring: the same for every baseline, so computed
+    once per pair of models (:meth:`Assembler._change`).
+
+    ``columns`` are the used outputs whose column of ΔK (the change of
+    K = I - D_c M on the component's rows) may be nonzero, ``block`` ΔK
+    there; ``sources`` those that are nonzero, ``delta_sources`` ΔK at
+    them; ``delta_R`` the change of D_c E on those rows.
+    """
+
+    old: Pieces
+    new: Pieces
+    columns: np.ndarray
+    block: np.ndarray
+    sources: np.ndarray
+    delta_sources: np.ndarray
+    delta_R: np.ndarray
+
+
+def _change_of(old: Pieces, new: Pieces, m: int) -> _Change:
+    """ΔK and Δ(D_c E) on a component's rows, from the feedthrough entries of
+    its new model (added) and its old one (taken away), in that order."""
+    p = len(new.used_rows)
+    columns = np.union1d(new.loop[1], old.loop[1]).astype(int)
+    block, delta_R = np.zeros((p, columns.size)), np.zeros((p, m))
+    for pieces, sign in ((new, 1.0), (old, -1.0)):
+        local, source, values = pieces.loop
+        if values.size:
+            np.add.at(block, (local, np.searchsorted(columns, source)), -sign * values)
+        local, system_input, values = pieces.fed
+        if values.size:
+            np.add.at(delta_R, (local, system_input), sign * values)
+    nonzero = block.any(axis=0)
+    return _Change(old, new, columns, block, columns[nonzero], block[:, nonzero], delta_R)
 
 
 def _runs(blocks: Sequence[slice], states: int) -> list[slice]:
@@ -302,22 +355,24 @@ def _update(
     baseline: _Baseline,
     components: Mapping[str, LinearModel],
     changed: Sequence[int],
+    changes: Sequence[_Change],
     interconnection: Interconnection,
     name: str,
 ) -> LinearModel | None:
     """The system of ``components``: the baseline with the components at
-    positions ``changed`` replaced; None if the new loop is near singular.
+    positions ``changed`` replaced (what each replacement changes in the
+    loop: ``changes``); None if the new loop is near singular.
 
     Each changed component's part of the loop, of B and of C comes from its
     :class:`~fmu_moda.moda.wiring.Pieces`, computed once per model and
-    position, so that an update costs a few products of the changed rows
-    and columns, whatever the number of components.
+    position, and its change of the loop from its :class:`_Change`, once
+    per pair of models, so that an update costs a few products of the
+    changed rows and columns.
     """
     solved = baseline.solved
     wiring, base = solved.wiring, solved.model
     models = list(components.values())
-    old = [pieces_of(solved.components[j], wiring, j) for j in changed]
-    new = [pieces_of(models[j], wiring, j) for j in changed]
+    new = [change.new for change in changes]
     nx_old, m, n_used = base.A.shape[0], len(interconnection.inputs), wiring.used
 
     # The loop's rows that change: the used outputs of the changed
@@ -328,29 +383,29 @@ def _update(
         rows = np.concatenate([pieces.used_rows for pieces in new]).astype(int)
         offsets = np.cumsum([0] + [len(pieces.used_rows) for pieces in new[:-1]])
     p = len(rows)
-    delta_K, delta_R = np.zeros((p, n_used)), np.zeros((p, m))  # ΔK and Δ(D_c E) on those rows
-    for pieces_list, sign in ((new, 1.0), (old, -1.0)):
-        for pieces, offset in zip(pieces_list, offsets):
-            local, source, values = pieces.loop
-            if values.size:
-                np.add.at(delta_K, (local + offset, source), -sign * values)
-            local, system_input, values = pieces.fed
-            if values.size:
-                np.add.at(delta_R, (local + offset, system_input), sign * values)
+    delta_K = np.zeros((p, n_used))  # ΔK on those rows
+    for change, offset in zip(changes, offsets):
+        delta_K[offset : offset + len(change.new.used_rows), change.columns] = change.block
+    if len(changes) == 1:
+        sources, delta_sources, delta_R = changes[0].sources, changes[0].delta_sources, changes[0].delta_R
+    else:
+        sources = np.flatnonzero(delta_K.any(axis=0))
+        delta_sources, delta_R = delta_K[:, sources], np.concatenate([change.delta_R for change in changes])
 
     # W = K^-1 E (E selects the changed rows) and G = B_linked W[links];
     # with S = I + ΔK W, K'^-1 E = W S^-1 (push-through identity), so both
     # are multiplied by S^-1 from the right, in one LU solve of S^T.
-    W, G = baseline.inverse[:, rows], baseline.coupling[:, rows]
+    right_sides = baseline.right_sides[rows]  # [W^T, G^T]
+    W, G = np.ascontiguousarray(right_sides[:, :n_used].T), right_sides[:, n_used:].T
     if p:
         S = np.eye(p) + delta_K @ W
         lu, pivots, info = scipy.linalg.lapack.dgetrf(S)
         if info != 0 or scipy.linalg.lapack.dgecon(lu, np.abs(S).sum(axis=0).max())[0] < 1e-8:
             return None
-        solved_rows, info = scipy.linalg.lapack.dgetrs(lu, pivots, np.hstack([W.T, G.T]), trans=1)
+        solved_rows, info = scipy.linalg.lapack.dgetrs(lu, pivots, right_sides, trans=1)
         W, G = solved_rows[:, :n_used].T, solved_rows[:, n_used:].T
-    sources = np.flatnonzero(delta_K.any(axis=0))  # ΔK is zero but where the changed components' inputs come from
-    T = delta_K[:, sources] @ solved.solution[sources]  # ΔK Y: Y' = Y - W' T outside the changed components' states
+    # ΔK is zero but where the changed components' inputs come from (sources).
+    T = delta_sources @ solved.solution[sources]  # ΔK Y: Y' = Y - W' T outside the changed components' states
     T_x, U = T[:, :nx_old], delta_R - T[:, nx_old:]  # and Y'_u = Y_u + W' U
 
     # The new state layout: the changed components' blocks resized, the

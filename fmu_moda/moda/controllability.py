@@ -190,6 +190,11 @@ class COCheck:
         passed, reason = self.verdict(epsilon)
         return replace(self, passed=passed, reason=reason, epsilon=epsilon)
 
+    def passes(self, epsilon: float) -> bool:
+        """:meth:`verdict`'s outcome without its reason: not exactly redundant,
+        and no ratio above 1/ε (Eq. 9)."""
+        return not self.redundant and not (self.ratios.size and self.largest_ratio > 1.0 / epsilon)
+
     def verdict(self, epsilon: float) -> tuple[bool, str]:
         """Whether the check passes at ``epsilon``, and why (Eq. 9)."""
         passed, reason = _verdict(self.ratios, self.redundant, epsilon, self.separated)

@@ -155,12 +155,12 @@ def hankel_singular_values(
 def _squares(flint, A, B, C, boundary: float) -> list:
     """σ_k² (Arb reals, largest first) of the modes with Re λ < boundary."""
     n = A.shape[0]
-    values, vectors = flint.acb_mat(flint.arb_mat(A.tolist())).eig(right=True, algorithm="approx")
+    values, vectors = arb_eig(flint.acb_mat(flint.arb_mat(A.tolist())), right=True)
     try:
-        b = vectors.solve(flint.acb_mat(B.tolist()))  # b̃ = V⁻¹ B
+        b = arb_solve(vectors, flint.acb_mat(B.tolist()))  # b̃ = V⁻¹ B
     except ZeroDivisionError:
         raise NotDecided("the eigenvectors of A are singular to working precision (a defective A)") from None
-    c = flint.acb_mat(C.tolist()) * vectors  # c̃ = C V
+    c = arb_product(flint.acb_mat(C.tolist()), vectors)  # c̃ = C V
     modes = [i for i in range(n) if float(values[i].real.mid()) < boundary]
     m, p, size = B.shape[1], C.shape[0], len(modes)
     if size == 0:
@@ -174,11 +174,28 @@ def _squares(flint, A, B, C, boundary: float) -> list:
             controllability[row, column] = -reach / (values[i] + values[j].conjugate())
             seen = sum((c[k, i].conjugate() * c[k, j] for k in range(p)), zero)
             observability[row, column] = -seen / (values[i].conjugate() + values[j])
-    squares = (controllability * observability).eig(algorithm="approx")
+    squares = arb_eig(arb_product(controllability, observability))
     # Hermitian positive semidefinite products' eigenvalues: real, ≥ 0;
     # what QR leaves of the imaginary parts and of negative zeros is rounding.
     reals = [abs(value.real.mid()) for value in squares]
     return sorted(reals, key=lambda x: -float(x))
+
+
+def arb_eig(matrix, right: bool = False):
+    """Arb's eigenvalues (and right eigenvectors) of an ``acb_mat``, by its
+    approximate QR iterations: one of the three calls into Arb that the
+    referee's time is spent in (the benchmarks time them as its solver)."""
+    return matrix.eig(right=right, algorithm="approx")
+
+
+def arb_solve(matrix, right_side):
+    """``matrix⁻¹ right_side`` in Arb."""
+    return matrix.solve(right_side)
+
+
+def arb_product(left, right):
+    """``left @ right`` in Arb."""
+    return left * right
 
 
 def _agreement(flint, previous: list, current: list) -> float:

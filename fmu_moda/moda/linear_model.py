@@ -154,23 +154,22 @@ class LinearModel:
         if not finite:
             return cls(A, B, C, D, states, inputs, outputs, state_units, input_units, output_units, name)
         model = object.__new__(cls)
-        for label, value in (
-            ("A", A),
-            ("B", B),
-            ("C", C),
-            ("D", D),
-            ("states", states),
-            ("inputs", inputs),
-            ("outputs", outputs),
-            ("state_units", state_units),
-            ("input_units", input_units),
-            ("output_units", output_units),
-            ("name", name),
-            ("x0", None),
-            ("u0", None),
-            ("y0", None),
-        ):
-            object.__setattr__(model, label, value)
+        vars(model).update(
+            A=A,
+            B=B,
+            C=C,
+            D=D,
+            states=states,
+            inputs=inputs,
+            outputs=outputs,
+            state_units=state_units,
+            input_units=input_units,
+            output_units=output_units,
+            name=name,
+            x0=None,
+            u0=None,
+            y0=None,
+        )
         return model
 
     @property

@@ -135,6 +135,7 @@ class Candidates:
         self.spectra: dict[tuple, object] = {}
         self.checks: dict[tuple, COCheck] = {}
         self.cse_changes: dict[tuple, tuple[float, np.ndarray]] = {}
+        self.radii: dict[tuple, float] = {}  # ρ of each candidate whose spectrum is known
         self.undecidable: set[tuple] = set()  # candidates extended precision could not decide
         self.incremental = _takes_baseline(assemble)
 
@@ -223,8 +224,12 @@ class Candidates:
                 values.eigenvalues, _NO_VECTORS, _NO_VECTORS, values.condition, values.error, values.scaling
             )
         outcome = self.checks[key]
+        if not certify:  # a run whose trace is not reported: the verdict, its σ and breakpoint, not its words
+            candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
+            candidate.passed = outcome.passes(epsilon)
+            return candidate.passed
         decided = outcome.decided(epsilon)
-        if outcome.balanced and certify and not decided and key not in self.undecidable:
+        if outcome.balanced and not decided and key not in self.undecidable:
             outcome = self.referee(candidate.ranks, outcome, epsilon)
             decided = outcome.decided(epsilon)
         candidate.sigma, candidate.ratios, candidate.breakpoint = outcome.sigma, outcome.ratios, outcome.breakpoint
@@ -267,12 +272,15 @@ class Candidates:
     def spectral_radius(self, candidate: CandidateTrace) -> float:
         """ρ of a candidate (Eq. 10), recorded with its eigenvalues."""
         candidate.eigenvalues = self.spectrum(candidate.ranks, candidate.component).eigenvalues
-        candidate.rho = _spectral_radius(candidate.eigenvalues)
+        candidate.rho = self.rho(candidate.ranks)
         return candidate.rho
 
     def rho(self, ranks: Mapping[str, int]) -> float:
         """ρ of the candidate of ``ranks`` (Eq. 10), recorded nowhere."""
-        return _spectral_radius(self.spectrum(ranks).eigenvalues)
+        key = _key(ranks)
+        if key not in self.radii:
+            self.radii[key] = _spectral_radius(self.spectrum(ranks).eigenvalues)
+        return self.radii[key]
 
     def ratio_error(self, ranks: Mapping[str, int]) -> float:
         """Estimated rounding error of a checked candidate's largest σ ratio."""
@@ -403,7 +411,10 @@ def run_stages(
     stops there and returns None: ranks only rise, so it cannot end at the
     ceiling's ranks (what a run of the ε window asks). With ``certify``
     (the deduction's run), every c/o verdict that float64 does not decide
-    is decided in extended precision.
+    is decided in extended precision. Without it (the runs of the windows
+    and of the ε search, whose traces are not reported), each checked
+    candidate records its verdict, σ and breakpoint, not the words of its
+    reason nor whether float64 decides it.
     """
     options, counters = engine.options, engine.counters
     epsilon = criteria.epsilon
