@@ -1,37 +1,65 @@
 """Benchmark of ``fmu-moda batch``: a study of 64 quarter-car cases.
 
 The study is the head-acceleration workflow over an 8 x 8 grid of the main
-spring's and the seat's stiffness. Printed, each with a linearisation cache
-of its own (so every linearisation is measured, not recalled):
+spring's and the seat's stiffness. One run measures, each phase with a
+linearisation cache of its own (so every linearisation is measured, not
+recalled):
 
-- a plain loop in this process over the cases: ``deduce_workflow`` and the
-  bundle without figures (what a batch case does);
-- ``run_study`` on a LocalCluster of 1 and of 2 worker processes (start-up
-  of the cluster included);
-- the distinct linearisations the cases need against the FMU evaluations
-  (linearisations an FMU computed), and against what the loop computes;
-- the overhead per case of the batch over the loop, and the speed-ups.
+- ``load_study`` of the study file;
+- a plain loop in this process over the cases, doing what a batch case does:
+  ``deduce_workflow`` and the bundle without figures, without the linear FMU
+  and without measuring how the bundle simulates;
+- ``run_study`` on a LocalCluster of 1 and of 2 worker processes, without
+  the Dask dashboard (``run_study``'s default; ``--dashboard`` serves it, as
+  the command does by default), the cluster's start included;
+- the distinct linearisations the cases need against the FMU evaluations.
 
-Run:  python benchmarks/bench_batch.py [--size 8]   (about two minutes on two cores)
+Printed: the seconds, the cluster's start, the time a case takes in the loop
+and on the worker (median over the cases; a worker's is the task's own time,
+as results.csv says it), the overhead per case of 1 worker over the loop,
+and the two ratios: 1 worker / loop (target <= 1.2) and 1 worker / 2
+workers (target >= 1.7).
+
+With ``--repeat N`` the runs are separate processes, one after the other;
+with ``--against REV`` each is followed by one of a git revision's tree
+(A B A B), for before and after from one sitting. Each then prints its
+figures, and the minimum and median of each figure and ratio over the runs
+(each ratio taken within its run). The runs compute with one BLAS thread
+(``OPENBLAS_NUM_THREADS=1`` unless set), as the command does: the loop is
+then the same for every tree.
+
+Run:  python benchmarks/bench_batch.py [--size 8] [--repeat 5] [--against REV] [--dashboard]
+      (a run takes about a minute on two cores)
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from fmu_moda import cache_folder
-from fmu_moda.batch.run import run_study
-from fmu_moda.bundle.report import Gates
-from fmu_moda.bundle.writer import write_bundle
-from fmu_moda.fmu import cache
-from fmu_moda.pipeline.deduction import deduce_workflow
-from fmu_moda.workflow.study import load_study
-
 REPOSITORY = Path(__file__).resolve().parents[1]
+
+#: The figures of one run, in the order printed, with their labels.
+FIGURES = {
+    "load_study": "load_study, s",
+    "loop": "plain loop, s",
+    "batch1": "batch, 1 worker, s",
+    "batch2": "batch, 2 workers, s",
+    "start1": "cluster start, 1 worker, s",
+    "start2": "cluster start, 2 workers, s",
+    "case_loop": "a case in the loop, ms",
+    "case_worker": "a case on 1 worker, ms",
+    "overhead": "overhead per case, 1 worker, ms",
+    "ratio_loop": "1 worker / loop (target <= 1.2)",
+    "ratio_workers": "1 worker / 2 workers (target >= 1.7)",
+}
 
 
 def study_text(size: int) -> str:
@@ -43,52 +71,149 @@ def study_text(size: int) -> str:
 
 
 def fresh_cache(scratch: Path, name: str) -> None:
+    from fmu_moda import cache_folder
+    from fmu_moda.fmu import cache
+
     os.environ[cache_folder.ENVIRONMENT_VARIABLE] = str(scratch / name)
     cache.clear_memory()
+
+
+def one_run(size: int, dashboard: bool) -> dict:
+    """The figures of one run, in this process (its fmu_moda is whatever it imports)."""
+    from fmu_moda.batch.run import run_study
+    from fmu_moda.bundle.report import Gates
+    from fmu_moda.bundle.writer import write_bundle
+    from fmu_moda.pipeline.deduction import deduce_workflow
+    from fmu_moda.workflow.study import load_study
+
+    figures: dict = {}
+    with tempfile.TemporaryDirectory() as scratch_name:
+        scratch = Path(scratch_name)
+        path = scratch / "study.yaml"
+        path.write_text(study_text(size))
+        start = time.perf_counter()
+        study = load_study(path)
+        figures["load_study"] = time.perf_counter() - start
+        cases = len(study.cases)
+
+        fresh_cache(scratch, "loop")
+        computed, each = 0, []
+        start = time.perf_counter()
+        for case in study.cases:
+            began = time.perf_counter()
+            deduction = deduce_workflow(case.spec, progress=lambda line: None)
+            computed += sum(not item.stats.cache for item in deduction.linearizations)
+            write_bundle(
+                deduction,
+                scratch / "loop" / case.id,
+                Gates(),
+                progress=lambda line: None,
+                draw_figures=False,
+                linear_fmu=False,
+                simulation_check=False,
+            )
+            each.append(time.perf_counter() - began)
+        figures["loop"] = time.perf_counter() - start
+        figures["case_loop"] = 1e3 * statistics.median(each)
+        figures["loop_evaluations"] = computed
+
+        for workers in (1, 2):
+            fresh_cache(scratch, f"batch{workers}")
+            up = []
+
+            def progress(result, event, up=up):
+                if event == "cluster":
+                    up.append(time.perf_counter())
+
+            start = time.perf_counter()
+            result = run_study(
+                study,
+                scratch / f"batch{workers}",
+                workers=workers,
+                figures=False,
+                progress=progress,
+                dashboard=dashboard,
+            )
+            figures[f"batch{workers}"] = time.perf_counter() - start
+            figures[f"start{workers}"] = up[0] - start
+            figures[f"done{workers}"] = result.count("done")
+            figures[f"distinct{workers}"] = result.linearizations
+            figures[f"evaluations{workers}"] = result.linearizations_computed
+            if workers == 1:
+                figures["case_worker"] = 1e3 * statistics.median(o.seconds for o in result.outcomes)
+    figures["cases"] = cases
+    figures["fmu_moda"] = str(Path(sys.modules["fmu_moda"].__file__).parent)
+    figures["overhead"] = 1e3 * (figures["batch1"] - figures["loop"]) / cases
+    figures["ratio_loop"] = figures["batch1"] / figures["loop"]
+    figures["ratio_workers"] = figures["batch1"] / figures["batch2"]
+    return figures
+
+
+def print_run(label: str, figures: dict) -> None:
+    print(
+        f"{label}: {figures['cases']} cases; loop {figures['loop_evaluations']} FMU evaluations; batch "
+        f"{figures['done1']} and {figures['done2']} done, {figures['distinct1']} distinct linearisations, "
+        f"{figures['evaluations1']} and {figures['evaluations2']} FMU evaluations"
+    )
+    for key, name in FIGURES.items():
+        print(f"  {name:<38} {figures[key]:9.2f}")
+    sys.stdout.flush()
+
+
+def child(tree: Path, size: int, dashboard: bool) -> dict:
+    """One run in a process of its own, importing the fmu_moda of ``tree``."""
+    environment = dict(os.environ, PYTHONPATH=str(tree))
+    environment.setdefault("OPENBLAS_NUM_THREADS", "1")
+    command = [sys.executable, __file__, "--size", str(size), "--json"] + ["--dashboard"] * dashboard
+    done = subprocess.run(command, cwd=tree, env=environment, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        sys.exit(f"a run in {tree} failed:\n{done.stderr}")
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def summary(label: str, runs: list[dict]) -> None:
+    print(f"{label}, {len(runs)} runs: min / median")
+    for key, name in FIGURES.items():
+        values = [run[key] for run in runs]
+        print(f"  {name:<38} {min(values):9.2f} / {statistics.median(values):.2f}")
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=8, help="values per stiffness: size x size cases")
+    parser.add_argument("--repeat", type=int, default=1, help="runs, each a process of its own")
+    parser.add_argument("--against", metavar="REV", help="a git revision whose runs alternate with these")
+    parser.add_argument("--dashboard", action="store_true", help="serve the Dask dashboard, as the command does")
+    parser.add_argument("--json", action="store_true", help="one run in this process, its figures as JSON")
     arguments = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory() as scratch_name:
-        scratch = Path(scratch_name)
-        path = scratch / "study.yaml"
-        path.write_text(study_text(arguments.size))
-        study = load_study(path)
-        cases = len(study.cases)
+    if arguments.json:
+        print(json.dumps(one_run(arguments.size, arguments.dashboard)))
+        return
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    print(f"dashboard: {'served' if arguments.dashboard else 'not served (run_study default)'}")
+    if arguments.repeat == 1 and not arguments.against:
+        print_run("this tree", one_run(arguments.size, arguments.dashboard))
+        return
+    from revision import worktree
 
-        fresh_cache(scratch, "loop")
-        computed = []
-        start = time.perf_counter()
-        for case in study.cases:
-            deduction = deduce_workflow(case.spec, progress=lambda line: None)
-            computed += [item for item in deduction.linearizations if not item.stats.cache]
-            write_bundle(deduction, scratch / "loop" / case.id, Gates(), progress=lambda line: None, draw_figures=False)
-        loop = time.perf_counter() - start
-
-        seconds, counts = {}, {}
-        for workers in (1, 2):
-            fresh_cache(scratch, f"batch{workers}")
-            start = time.perf_counter()
-            result = run_study(study, scratch / f"batch{workers}", workers=workers, figures=False)
-            seconds[workers] = time.perf_counter() - start
-            counts[workers] = (result.linearizations, result.linearizations_computed, result.count("done"))
-
-    print(
-        f"{cases} cases (head acceleration over an {arguments.size} x {arguments.size} grid of k_s and k_e); "
-        "seconds of wall time"
-    )
-    print(f"  plain loop in this process:    {loop:7.2f}   ({len(computed)} FMU evaluations)")
-    for workers in (1, 2):
-        distinct, evaluations, done = counts[workers]
-        print(
-            f"  batch, {workers} worker{'s' if workers > 1 else ' '}:              {seconds[workers]:7.2f}   "
-            f"({done} done; {distinct} distinct linearisations, {evaluations} FMU evaluations)"
-        )
-    print(f"  2 workers vs 1:                {seconds[1] / seconds[2]:7.2f} x faster (target >= 1.7)")
-    print(f"  1 worker vs the loop:          {seconds[1] / loop:7.2f} x the time (target <= 1.2)")
-    print(f"  overhead per case, 1 worker:   {(seconds[1] - loop) / cases * 1e3:7.1f} ms")
+    runs: dict[str, list[dict]] = {"this tree": []}
+    with tempfile.TemporaryDirectory() as scratch:
+        trees = {"this tree": REPOSITORY}
+        if arguments.against:
+            context = worktree(arguments.against, Path(scratch))
+            trees[arguments.against] = context.__enter__()
+            runs[arguments.against] = []
+        try:
+            for number in range(arguments.repeat):
+                for label, tree in trees.items():
+                    runs[label].append(child(tree, arguments.size, arguments.dashboard))
+                    print_run(f"run {number + 1}, {label}", runs[label][-1])
+        finally:
+            if arguments.against:
+                context.__exit__(None, None, None)
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    for label, values in runs.items():
+        summary(label, values)
 
 
 if __name__ == "__main__":

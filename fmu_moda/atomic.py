@@ -14,6 +14,7 @@ line can remove it when a signal ends the run (:func:`remove_registered`).
 
 from __future__ import annotations
 
+import contextvars
 import ctypes
 import errno
 import os
@@ -173,6 +174,22 @@ def _is_stale(name: str) -> bool:
 
 # --------------------------------------------------------------------------- files
 
+#: Whether :func:`write_bytes` flushes each file to the disk before it takes its name.
+_synced = contextvars.ContextVar("fmu_moda_atomic_synced", default=True)
+
+
+@contextmanager
+def unsynced():
+    """Writes in this block (this thread's) are atomic but not flushed to the
+    disk (no ``fsync``): for a scratch folder whose files are read back and
+    removed, where a flush only costs time (a batch case's bundle: 5 of its
+    files took 22 ms of fsync and 25 ms to remove)."""
+    token = _synced.set(False)
+    try:
+        yield
+    finally:
+        _synced.reset(token)
+
 
 def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename.
@@ -197,7 +214,8 @@ def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
             with os.fdopen(handle, "wb") as stream:
                 stream.write(data)
                 stream.flush()
-                os.fsync(stream.fileno())
+                if _synced.get():
+                    os.fsync(stream.fileno())
             _ordinary_mode(Path(temporary))
             if check_previous is None:
                 os.replace(temporary, path)

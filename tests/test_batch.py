@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from fmu_moda.batch.run import run_study
+from fmu_moda.bundle.writer import write_bundle
 from fmu_moda.pipeline.deduction import deduce_workflow
 from fmu_moda.workflow.study import load_study
 
@@ -28,6 +29,18 @@ def dashboard_answers(link):
 
     with urllib.request.urlopen(link, timeout=30) as page:
         return page.status == 200 and b"Dask" in page.read()
+
+
+def measured(report):
+    """A report without what differs from run to run: the seconds anything
+    took, when it was written, and which cache a linearisation came from."""
+    if isinstance(report, dict):
+        return {
+            k: measured(v) for k, v in report.items() if not k.startswith("seconds") and k not in ("cache", "created")
+        }
+    if isinstance(report, list):
+        return [measured(item) for item in report]
+    return report
 
 
 def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
@@ -49,10 +62,20 @@ def test_a_grid_over_one_stiffness_reproduces_deduce_case_by_case(project_copy):
     assert result.linearizations == result.linearizations_computed == 2 * 3 + 1 + 8
     for outcome in result.outcomes:
         alone = deduce_workflow(outcome.case.spec, progress=lambda line: None)
-        report = json.loads((project_copy / "out" / "cases" / outcome.case.id / "deduction.json").read_text())
+        folder = project_copy / "out" / "cases" / outcome.case.id
+        report = json.loads((folder / "deduction.json").read_text())
         assert report["ranks"] == alone.ranks
         assert report["trace"] == json.loads(json.dumps(alone.result.to_dict()["trace"]))
         assert report["bundle_simulation"] is None  # checked only in the bundles a study keeps
+        # The worker's case (its spec and linearisations sent to it) writes what
+        # this process writes of the same case, bit for bit, but for the times
+        # measured, the time of writing and where each linearisation came from.
+        here = project_copy / "alone" / outcome.case.id
+        write_bundle(
+            alone, here, progress=lambda line: None, draw_figures=False, linear_fmu=False, simulation_check=False
+        )
+        assert measured(report) == measured(json.loads((here / "deduction.json").read_text()))
+        assert (folder / "model.json").read_bytes() == (here / "model.json").read_bytes()
     rows = (project_copy / "out" / "results.csv").read_text().splitlines()
     assert rows[0].startswith("case,number,Suspension.k_s,workflow,status,passed,rank Tire")
     assert len(rows) == 4

@@ -248,3 +248,64 @@ def test_a_log_gets_plain_progress_lines_and_the_dashboard_when_asked(project_co
     assert asked.returncode == 0, asked.stderr
     [said] = [line for line in asked.stderr.splitlines() if "dashboard" in line]
     assert said.startswith("Dask dashboard: http://") and said.endswith("/status")
+
+
+#: Runs a command in a process group of its own, as a child subreaper: whatever
+#: the command leaves running when it ends is handed to this process (not to
+#: init), so that it is seen whether it ends a moment later or not. Prints the
+#: exit code and those processes, and any left in the command's group, as JSON.
+OUTLIVED = r"""
+import ctypes, json, os, signal, subprocess, sys, time
+PR_SET_CHILD_SUBREAPER = 36
+if ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) != 0:
+    sys.exit("prctl failed")
+with open(sys.argv[1], "w") as errors:
+    command = subprocess.Popen(sys.argv[2:], stdout=subprocess.DEVNULL, stderr=errors, start_new_session=True)
+    code = command.wait()
+left, orphans = [], []
+for entry in os.listdir("/proc"):
+    try:
+        with open(f"/proc/{entry}/stat", "rb") as stat:
+            fields = stat.read().rsplit(b")", 1)[1].split()
+        with open(f"/proc/{entry}/cmdline", "rb") as line:
+            name = line.read().replace(b"\0", b" ").decode(errors="replace")[:160]
+        if not name:  # a process ending, or ended (a zombie)
+            with open(f"/proc/{entry}/comm") as comm:
+                name = f"[{comm.read().strip()}]"
+    except (OSError, ValueError):
+        continue
+    if int(fields[1]) == os.getpid() or int(fields[2]) == command.pid:  # an orphan, or in the group
+        left.append(f"{entry} ({fields[0].decode()}) {name}")
+        orphans += [int(entry)] if int(fields[1]) == os.getpid() else []
+deadline = time.monotonic() + 60  # then reap the orphans as they end, killed after a minute
+while orphans:
+    for pid in list(orphans):
+        if os.waitpid(pid, os.WNOHANG)[0] == pid:
+            orphans.remove(pid)
+        elif time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+    time.sleep(0.05)
+print(json.dumps({"code": code, "left": left}))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a child subreaper is Linux's")
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_no_process_of_a_batch_outlives_the_command(project_copy, workers):
+    # A new cache (project_copy's): the workers' FMU hosts linearise. With the
+    # dashboard and the figures, whose drawers are processes too. Every process
+    # the command started, in its process group or in a session of its own (an
+    # FMU host), has ended when it returns: none is handed on as an orphan.
+    study_path = study_file(project_copy, GRID)
+    command = [sys.executable, "-m", "fmu_moda.cli", "batch", "--workers", workers, "--dashboard"]
+    command += [str(study_path), "-o", str(project_copy / "out")]
+    stderr_file = project_copy / "stderr.txt"
+    run = subprocess.run(
+        [sys.executable, "-c", OUTLIVED, str(stderr_file), *command], capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr
+    outcome = json.loads(run.stdout)
+    stderr = stderr_file.read_text()
+    assert outcome["code"] == 0, stderr
+    assert "3 done" in stderr.splitlines()[-2]
+    assert outcome["left"] == []

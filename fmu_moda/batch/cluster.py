@@ -189,6 +189,29 @@ def _accepts(address: str) -> bool:
         return False
 
 
+def resource_tracker_running() -> bool:
+    """Whether multiprocessing's resource tracker runs for this process (a
+    local cluster's worker processes start it where it does not)."""
+    from multiprocessing import resource_tracker
+
+    return getattr(resource_tracker._resource_tracker, "_fd", None) is not None
+
+
+def stop_resource_tracker() -> None:
+    """End multiprocessing's resource tracker and wait for it, once the
+    processes that used it are gone: it ends by itself only after this
+    process has ended, and so outlived the batch. It unlinks what they left
+    registered, as it would then; the next pool starts it again."""
+    from multiprocessing import resource_tracker
+
+    stop = getattr(resource_tracker._resource_tracker, "_stop", None)  # Python 3.8 and later
+    if stop is not None:
+        try:
+            stop()
+        except (OSError, ChildProcessError):  # ended already
+            pass
+
+
 def words(error: BaseException) -> str:
     text = " ".join(str(error).split())[:160]
     return f"{type(error).__name__}: {text}" if text else type(error).__name__

@@ -48,7 +48,16 @@ from ..errors import UserError
 from ..workflow.study import Study
 from ..workflow.study_cases import Case
 from ..workflow.yaml_source import short
-from .cluster import check_scheduler, check_workers, connect_timeout, cores, probe, words
+from .cluster import (
+    check_scheduler,
+    check_workers,
+    connect_timeout,
+    cores,
+    probe,
+    resource_tracker_running,
+    stop_resource_tracker,
+    words,
+)
 from .outdir import check_outdir
 from .results import BatchResult, CaseOutcome, done, record, write_figures, write_summary
 from .study_page import write_page
@@ -208,6 +217,7 @@ def _run_study(
     # workers (its sampling every 10 ms slowed the cases by a fifth).
     with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.profile.enabled": False}):
         # The cluster first: nothing is written to OUTDIR before a scheduler answers.
+        tracker = True
         if scheduler:
             result.cluster = f"connecting to the Dask scheduler at {short(scheduler)}"
             tell(result, "connecting")
@@ -221,6 +231,7 @@ def _run_study(
                 ) from None
         else:
             interrupts.quiet_resource_tracker()
+            tracker = resource_tracker_running()  # else the cluster starts it, and it ends with the cluster
             n_workers = workers or cores()
             result.cluster = f"starting a local Dask cluster of {n_workers} worker process{'es' * (n_workers > 1)}"
             tell(result, "connecting")
@@ -236,15 +247,15 @@ def _run_study(
             outdir.mkdir(parents=True, exist_ok=True)
             write_summary(result, complete=False)
         except BaseException:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            _close(client, cluster, tracker)
             raise
         tell(result, "started")
         result.dashboard = _dashboard_link(client, local=cluster is not None, asked=dashboard)
         tell(result, "cluster")
         try:
-            futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, bundles)
+            # A local cluster's workers read the client's FMU files; others get their content.
+            ship = cluster is None
+            futures, linearizations = _submit(client, todo, linearization_identity, task_timeout, bundles, ship)
             last_summary = time.monotonic()
             finished = as_completed(list(futures))
             # A dying worker fails every task queued on it. Each case lost so
@@ -257,7 +268,7 @@ def _run_study(
             def retry_next() -> None:
                 if waiting and not retrying:
                     retrying.append(waiting.pop(0))
-                    again, _ = _submit(client, retrying, linearization_identity, task_timeout, bundles, attempt=2)
+                    again, _ = _submit(client, retrying, linearization_identity, task_timeout, bundles, ship, attempt=2)
                     futures.update(again)
                     finished.update(again)
 
@@ -289,11 +300,9 @@ def _run_study(
                 tell(result, "case")
             records = client.gather(list(linearizations.values()), errors="skip")
             result.linearizations = len(linearizations)
-            result.linearizations_computed = sum("stats" in r and not r["stats"].get("cache") for r in records)
+            result.linearizations_computed = sum("stats" in r and not r["stats"].cache for r in records)
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            _close(client, cluster, tracker)
     result.outcomes = order()
     write_summary(result, complete=True)
     drawn = write_figures(result) if figures else None
@@ -302,58 +311,76 @@ def _run_study(
     return result
 
 
-def _submit(client, cases: list[Case], identity, timeout: float, bundles: bool, attempt: int = 1) -> tuple[dict, dict]:
-    """Send the FMUs, the distinct linearisations and the cases to the cluster;
-    the futures of the cases (to their case) and of the linearisations.
-    A second ``attempt`` has task keys of its own."""
+def _submit(
+    client, cases: list[Case], identity, timeout: float, bundles: bool, ship: bool, attempt: int = 1
+) -> tuple[dict, dict]:
+    """Send the distinct linearisations and the cases to the cluster, with the
+    FMUs' content where ``ship``; the futures of the cases (to their case) and
+    of the linearisations. A second ``attempt`` has task keys of its own.
+
+    The tasks are planned first and then sent in two messages, one for the
+    linearisations and one for the cases: submitted one by one, each had the
+    scheduler's thread (in this process, for a local cluster) contend with
+    the planning of the next (0.4 s for 64 cases)."""
     contents, fmu_of = {}, {}
     for case in cases:
         for path, digest in case.fmus.items():
             fmu_of.setdefault(digest, Fmu(digest, path))
-            if digest not in contents:
+            if ship and digest not in contents:
                 contents[digest] = Path(path).read_bytes()
+    planned: dict[str, tuple] = {}  # the JSON text of a linearisation identity -> its task's arguments
+    plans = []  # per case: its spec, its FMUs, the linearisations it needs
+    for case in cases:
+        needed = []
+        spec = case.spec  # a base workflow's case makes it on each call
+        for component in spec.components:
+            for variant in component.variants:
+                text = json.dumps(identity(variant))
+                if text not in planned:
+                    digest = case.fmus[str(variant.fmu)]
+                    planned[text] = (digest, dict(variant.parameters), variant.identify, variant.step)
+                needed.append(text)
+        fmus = [[fmu_of[case.fmus[str(v.fmu)]] for v in c.variants] for c in spec.components]
+        plans.append((spec, fmus, needed))
     # The FMUs travel by content, once per worker that needs them.
     scattered = {digest: client.scatter(data, hash=False) for digest, data in contents.items()}
-    linearizations = {}
-    case_futures = {}
-    for case in cases:
-        needed = {}
-        for component in case.spec.components:
-            for variant in component.variants:
-                key = identity(variant)
-                text = json.dumps(key)
-                if text not in linearizations:
-                    digest = key[0]
-                    linearizations[text] = client.submit(
-                        linearize_task,
-                        fmu_of[digest],
-                        scattered[digest],
-                        dict(variant.parameters),
-                        variant.identify,
-                        variant.step,
-                        timeout,
-                        pure=False,
-                        retries=0,
-                        key=f"linearize-{digest[:12]}-{len(linearizations)}-{attempt}-{cases[0].id}",
-                    )
-                needed[text] = linearizations[text]
-        fmus = [[fmu_of[case.fmus[str(v.fmu)]] for v in c.variants] for c in case.spec.components]
-        own = {fmu.digest: scattered[fmu.digest] for variants in fmus for fmu in variants}
-        future = client.submit(
-            case_task,
-            case.workflow,
-            case.source,
-            fmus,
-            own,
-            needed,
-            timeout,
-            bundles,
-            pure=False,
-            retries=0,
-            key=f"case-{case.id}-{attempt}",
-        )
-        case_futures[future] = case
-    return case_futures, linearizations
+    arguments = list(planned.values())
+    submitted = client.map(
+        linearize_task,
+        [fmu_of[digest] for digest, *_ in arguments],
+        [scattered.get(digest) for digest, *_ in arguments],
+        *([argument[index] for argument in arguments] for index in (1, 2, 3)),
+        [timeout] * len(arguments),
+        pure=False,
+        retries=0,
+        key=[f"linearize-{digest[:12]}-{n}-{attempt}-{cases[0].id}" for n, (digest, *_) in enumerate(arguments)],
+    )
+    linearizations = dict(zip(planned, submitted))
+    futures = client.map(
+        case_task,
+        [spec for spec, _, _ in plans],
+        [fmus for _, fmus, _ in plans],
+        [{f.digest: scattered[f.digest] for row in fmus for f in row if f.digest in scattered} for _, fmus, _ in plans],
+        [{text: linearizations[text] for text in needed} for _, _, needed in plans],
+        [timeout] * len(plans),
+        [bundles] * len(plans),
+        pure=False,
+        retries=0,
+        key=[f"case-{case.id}-{attempt}" for case in cases],
+    )
+    return dict(zip(futures, cases)), linearizations
+
+
+def _close(client, cluster, tracker: bool) -> None:
+    """Close the client and a local cluster, and wait for their processes: the
+    workers (each ends its FMU host as it exits) and, where the cluster
+    started it (``tracker`` False), multiprocessing's resource tracker, which
+    would otherwise end only after this process, on its own."""
+    client.close()
+    if cluster is not None:
+        cluster.close()
+        if not tracker:
+            stop_resource_tracker()
 
 
 def _worker_failure(error: Exception) -> str | None:

@@ -32,10 +32,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .. import atomic
-from ..bundle.figure_style import DPI
 from ..bundle.html_report import PAGE_FILE as REPORT_PAGE
 from ..bundle.html_report import page_template
-from .figures import FIGURES
 from .outdir import CASES_FOLDER, PAGE_FILE, STUDY_FILE, check_page_replaced, write_study_manifest
 from .results import FAILURE_FILE, REPORT_FILE, BatchResult
 
@@ -69,7 +67,12 @@ def _link(outdir: Path, case: str) -> str | None:
 def _figure(path: Path) -> dict:
     """A figure of ``figures/`` as the page shows it: its ``file``, ``caption``,
     ``uri`` (a ``data:`` URI) and ``width`` in CSS pixels, 96 an inch of the
-    figure (at most the page's width), so that all show their text alike."""
+    figure (at most the page's width), so that all show their text alike.
+    (The figures' modules load matplotlib: imported here, where a figure is,
+    they cost the batch's start nothing, 0.7 s, where none is drawn.)"""
+    from ..bundle.figure_style import DPI
+    from .figures import FIGURES
+
     data = path.read_bytes()
     pixels = struct.unpack(">I", data[16:20])[0]  # the PNG header's width
     return {

@@ -1,13 +1,18 @@
 """The tasks a study's workers run: one linearisation, or one case.
 
-An FMU travels to a worker as its content (:class:`Fmu`), written on the
-worker only where a file of that content is not already there. A task's
-failure of the user's kind (a broken FMU, a timeout) comes back as a record
-with its reason in one line; the client decides what became of the case.
+A case travels as its validated spec (:class:`~fmu_moda.workflow.spec.WorkflowSpec`),
+so a worker validates no workflow again, and each linearisation as the
+objects the FMU made. An FMU is the worker's file where it has the same
+content at the client's path (a local cluster, a shared file system), else
+it travels as its content (:class:`Fmu`), written on the worker only where a
+file of that content is not already there. A task's failure of the user's
+kind (a broken FMU, a timeout) comes back as a record with its reason in one
+line; the client decides what became of the case.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
 import time
@@ -28,8 +33,9 @@ class Fmu:
     original: str
 
 
-def _local_fmu(fmu: Fmu, content: bytes) -> str:
-    """A path on this worker to an FMU with ``fmu``'s content."""
+def _local_fmu(fmu: Fmu, content: bytes | None) -> str:
+    """A path on this worker to an FMU with ``fmu``'s content (``content``
+    None where the client sent none: a local cluster's workers have its files)."""
     from ..fmu import archive
 
     original = Path(fmu.original)
@@ -37,12 +43,33 @@ def _local_fmu(fmu: Fmu, content: bytes) -> str:
         return fmu.original  # the same machine (or the same shared file)
     target = cache_folder.cache_root() / "batch-fmus" / f"{fmu.digest}.fmu"
     if not (target.is_file() and archive.content_digest(target) == fmu.digest):
+        if content is None:
+            raise UserError(f"{fmu.original}: the FMU changed or went away while the batch ran; run the study again")
         atomic.write_bytes(target, content)
     return str(target)
 
 
-def linearize_task(fmu: Fmu, content: bytes, parameters: dict, identify: bool, step, timeout: float) -> dict:
+#: Whether this worker process has started its FMU host and imported what a case needs.
+_warm = False
+
+
+def _warm_up() -> None:
+    """On a worker's first task: start its FMU host, and import the modules of
+    a case while the host starts (in a process of its own, on another core)."""
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    from ..fmu import isolation
+
+    isolation.prestart()
+    from ..bundle import writer  # noqa: F401
+    from ..pipeline import deduction  # noqa: F401
+
+
+def linearize_task(fmu: Fmu, content: bytes | None, parameters: dict, identify: bool, step, timeout: float) -> dict:
     """One linearisation, as a record: the model and stats, or the error's one line."""
+    _warm_up()
     from ..fmu import identify as identify_fmu
     from ..fmu import linearize
 
@@ -52,14 +79,13 @@ def linearize_task(fmu: Fmu, content: bytes, parameters: dict, identify: bool, s
             model, stats = identify_fmu(path, parameters, step=step, timeout=timeout)
         else:
             model, stats = linearize(path, parameters, timeout=timeout)
-        return {"model": model.to_dict(), "stats": stats.to_dict()}
+        return {"model": model, "stats": stats}
     except UserError as error:
         return {"error": _advice(str(error))}
 
 
 def case_task(
-    workflow: dict,
-    source: str,
+    spec,
     fmus: list[list[Fmu]],
     contents: dict,
     linearizations: dict,
@@ -68,38 +94,31 @@ def case_task(
 ) -> dict:
     """One case on a worker: its deduction and bundle, the files returned.
 
+    ``spec`` is the case's validated workflow, ``fmus`` its variants' FMUs
+    (by component, by rank), ``contents`` their bytes by digest where the
+    client sent them, ``linearizations`` the records of
+    :func:`linearize_task` by the JSON text of their identity.
+
     The bundle holds what was measured and the workflow's own gates
     (``epsilon: auto``); the gates of ``--max-frf-error`` and ``--max-rank``
     are the client's to apply, to this case and to those an earlier run
     left alike (:func:`fmu_moda.bundle.report.apply_gates`).
     """
+    _warm_up()
     from ..bundle.writer import write_bundle
-    from ..fmu import LinearizationStats
-    from ..moda.linear_model import LinearModel
     from ..pipeline.deduction import deduce_workflow
-    from ..workflow.loader import load_workflow
 
     started = time.perf_counter()
     for record in linearizations.values():
         if "error" in record:
             return {"status": "failed", "reason": record["error"], "seconds": time.perf_counter() - started}
     try:
-        local = {fmu.digest: _local_fmu(fmu, contents[fmu.digest]) for variants in fmus for fmu in variants}
-        workflow = json.loads(json.dumps(workflow))  # a copy to set the local FMU paths in
-        for component, variants in zip(workflow["components"], fmus):
-            for rank, fmu in enumerate(variants):
-                variant = component["variants"][rank]
-                if isinstance(variant, str):
-                    component["variants"][rank] = local[fmu.digest]
-                else:
-                    variant["fmu"] = local[fmu.digest]
-        known = {
-            key: (LinearModel.from_dict(record["model"], source), LinearizationStats.from_dict(record["stats"]))
-            for key, record in ((_key(text), record) for text, record in linearizations.items())
-        }
-        spec = load_workflow(workflow, base=Path.cwd(), build=False, source=source)
+        spec = _with_local_fmus(spec, fmus, contents)
+        known = {_key(text): (record["model"], record["stats"]) for text, record in linearizations.items()}
         deduction = deduce_workflow(spec, progress=lambda line: None, fmu_timeout=timeout, known=known)
-        with tempfile.TemporaryDirectory(prefix="fmu-moda-case-") as scratch:
+        # The bundle is written to a scratch folder and read back: its files
+        # need not reach the disk (the client writes those it keeps).
+        with tempfile.TemporaryDirectory(prefix="fmu-moda-case-") as scratch, atomic.unsynced():
             outdir = Path(scratch) / "bundle"
             # The linear FMU, and how the bundle simulates, only where the bundles are kept: a
             # case's others are dropped (its report then says bundle_simulation: null).
@@ -119,6 +138,18 @@ def case_task(
         return {"status": "done", "files": files, "seconds": time.perf_counter() - started}
     except UserError as error:
         return {"status": "failed", "reason": _advice(str(error)), "seconds": time.perf_counter() - started}
+
+
+def _with_local_fmus(spec, fmus: list[list[Fmu]], contents: dict):
+    """``spec`` with each variant's FMU at its path on this worker (the same
+    spec where every FMU is where the client has it)."""
+    components, moved = list(spec.components), False
+    for index, (component, variants) in enumerate(zip(spec.components, fmus)):
+        local = [Path(_local_fmu(fmu, contents.get(fmu.digest))) for fmu in variants]
+        if any(path != variant.fmu for path, variant in zip(local, component.variants)):
+            here = tuple(dataclasses.replace(variant, fmu=path) for variant, path in zip(component.variants, local))
+            components[index], moved = dataclasses.replace(component, variants=here), True
+    return dataclasses.replace(spec, components=tuple(components)) if moved else spec
 
 
 def _advice(reason: str) -> str:

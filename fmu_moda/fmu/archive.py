@@ -52,17 +52,21 @@ def describe(path: str | Path) -> str:
     return os.fspath(path)
 
 
-#: What was read of an archive file, per (kind, path, inode, size, mtime):
+#: What was read of an archive file, per (kind, device, inode, size, mtime):
 #: one run asks for the same FMU's members, model description and digest
-#: many times (workflow check, linearisation, SSP, bundle).
+#: many times (workflow check, linearisation, SSP, bundle). The file is
+#: known by its device and inode, which every path to it shares: one stat,
+#: where resolving its path took a stat of every folder on the way (a batch's
+#: client asked 700 times, 0.1 s).
 _read: dict[tuple, object] = {}
 _READ_LIMIT = 1024
 
 
-def _once(kind: str, path: Path, read):
-    """``read()``, remembered for this file as long as it is unchanged."""
-    status = path.stat()
-    key = (kind, os.fspath(path.resolve()), status.st_ino, status.st_size, status.st_mtime_ns)
+def _once(kind: str, path: Path, read, status: os.stat_result | None = None):
+    """``read()``, remembered for this file as long as it is unchanged
+    (``status``: its ``stat``, where the caller has it)."""
+    status = status or path.stat()
+    key = (kind, status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns)
     if key not in _read:
         if len(_read) >= _READ_LIMIT:
             _read.pop(next(iter(_read)))
@@ -77,14 +81,19 @@ def content_digest(path: str | Path) -> str:
     every file's relative path and content, in sorted order.
     """
     path = Path(path)
-    digest = hashlib.sha256()
-    if path.is_dir():
+    try:
+        status = path.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        raise UserError(f"{describe(path)}: no such file or folder") from None
+    if stat.S_ISDIR(status.st_mode):
+        digest = hashlib.sha256()
         for relative in sorted(_folder_files(path)):
             digest.update(relative.encode("utf-8") + b"\0")
             digest.update(file_digest(path / relative).encode("ascii"))
         return "dir-" + digest.hexdigest()
-    path = _existing_file(path)
-    return _once("digest", path, lambda: file_digest(path))
+    if not stat.S_ISREG(status.st_mode):
+        raise UserError(f"{describe(path)}: is neither an FMU archive nor an FMU folder")
+    return _once("digest", path, lambda: file_digest(path), status)
 
 
 def listing(path: str | Path) -> list[str]:
