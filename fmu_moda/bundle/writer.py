@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import atomic
+from ..blas_threads import one_thread
 from ..errors import UserError
 from ..moda import frequency_response
 from ..moda.frequency_response import METRICS
@@ -198,6 +199,7 @@ def _bode_jobs(jobs: list[tuple[str, tuple, dict]], errors: list[dict]) -> list[
     ]
 
 
+@one_thread
 def write_bundle(
     deduction: Deduction,
     outdir: str | Path,
@@ -243,6 +245,11 @@ def write_bundle(
     Returns
     -------
     Bundle
+
+    Notes
+    -----
+    It computes with one BLAS thread, as the command does, and gives the
+    caller's setting back when it returns (:mod:`fmu_moda.blas_threads`).
 
     Examples
     --------

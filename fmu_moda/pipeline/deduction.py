@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..blas_threads import one_thread
 from ..errors import UserError
 from ..fmu import LinearizationStats, archive, identify, linearize
 from ..moda.assembly import Assembler
@@ -287,6 +288,7 @@ def candidate_assembler(spec: WorkflowSpec, component_models: Mapping[str, tuple
     return assemble
 
 
+@one_thread
 def deduce_workflow(
     workflow: str | os.PathLike | Mapping | WorkflowSpec,
     progress: Callable[[str], None] | None = None,
@@ -329,6 +331,11 @@ def deduce_workflow(
     UserError
         For an invalid workflow or FMU, a singular algebraic loop, or a
         candidate that is not Hurwitz (:class:`~fmu_moda.moda.spectrum.NotHurwitz`).
+
+    Notes
+    -----
+    It computes with one BLAS thread, as the command does, and gives the
+    caller's setting back when it returns (:mod:`fmu_moda.blas_threads`).
 
     Examples
     --------
