@@ -419,7 +419,12 @@ def _update(
         old_blocks.append(old_block)
         shift = blocks[-1].stop - old_block.stop
     nx = nx_old + shift
-    runs = list(zip(_runs(old_blocks, nx_old), _runs(blocks, nx)))
+    if len(blocks) == 1:  # before and after the one changed block
+        (old_block,), (block,) = old_blocks, blocks
+        before = (slice(0, old_block.start), slice(0, block.start))
+        runs = [before, (slice(old_block.stop, nx_old), slice(block.stop, nx))]
+    else:
+        runs = list(zip(_runs(old_blocks, nx_old), _runs(blocks, nx)))
     # Y' in a changed component's new state columns is W' times its C at its rows.
     if len(new) == 1:
         C_blocks = [new[0].C_read]
@@ -470,7 +475,8 @@ def _update(
         drivers = pieces.drivers  # the used outputs that drive this component
         A[block] += pieces.B_linked @ solution_x(drivers)
         B[block] += pieces.B_linked @ (solved.solution[drivers, nx_old:] + W[drivers] @ U)
-        np.add.at(B[block].T, pieces.fed_inputs, pieces.B_fed.T)  # a view: adds into B
+        if pieces.fed_inputs.size:  # driven by system inputs too
+            np.add.at(B[block].T, pieces.fed_inputs, pieces.B_fed.T)  # a view: adds into B
     outputs = wiring.system_output_rows
     C = solution_x(outputs)
     D = base.D + W[outputs] @ U

@@ -163,7 +163,7 @@ class COCheck:
         threshold = 1.0 / epsilon
         return float(abs(self.largest_ratio - threshold) / threshold) if np.isfinite(self.largest_ratio) else np.inf
 
-    @property
+    @cached_property  # the runs of the ε window ask for it again and again
     def largest_ratio(self) -> float:
         """max σ_k/σ_(k+1), or 0 for fewer than two states."""
         return float(self.ratios.max()) if self.ratios.size else 0.0
