@@ -31,7 +31,13 @@ A revision older than ``--no-figures`` (``--no-linear-fmu``) shows "-" there. Th
 tree builds its example FMUs (cold, not timed); the linearisation cache is
 shared, as it is keyed by content.
 
-Run:  python benchmarks/bench_main_job.py [--repeat 3] [--against REV]
+First of all, the ratio of the warm main job (with figures, and with
+``--no-figures``) to a bare start of Python with numpy, scipy.linalg and
+fmpy (:data:`BARE_START`), per tree, from ``--rounds`` rounds of
+interleaved runs (bare, job, bare, job, ...), min and median, and whether
+Python's bytecode cache was on (``--ratios-only`` stops there).
+
+Run:  python benchmarks/bench_main_job.py [--repeat 3] [--rounds 6] [--against REV] [--ratios-only]
 (about a minute per tree; building a revision's FMUs adds about 40 s).
 """
 
@@ -332,6 +338,75 @@ def print_simulation_check_costs(repeat: int) -> None:
         )
 
 
+#: The bare start the main job is measured against: Python with the libraries it cannot do without.
+BARE_START = "import numpy, scipy.linalg, fmpy"
+
+
+def bare_start(tree: Path) -> float:
+    """Seconds of wall time of ``python -c BARE_START`` in ``tree``'s environment."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", BARE_START], cwd=tree, env=environment(tree), check=True)
+    return time.perf_counter() - start
+
+
+def bytecode_cache(tree: Path) -> str:
+    """Whether the timed runs read and write Python's bytecode cache, and whether fmu_moda's is there."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import importlib.util, os, sys, fmu_moda.cli as m; "
+            "print(sys.flags.dont_write_bytecode, os.path.isfile(importlib.util.cache_from_source(m.__file__)))",
+        ],
+        cwd=tree,
+        env=environment(tree),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    off, present = (word == "True" for word in done.stdout.split())
+    return (
+        f"Python's bytecode cache is {'off' if off else 'on'} "
+        f"(fmu_moda's .pyc files {'present' if present else 'absent'})"
+    )
+
+
+def ratios(trees: dict[str, Path], rounds: int) -> dict[str, dict[str, list[float]]]:
+    """Seconds of the bare start and of the warm main job with and without
+    figures, per tree, from ``rounds`` rounds of interleaved runs: in each,
+    every tree runs bare start, job with figures, bare start, job with
+    ``--no-figures``."""
+    for tree in trees.values():
+        deduce(tree, [TIRE])  # warm: FMUs built, linearisations and figures cached
+    seconds = {name: {"bare start": [], "with figures": [], "--no-figures": []} for name in trees}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            for job, options in (("with figures", ()), ("--no-figures", ("--no-figures",))):
+                seconds[name]["bare start"].append(bare_start(tree))
+                seconds[name][job].append(deduce(tree, [TIRE], *options))
+    return seconds
+
+
+def print_ratios(seconds: dict[str, dict[str, list[float]]], rounds: int) -> None:
+    median = statistics.median
+    print(f"warm main job against a bare start ({BARE_START!r}), {rounds} rounds of interleaved runs")
+    print(f"{'':>12} {'bare start s':>14} {'with figures s':>16} {'ratio':>12} {'--no-figures s':>16} {'ratio':>12}")
+    print(f"{'':>12} " + " ".join(f"{'min / median':>{width}}" for width in (14, 16, 12, 16, 12)))
+    for name, runs in seconds.items():
+        bare = runs["bare start"]
+        cells = [f"{min(bare):.2f} / {median(bare):.2f}"]
+        for job in ("with figures", "--no-figures"):
+            values = runs[job]
+            if None in values:
+                cells += ["-", "-"]
+                continue
+            cells += [
+                f"{min(values):.2f} / {median(values):.2f}",
+                f"{min(values) / min(bare):.2f} / {median(values) / median(bare):.2f}",
+            ]
+        print(f"{name:>12} {cells[0]:>14} {cells[1]:>16} {cells[2]:>12} {cells[3]:>16} {cells[4]:>12}")
+
+
 def measure(tree: Path, repeat: int) -> dict:
     deduce(tree, [TIRE])  # builds the example FMUs, warms the caches
 
@@ -352,13 +427,19 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--against", metavar="REV", help="a git revision to compare with, e.g. HEAD~5")
+    parser.add_argument("--rounds", type=int, default=6, help="rounds of interleaved runs for the ratios")
+    parser.add_argument("--ratios-only", action="store_true", help="print only the ratios to a bare start")
     arguments = parser.parse_args(argv)
-    rows = {"this tree": measure(REPOSITORY, arguments.repeat)}
     with tempfile.TemporaryDirectory() as scratch, ExitStack() as stack:
         trees = {"this tree": REPOSITORY}
         if arguments.against:
             trees[arguments.against] = stack.enter_context(worktree(arguments.against, Path(scratch)))
-            rows[arguments.against] = measure(trees[arguments.against], arguments.repeat)
+        print(bytecode_cache(REPOSITORY))
+        print_ratios(ratios(trees, arguments.rounds), arguments.rounds)
+        if arguments.ratios_only:
+            return
+        print()
+        rows = {name: measure(tree, arguments.repeat) for name, tree in trees.items()}
         report(rows, arguments)
         print_linear_fmu_costs(arguments.repeat)
         print_simulation_check_costs(arguments.repeat)

@@ -218,7 +218,11 @@ def write_bytes(path: str | Path, data: bytes, check_previous=None) -> Path:
                     os.fsync(stream.fileno())
             _ordinary_mode(Path(temporary))
             if check_previous is None:
-                os.replace(temporary, path)
+                # Under the handler's lock: a rename as it removes the
+                # folder would leave the file, and so the folder, behind.
+                with commit_lock:
+                    _refuse_if_ending()
+                    os.replace(temporary, path)
             else:
                 with commit_lock:
                     _put_file_in_place(Path(temporary), path, check_previous, ours)
@@ -305,7 +309,9 @@ def staged_file(path: str | Path):
         try:
             yield Path(temporary)
             _ordinary_mode(Path(temporary))
-            os.replace(temporary, path)
+            with commit_lock:  # as in write_bytes
+                _refuse_if_ending()
+                os.replace(temporary, path)
         except BaseException:
             Path(temporary).unlink(missing_ok=True)
             raise

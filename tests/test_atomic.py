@@ -300,6 +300,29 @@ def test_no_write_starts_after_the_signal_handler_removed_the_temporaries(tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+def test_a_file_being_written_as_the_signal_handler_runs_never_takes_its_name(tmp_path, monkeypatch):
+    # Defect: Ctrl-C while the command's thread wrote a figure into the
+    # staging folder: the handler's removal listed the folder, the thread
+    # renamed its temporary to the figure's name (not in that listing), and
+    # the folder, no longer empty, stayed beside OUTDIR. The rename is made
+    # under the handler's lock, and refused once the run is ending. Here the
+    # handler runs once the file is written, between its temporary and its name.
+    monkeypatch.setattr(atomic, "_ending", atomic.threading.Event())
+    staging = atomic.register(tmp_path / ".bundle.staging.partial")
+    (staging / "figures").mkdir(parents=True)
+    monkeypatch.setattr(atomic, "_ordinary_mode", lambda path, directory=False: atomic.remove_registered(final=True))
+    with pytest.raises(atomic.Ending):
+        atomic.write_bytes(staging / "figures" / "bode.png", b"png")
+    assert list(tmp_path.iterdir()) == []
+    atomic._ending.clear()
+    staging = atomic.register(tmp_path / ".bundle.staging.partial")
+    staging.mkdir()
+    with pytest.raises(atomic.Ending):
+        with atomic.staged_file(staging / "system.ssp") as staged:
+            staged.write_bytes(b"zip")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_name_of_250_characters_can_be_written_whole_and_staged(tmp_path):
     # Defect: a valid 250-character OUTDIR name failed: the temporary name
     # beside it adds about 45 characters, past the 255 a name may have.

@@ -404,9 +404,10 @@ def test_a_failed_run_leaves_the_previous_bundle_untouched(project, tmp_path, ca
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    from fmu_moda.bundle import bode, drawing
+    from fmu_moda.bundle import bode, drawing, figure_cache
 
     monkeypatch.setattr(drawing, "drawers_wanted", lambda: 0)  # drawn here, where the patch applies
+    monkeypatch.setattr(figure_cache, "restore", lambda key, path: False)  # drawn, not copied from the cache
     monkeypatch.setattr(bode, "bode_figure", broken)
     code, _, err = run(capsys, "deduce", workflow, "-o", outdir, "--quiet")
     assert code == 3 and "internal error (RuntimeError: disk full)" in err

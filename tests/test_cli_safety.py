@@ -248,9 +248,10 @@ def test_a_failed_write_of_a_bundle_leaves_no_folder_and_no_partial(project, tmp
     def disk_full(*arguments, **keywords):
         raise OSError(errno.ENOSPC, "No space left on device", str(arguments[-1]))
 
-    from fmu_moda.bundle import drawing
+    from fmu_moda.bundle import drawing, figure_cache
 
     monkeypatch.setattr(drawing, "drawers_wanted", lambda: 0)  # drawn here, where the patch applies
+    monkeypatch.setattr(figure_cache, "restore", lambda key, path: False)  # drawn, not copied from the cache
     monkeypatch.setattr(fmu_moda.bundle.bode, "bode_figure", disk_full)
     code, _, err = run("deduce", project / "workflows" / WORKFLOW, "-o", tmp_path / "out", "--quiet")
     one_line_error(code, err)
@@ -656,7 +657,12 @@ def test_a_signal_while_the_figures_are_drawn_keeps_the_previous_bundle_and_leav
     # The figures are drawn into the staging folder beside OUTDIR by drawer
     # processes; the signal arrives once the first picture is there and the
     # others are still being drawn (the last of them takes some 100 ms on an
-    # idle machine, longer on a busy one).
+    # idle machine, longer on a busy one). None is copied from the figure
+    # cache (fmu_moda.bundle.figure_cache), where the bundle's were kept.
+    from fmu_moda.bundle import figure_cache
+    from fmu_moda.cache_folder import cache_root
+
+    shutil.rmtree(cache_root() / figure_cache.FOLDER, ignore_errors=True)
     before = snapshot(bundle)
     scratch = tmp_path / "tmp"
     scratch.mkdir()

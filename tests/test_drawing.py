@@ -45,6 +45,47 @@ def test_figures_drawn_by_the_drawers_are_those_drawn_here(tmp_path):
         assert (tmp_path / "there" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
 
 
+def test_a_figure_is_drawn_in_matplotlibs_default_style_whatever_this_process_set(tmp_path):
+    # The figure cache (fmu_moda.bundle.figure_cache) keys a figure by what
+    # it is given and the code that draws it: a style must not change it.
+    import matplotlib
+
+    from fmu_moda.bundle import bode
+
+    for name in ("default", "styled", "unpinned"):
+        (tmp_path / name).mkdir()
+    for job in jobs(tmp_path / "default"):
+        drawing._call(job)
+    style = {"axes.facecolor": "#ffeeee", "font.family": "serif"}  # each changes these figures if applied
+    with matplotlib.rc_context(style):
+        for job in jobs(tmp_path / "styled"):
+            drawing._call(job)
+        assert matplotlib.rcParams["axes.facecolor"] == "#ffeeee"  # the process's style is put back
+        _, arguments, keywords = jobs(tmp_path / "unpinned")[0]
+        bode.bode_figure(*arguments, **keywords)  # called directly: the style applies
+    for name in ("bode.png", "pole_zero.png"):
+        assert (tmp_path / "styled" / name).read_bytes() == (tmp_path / "default" / name).read_bytes()
+    assert (tmp_path / "unpinned" / "bode.png").read_bytes() != (tmp_path / "default" / "bode.png").read_bytes()
+
+
+@needs_two_cores
+def test_the_drawers_draw_in_the_default_style_whatever_a_matplotlibrc_says(tmp_path, monkeypatch):
+    (tmp_path / "default").mkdir()
+    (tmp_path / "there").mkdir()
+    for job in jobs(tmp_path / "default"):
+        drawing._call(job)
+    rc = tmp_path / "matplotlibrc"
+    rc.write_text("axes.facecolor: ffeeee\nfont.family: serif\n")  # each changes these figures if applied
+    monkeypatch.setenv("MATPLOTLIBRC", str(rc))
+    drawing.shutdown()  # new drawers, which read it
+    try:
+        drawing.start(jobs(tmp_path / "there")).wait()
+    finally:
+        drawing.shutdown()
+    for name in ("bode.png", "pole_zero.png"):
+        assert (tmp_path / "there" / name).read_bytes() == (tmp_path / "default" / name).read_bytes()
+
+
 @needs_two_cores
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads the drawers' environment from /proc")
 def test_the_drawers_compute_with_one_blas_thread_and_so_does_the_bundle_while_they_draw(tmp_path):
@@ -245,6 +286,7 @@ def test_a_figure_failing_in_a_drawer_leaves_no_bundle_and_no_partial(project, t
         ], files
 
     monkeypatch.setattr(bundle, "_figure_jobs", with_a_bad_one)
+    monkeypatch.setattr(bundle.figure_cache, "restore", lambda key, path: False)  # all drawn, none copied
     with pytest.raises(UserError, match="no output 'no_such_output'"):
         bundle.write_bundle(deduction, tmp_path / "out", Gates(), progress=lambda line: None)
     assert list(tmp_path.iterdir()) == []

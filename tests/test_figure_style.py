@@ -79,3 +79,36 @@ assert MathTextParser._parser is built  # the log axes' labels used it, not a pa
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "bode.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("size", [(5.0, 4.0), (8.0, 6.4), (3.33, 2.01)])
+def test_a_saved_figure_has_the_pixels_resolution_and_software_of_matplotlibs_own_png(tmp_path, size):
+    # The oracle: the same figure saved by matplotlib as a PNG (through
+    # Pillow), read back by Pillow as a viewer would read either file.
+    from matplotlib.figure import Figure
+    from PIL import Image
+
+    from fmu_moda.bundle.figure_style import save
+
+    def drawn():
+        figure = Figure(figsize=size)
+        axes = figure.subplots()
+        axes.plot([0, 1, 2], [0, 1, 0.5], lw=2)
+        axes.set_title("ρ and σ", fontsize=9)
+        axes.set_yscale("log")
+        return figure
+
+    mine = save(drawn(), tmp_path / "mine.png", 150)
+    drawn().savefig(tmp_path / "theirs.png", dpi=150)
+    with Image.open(mine) as ours, Image.open(tmp_path / "theirs.png") as theirs:
+        assert ours.format == theirs.format == "PNG" and ours.mode == theirs.mode == "RGBA"
+        assert ours.size == theirs.size == (int(size[0] * 150), int(size[1] * 150))
+        assert np.array_equal(np.asarray(ours), np.asarray(theirs))
+        assert ours.info["dpi"] == theirs.info["dpi"] and ours.info["Software"] == theirs.info["Software"]
+
+
+def test_png_bytes_refuses_a_buffer_that_is_not_whole_rows():
+    from fmu_moda.bundle.figure_style import png_bytes
+
+    with pytest.raises(ValueError, match="not rows of 3 RGBA pixels"):
+        png_bytes(bytes(4 * 3 * 2 + 4), 3, 100)

@@ -307,12 +307,24 @@ def _here(job) -> Future:
     return future
 
 
+#: Whether this process is a drawer, whose matplotlib has its default style (:func:`_prepare_drawers`).
+_in_drawer = False
+
+
 def _call(job: tuple[str, tuple, dict]):
+    """Draw one figure, in matplotlib's default style: what a user's
+    ``matplotlibrc`` or a style set in this process would change is not
+    part of a figure (which :mod:`fmu_moda.bundle.figure_cache` relies on)."""
     from . import bode, figures
 
     function, arguments, keywords = job
-    module = bode if function == "bode_figure" else figures
-    return getattr(module, function)(*arguments, **keywords)
+    draw = getattr(bode if function == "bode_figure" else figures, function)
+    if _in_drawer:
+        return draw(*arguments, **keywords)
+    from .figure_style import default_style
+
+    with default_style():
+        return draw(*arguments, **keywords)
 
 
 def _watch(parent: int) -> None:
@@ -370,14 +382,18 @@ def serve(descriptors: list[int], parent: int) -> None:
 
 
 def _prepare_drawers() -> None:
-    """Before the drawers fork: import matplotlib (through the figures) and
-    build its mathtext parser, once for all of them; then freeze what the
+    """Before the drawers fork: import matplotlib (through the figures), set
+    its default style (see :func:`_call`) and build its mathtext parser, once
+    for all of them; then freeze what the
     import made and turn the automatic garbage collector off (see
     :func:`_collect_between_figures`)."""
+    global _in_drawer
     for module in ("figures", "bode"):  # imported once here, not in each drawer
         importlib.import_module(f"{__package__}.{module}")
-    from .figure_style import build_math_parser
+    from .figure_style import build_math_parser, use_default_style
 
+    use_default_style()
+    _in_drawer = True
     build_math_parser()
     gc.freeze()
     gc.disable()

@@ -9,8 +9,12 @@ atomically at :data:`DPI`.
 
 from __future__ import annotations
 
+import io
+import struct
+import zlib
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -21,6 +25,8 @@ from ..moda.linear_model import LinearModel
 
 #: Resolution of every figure, dots per inch.
 DPI = 150
+#: The program named in every PNG, as matplotlib names itself.
+SOFTWARE = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
 
 FULL, DEDUCED = "#222222", "#e66100"  # black and orange: apart in colour and in grey
 ELIMINATED, SELECTED, KEPT = "#c0392b", "#1a9850", "#555555"
@@ -38,12 +44,64 @@ def build_math_parser() -> None:
     MathTextParser("agg").parse(r"$10^{0}$", DPI, FontProperties())
 
 
+def use_default_style() -> None:
+    """Set matplotlib's default style in this process, for good (a drawer's)."""
+    import matplotlib.style
+
+    matplotlib.style.use("default")
+
+
+def default_style():
+    """A context in which matplotlib has its default style, whatever a
+    ``matplotlibrc`` or the process had set; the style is put back after it."""
+    import matplotlib.style
+
+    return matplotlib.style.context("default")
+
+
 def save(figure: Figure, path: str | Path, dpi: int) -> Path:
+    """Render ``figure`` with matplotlib's Agg canvas at ``dpi`` and write it
+    to ``path`` atomically as a PNG (:func:`png_bytes`)."""
     path = Path(path)
     FigureCanvasAgg(figure)
-    with atomic.staged_file(path) as staged:
-        figure.savefig(staged, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
+    raw = io.BytesIO()
+    figure.savefig(raw, format="rgba", dpi=dpi)  # matplotlib's own rendering, as for format="png"
+    atomic.write_bytes(path, png_bytes(raw.getbuffer(), int(figure.get_figwidth() * dpi), dpi))
     return path
+
+
+def png_bytes(rgba, width: int, dpi: float) -> bytes:
+    """A PNG of the 8-bit RGBA pixels ``rgba`` (rows of ``width`` pixels, top
+    first), with its resolution and the program that drew it, as matplotlib
+    writes them.
+
+    The rows are stored unfiltered and deflated by zlib at level 1: the same
+    pixels as matplotlib's PNG through Pillow (whose choice of a filter per
+    row took half the time of writing a figure), in a file about as large.
+    """
+    data = memoryview(rgba).cast("B")
+    stride = 4 * width
+    height, left = divmod(len(data), stride)
+    if left or not height:
+        raise ValueError(f"{len(data)} bytes are not rows of {width} RGBA pixels")
+    rows = np.empty((height, stride + 1), dtype=np.uint8)
+    rows[:, 0] = 0  # each row led by its filter type: none
+    rows[:, 1:] = np.frombuffer(data, dtype=np.uint8).reshape(height, stride)
+    per_metre = int(dpi / 0.0254 + 0.5)
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)),  # 8-bit RGBA
+            chunk(b"tEXt", b"Software\0" + SOFTWARE.encode("latin-1")),
+            chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+            chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
+            chunk(b"IEND", b""),
+        ]
+    )
 
 
 def unlabelled_ticks_as_markers(panels) -> None:

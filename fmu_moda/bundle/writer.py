@@ -41,7 +41,7 @@ from ..moda import frequency_response
 from ..moda.frequency_response import METRICS
 from ..pipeline.deduction import Deduction
 from ..pipeline.verification import verify_gate
-from . import drawing
+from . import drawing, figure_cache
 from .html_report import PAGE_FILE, write_page
 from .linear_fmu import SUFFIX as LINEAR_FMU_SUFFIX
 from .linear_fmu import write_linear_fmu
@@ -144,6 +144,11 @@ def _container_step(deduction: Deduction) -> float:
     return min(1e-3, 0.05 / fastest) if fastest > 0 else 1e-3
 
 
+#: What the progression figure reads of a deduction's result: not its timings,
+#: which differ from run to run and would keep it from being drawn once (figure_cache).
+PROGRESSION_KEYS = ("criteria", "options", "epsilon_window", "alpha_window", "trace")
+
+
 def _figure_jobs(deduction: Deduction, folder: Path, pairs: dict) -> tuple[list[tuple[str, tuple, dict]], dict]:
     """The figures of a bundle as :mod:`fmu_moda.bundle.drawing` jobs, and the
     report's ``figures`` entry (paths relative to ``folder``); ``pairs``
@@ -152,10 +157,15 @@ def _figure_jobs(deduction: Deduction, folder: Path, pairs: dict) -> tuple[list[
     system, froi = deduction.spec.system, deduction.spec.criteria.froi
     full, deduced = deduction.full_model, deduction.model
     files: dict = {"progression": "figures/progression.png"}
+    result = deduction.result.to_dict()
     jobs = [
         (
             "progression_figure",
-            (deduction.result.to_dict(), list(deduction.result.ranks), folder / files["progression"]),
+            (
+                {key: result[key] for key in PROGRESSION_KEYS},
+                list(deduction.result.ranks),
+                folder / files["progression"],
+            ),
             {"title": f"{system}: progression of stage 1", "froi": froi},
         )
     ]
@@ -280,14 +290,24 @@ def write_bundle(
             for system in pair:
                 system.with_roots()
 
-    with atomic.staged_directory(outdir, check_previous=check_replaced(outdir)) as folder, _sharing_cores(draw_figures):
+    with (
+        atomic.staged_directory(outdir, check_previous=check_replaced(outdir)) as folder,
+        contextlib.ExitStack() as sharing,
+    ):
         figure_jobs, figure_files = _figure_jobs(deduction, folder, pairs) if draw_figures else ([], {})
         # In child processes, while the rest is written: the Bode figures as
-        # soon as the errors they show are known, the others at once.
-        drawn = [drawing.start([job for job in figure_jobs if job[0] != "bode_figure"])]
+        # soon as the errors they show are known, the others at once; those
+        # drawn before for the same content copied from the cache folder.
+        cached = figure_cache.Figures()
+        drawn = [cached.start([job for job in figure_jobs if job[0] != "bode_figure"])]
+        shared = cached.drawing  # while figures are drawn, this process shares the cores (_sharing_cores)
+        if shared:
+            sharing.enter_context(_sharing_cores(draw_figures))
         try:
             errors = frequency_response.frf_errors(full, deduced, froi, pairs, deduction.spec.frf_metric)
-            drawn.append(drawing.start(_bode_jobs(figure_jobs, errors)))
+            drawn.append(cached.start(_bode_jobs(figure_jobs, errors)))
+            if cached.drawing and not shared:
+                sharing.enter_context(_sharing_cores(draw_figures))
             if arrays:
                 # SSP 1.0 has no arrays: the deduction is written, its SSP is not.
                 reason = f"{arrays}, which SSP 1.0 cannot describe; no SSP was written"
@@ -355,6 +375,9 @@ def write_bundle(
             raise
         for started in drawn:
             started.wait()
+        cached.keep_drawn()
+        if draw_figures and workflow.is_file():
+            figure_cache.remember(workflow, cached.keys)
         if figure_jobs:
             report_line(f"wrote {len(figure_jobs)} figures to {outdir / 'figures'}")
         # The deduction's own gates; those of the command are applied to the

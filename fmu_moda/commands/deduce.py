@@ -50,9 +50,13 @@ def deduce_command(arguments) -> int:
     one set of figure drawers). A workflow that cannot be deduced is said in one
     line and the next one runs; the exit code is the worst of them."""
     if not arguments.no_figures:
-        from ..bundle import drawing
+        from ..bundle import drawing, figure_cache
 
-        drawing.prestart()  # the figures' processes import matplotlib while the modules below load
+        # The figures' processes import matplotlib while the modules below
+        # load; unless the workflows' figures were drawn before and are kept,
+        # when they most likely need none (they start on demand if they do).
+        if not figure_cache.drawn_before(Path(workflow) for workflow in arguments.workflows):
+            drawing.prestart()
     from ..bundle.outdir import check_outdir
 
     gates = options.gates(arguments)
