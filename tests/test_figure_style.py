@@ -105,10 +105,3 @@ def test_a_saved_figure_has_the_pixels_resolution_and_software_of_matplotlibs_ow
         assert ours.size == theirs.size == (int(size[0] * 150), int(size[1] * 150))
         assert np.array_equal(np.asarray(ours), np.asarray(theirs))
         assert ours.info["dpi"] == theirs.info["dpi"] and ours.info["Software"] == theirs.info["Software"]
-
-
-def test_png_bytes_refuses_a_buffer_that_is_not_whole_rows():
-    from fmu_moda.bundle.figure_style import png_bytes
-
-    with pytest.raises(ValueError, match="not rows of 3 RGBA pixels"):
-        png_bytes(bytes(4 * 3 * 2 + 4), 3, 100)

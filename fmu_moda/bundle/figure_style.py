@@ -10,11 +10,8 @@ atomically at :data:`DPI`.
 from __future__ import annotations
 
 import io
-import struct
-import zlib
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -25,8 +22,6 @@ from ..moda.linear_model import LinearModel
 
 #: Resolution of every figure, dots per inch.
 DPI = 150
-#: The program named in every PNG, as matplotlib names itself.
-SOFTWARE = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
 
 FULL, DEDUCED = "#222222", "#e66100"  # black and orange: apart in colour and in grey
 ELIMINATED, SELECTED, KEPT = "#c0392b", "#1a9850", "#555555"
@@ -59,49 +54,22 @@ def default_style():
     return matplotlib.style.context("default")
 
 
+#: zlib's level for the PNG files: 1 encodes the same pixels in about a third
+#: of the time of matplotlib's default (6), in files about 40 % larger
+#: (a 1200 x 900 two-panel figure: 34 ms against 92 ms, 94 kB against 66 kB).
+PNG_COMPRESSION = 1
+
+
 def save(figure: Figure, path: str | Path, dpi: int) -> Path:
     """Render ``figure`` with matplotlib's Agg canvas at ``dpi`` and write it
-    to ``path`` atomically as a PNG (:func:`png_bytes`)."""
+    to ``path`` atomically as a PNG: matplotlib's own, through Pillow, at
+    zlib level :data:`PNG_COMPRESSION`."""
     path = Path(path)
     FigureCanvasAgg(figure)
     raw = io.BytesIO()
-    figure.savefig(raw, format="rgba", dpi=dpi)  # matplotlib's own rendering, as for format="png"
-    atomic.write_bytes(path, png_bytes(raw.getbuffer(), int(figure.get_figwidth() * dpi), dpi))
+    figure.savefig(raw, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    atomic.write_bytes(path, raw.getvalue())
     return path
-
-
-def png_bytes(rgba, width: int, dpi: float) -> bytes:
-    """A PNG of the 8-bit RGBA pixels ``rgba`` (rows of ``width`` pixels, top
-    first), with its resolution and the program that drew it, as matplotlib
-    writes them.
-
-    The rows are stored unfiltered and deflated by zlib at level 1: the same
-    pixels as matplotlib's PNG through Pillow (whose choice of a filter per
-    row took half the time of writing a figure), in a file about as large.
-    """
-    data = memoryview(rgba).cast("B")
-    stride = 4 * width
-    height, left = divmod(len(data), stride)
-    if left or not height:
-        raise ValueError(f"{len(data)} bytes are not rows of {width} RGBA pixels")
-    rows = np.empty((height, stride + 1), dtype=np.uint8)
-    rows[:, 0] = 0  # each row led by its filter type: none
-    rows[:, 1:] = np.frombuffer(data, dtype=np.uint8).reshape(height, stride)
-    per_metre = int(dpi / 0.0254 + 0.5)
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
-
-    return b"".join(
-        [
-            b"\x89PNG\r\n\x1a\n",
-            chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)),  # 8-bit RGBA
-            chunk(b"tEXt", b"Software\0" + SOFTWARE.encode("latin-1")),
-            chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
-            chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
-            chunk(b"IEND", b""),
-        ]
-    )
 
 
 def unlabelled_ticks_as_markers(panels) -> None:
