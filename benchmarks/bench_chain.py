@@ -38,7 +38,9 @@ the epsilon window, the interval of epsilon with the same ranks.
 With ``--against REV``, this benchmark runs in child processes, on this
 tree and on the fmu_moda of the git revision REV (a temporary worktree)
 in turn, ``--repeat`` times each (A B A B ...), and prints the minimum and
-median of each row's total and ratios for both, and new / old.
+median of each row's total (wall-clock and the process's CPU time, which
+other jobs on a shared machine disturb less) and ratios for both, and
+new / old.
 
 Run:  python benchmarks/bench_chain.py [--sizes 10 30 100] [--froi 30] [--epsilons 0.01 0.12]
       [--against REV [--repeat 3]]
@@ -154,11 +156,11 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
         for order in ("forward", "reverse"):
             assemble = candidate_assembler(spec, models)
             with SolverClock() as clock:
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 result = deduce(
                     spec.component_variants(), assemble, replace(spec.criteria, epsilon=epsilon), Options(order=order)
                 )
-                total = time.perf_counter() - start
+                total, cpu = time.perf_counter() - start, time.process_time() - cpu
             c = result.counters
             engine = total - c.seconds_assembling
             flagged, kept, near, overruled = old_rule_counts(result)
@@ -187,6 +189,7 @@ def bench(size: int, criteria: Criteria, epsilons: list[float], seed: int) -> li
                     lapack=clock.lapack,
                     solver=clock.total,
                     total=total,
+                    cpu=cpu,
                     engine=engine,
                     ranks=result.ranks,
                     flagged=flagged,
@@ -368,10 +371,11 @@ def interleaved(revision: str, repeat: int, argv: list[str]) -> None:
                 runs[label].append(json.loads(output.read_text()))
 
     def figures(rows: list[dict]) -> dict:
-        totals = [row["total"] for row in rows]
+        totals, cpus = [row["total"] for row in rows], [row["cpu"] for row in rows]
         with_ref, without = zip(*(ratios(row) for row in rows))
         return {
             "total": (min(totals), statistics.median(totals)),
+            "cpu": (min(cpus), statistics.median(cpus)),
             "tot/sol": (min(with_ref), statistics.median(with_ref)),
             "w/o ref.": (min(without), statistics.median(without)),
         }
@@ -380,15 +384,16 @@ def interleaved(revision: str, repeat: int, argv: list[str]) -> None:
         f"\n{repeat} interleaved runs each; min / median; new = this tree, old = {revision} (a revision without "
         "extended_precision.arb_eig counts no Arb time as solver time: compare its w/o ref.)"
     )
-    print(f"{'N':>4} {'epsilon':>7} {'order':>8}  {'':4} {'total s':>15} {'tot/sol':>13} {'w/o ref.':>13}")
+    columns = ("total s", "CPU s", "tot/sol", "w/o ref.")
+    print(f"{'N':>4} {'epsilon':>7} {'order':>8}  {'':4} " + " ".join(f"{column:>13}" for column in columns))
     for position, row in enumerate(runs["new"][0]):
         both = {label: figures([run[position] for run in runs[label]]) for label in runs}
         for label in ("new", "old"):
             cells = [f"{a:.3g} / {b:.3g}" for a, b in both[label].values()]
             where = f"{row['size']:>4} {row['epsilon']:>7g} {row['order']:>8}  {label:4} "
             print(where + " ".join(f"{cell:>13}" for cell in cells))
-        speed = both["new"]["total"][1] / both["old"]["total"][1]
-        print(f"{'':>4} {'':>7} {'':>8}  new / old median total {speed:.2f}")
+        speed = [both["new"][key][1] / both["old"][key][1] for key in ("total", "cpu")]
+        print(f"{'':>4} {'':>7} {'':>8}  new / old median total {speed[0]:.2f}, CPU {speed[1]:.2f}")
 
 
 if __name__ == "__main__":
