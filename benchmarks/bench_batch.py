@@ -22,13 +22,16 @@ workers (target >= 1.7).
 
 With ``--repeat N`` the runs are separate processes, one after the other;
 with ``--against REV`` each is followed by one of a git revision's tree
-(A B A B), for before and after from one sitting. Each then prints its
+(A B A B), for before and after from one sitting; with ``--wait-idle S``
+each waits up to S seconds for the CPUs to be 75 % idle over a second
+first (on a machine that other jobs share, a run of 2 workers needs both
+cores). Each then prints its
 figures, and the minimum and median of each figure and ratio over the runs
 (each ratio taken within its run). The runs compute with one BLAS thread
 (``OPENBLAS_NUM_THREADS=1`` unless set), as the command does: the loop is
 then the same for every tree.
 
-Run:  python benchmarks/bench_batch.py [--size 8] [--repeat 5] [--against REV] [--dashboard]
+Run:  python benchmarks/bench_batch.py [--size 8] [--repeat 5] [--against REV] [--dashboard] [--wait-idle 120]
       (a run takes about a minute on two cores)
 """
 
@@ -79,7 +82,11 @@ def fresh_cache(scratch: Path, name: str) -> None:
 
 
 def one_run(size: int, dashboard: bool) -> dict:
-    """The figures of one run, in this process (its fmu_moda is whatever it imports)."""
+    """The figures of one run, in this process (its fmu_moda is whatever it imports).
+    What the client imports is imported before anything is timed, as for the
+    loop (run_study imports Dask's distributed on its first call)."""
+    import distributed  # noqa: F401
+
     from fmu_moda.batch.run import run_study
     from fmu_moda.bundle.report import Gates
     from fmu_moda.bundle.writer import write_bundle
@@ -160,6 +167,30 @@ def print_run(label: str, figures: dict) -> None:
     sys.stdout.flush()
 
 
+def idle_fraction(seconds: float = 1.0) -> float:
+    """The share of the machine's CPU time that was idle over the next ``seconds`` (Linux's /proc/stat)."""
+
+    def times():
+        with open("/proc/stat") as stat:
+            values = [int(value) for value in stat.readline().split()[1:]]
+        return values[3] + values[4], sum(values)  # idle and iowait, all
+
+    idle, total = times()
+    time.sleep(seconds)
+    idle_after, total_after = times()
+    return (idle_after - idle) / max(1, total_after - total)
+
+
+def wait_for_idle(limit: float, wanted: float = 0.75) -> str:
+    """Wait until the CPUs were at least ``wanted`` idle over a second, for at
+    most ``limit`` seconds; what was waited, to print with the run."""
+    start = time.perf_counter()
+    idle = idle_fraction()
+    while idle < wanted and time.perf_counter() - start < limit:
+        idle = idle_fraction()
+    return f"waited {time.perf_counter() - start:.0f} s for idle CPUs, {idle:.0%} idle at the start"
+
+
 def child(tree: Path, size: int, dashboard: bool) -> dict:
     """One run in a process of its own, importing the fmu_moda of ``tree``."""
     environment = dict(os.environ, PYTHONPATH=str(tree))
@@ -185,6 +216,13 @@ def main(argv=None):
     parser.add_argument("--against", metavar="REV", help="a git revision whose runs alternate with these")
     parser.add_argument("--dashboard", action="store_true", help="serve the Dask dashboard, as the command does")
     parser.add_argument("--json", action="store_true", help="one run in this process, its figures as JSON")
+    parser.add_argument(
+        "--wait-idle",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="before each run, wait up to this long for the CPUs to be 75%% idle (a machine shared with other jobs)",
+    )
     arguments = parser.parse_args(argv)
     if arguments.json:
         print(json.dumps(one_run(arguments.size, arguments.dashboard)))
@@ -206,8 +244,9 @@ def main(argv=None):
         try:
             for number in range(arguments.repeat):
                 for label, tree in trees.items():
+                    waited = wait_for_idle(arguments.wait_idle) if arguments.wait_idle else ""
                     runs[label].append(child(tree, arguments.size, arguments.dashboard))
-                    print_run(f"run {number + 1}, {label}", runs[label][-1])
+                    print_run(f"run {number + 1}, {label}" + (f" ({waited})" if waited else ""), runs[label][-1])
         finally:
             if arguments.against:
                 context.__exit__(None, None, None)

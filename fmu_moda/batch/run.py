@@ -61,13 +61,24 @@ from .cluster import (
 from .outdir import check_outdir
 from .results import BatchResult, CaseOutcome, done, record, write_figures, write_summary
 from .study_page import write_page
-from .tasks import Fmu, case_task, linearize_task
+from .tasks import Fmu, case_task, linearize_task, shipped
 
 #: Seconds an FMU may take to answer one call, by default (``--task-timeout``).
 DEFAULT_TASK_TIMEOUT = 300.0
 #: The study summary is rewritten at most this often while cases finish, in seconds.
 SUMMARY_SECONDS = 1.0
 
+
+#: How often a Dask process checks its event loop (Dask: every 20 ms), measures
+#: its system (500 ms) and a worker's memory (100 ms): in a local cluster, the
+#: client process (scheduler and nannies) and each worker, on the cores the
+#: cases need. Over 64 tasks of 0.13 s on 2 workers, the client took 0.20 s
+#: of CPU so, against 0.33 s. A worker's memory is still checked twice a second.
+LOCAL_CLUSTER_CHECKS = {
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+}
 
 #: Seconds an existing scheduler's dashboard has to answer before the batch goes on without its address.
 DASHBOARD_TIMEOUT = 2.0
@@ -214,8 +225,15 @@ def _run_study(
         return result
 
     # No retries of a task whose worker died; no statistical profiler in the
-    # workers (its sampling every 10 ms slowed the cases by a fifth).
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.worker.profile.enabled": False}):
+    # workers (its sampling every 10 ms slowed the cases by a fifth); and the
+    # local cluster's own checks less often (LOCAL_CLUSTER_CHECKS).
+    with dask.config.set(
+        {
+            "distributed.scheduler.allowed-failures": 0,
+            "distributed.worker.profile.enabled": False,
+            **LOCAL_CLUSTER_CHECKS,
+        }
+    ):
         # The cluster first: nothing is written to OUTDIR before a scheduler answers.
         tracker = True
         if scheduler:
@@ -241,6 +259,8 @@ def _run_study(
                 processes=True,
                 dashboard_address=":0" if dashboard and _has_dashboard() else None,
                 silence_logs=silence_logs,
+                # Each worker readies itself for cases as it starts (worker_setup).
+                preload=[*dask.config.get("distributed.worker.preload", []), "fmu_moda.batch.worker_setup"],
             )
             client = Client(cluster)
         try:
@@ -329,7 +349,8 @@ def _submit(
             if ship and digest not in contents:
                 contents[digest] = Path(path).read_bytes()
     planned: dict[str, tuple] = {}  # the JSON text of a linearisation identity -> its task's arguments
-    plans = []  # per case: its spec, its FMUs, the linearisations it needs
+    plans = []  # per case: its spec as shipped, its FMUs, the linearisations it needs
+    interfaces: dict[str, object] = {}  # the FMUs' interfaces, sent once, by digest
     for case in cases:
         needed = []
         spec = case.spec  # a base workflow's case makes it on each call
@@ -341,9 +362,10 @@ def _submit(
                     planned[text] = (digest, dict(variant.parameters), variant.identify, variant.step)
                 needed.append(text)
         fmus = [[fmu_of[case.fmus[str(v.fmu)]] for v in c.variants] for c in spec.components]
-        plans.append((spec, fmus, needed))
-    # The FMUs travel by content, once per worker that needs them.
+        plans.append((shipped(spec, fmus, interfaces), fmus, needed))
+    # The FMUs travel by content, once per worker that needs them; so do their interfaces.
     scattered = {digest: client.scatter(data, hash=False) for digest, data in contents.items()}
+    described = client.scatter(interfaces, hash=False)
     arguments = list(planned.values())
     submitted = client.map(
         linearize_task,
@@ -361,6 +383,7 @@ def _submit(
         [spec for spec, _, _ in plans],
         [fmus for _, fmus, _ in plans],
         [{f.digest: scattered[f.digest] for row in fmus for f in row if f.digest in scattered} for _, fmus, _ in plans],
+        [{f.digest: described[f.digest] for row in fmus for f in row} for _, fmus, _ in plans],
         [{text: linearizations[text] for text in needed} for _, _, needed in plans],
         [timeout] * len(plans),
         [bundles] * len(plans),

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,27 +50,42 @@ def _local_fmu(fmu: Fmu, content: bytes | None) -> str:
     return str(target)
 
 
-#: Whether this worker process has started its FMU host and imported what a case needs.
+#: Whether this worker process has started its FMU host and imported what a
+#: case needs; held while it does (a task waits for a warm-up begun at the start).
 _warm = False
+_warming = threading.Lock()
 
 
-def _warm_up() -> None:
-    """On a worker's first task: start its FMU host, and import the modules of
-    a case while the host starts (in a process of its own, on another core)."""
+def warm_up() -> None:
+    """Ready this worker process for cases, once: start its FMU host, and
+    import the modules of a case while the host starts (in a process of its
+    own, on another core). At its exit the process freezes its objects out
+    of the garbage collector's last collections (as the command does; the
+    process gives the memory back anyway): a local cluster took 0.2 s to
+    close, 0.06 s so.
+
+    A local cluster's workers begin it as they start
+    (:mod:`fmu_moda.batch.worker_setup`); other workers on their first task."""
     global _warm
-    if _warm:
-        return
-    _warm = True
-    from ..fmu import isolation
+    with _warming:
+        if _warm:
+            return
+        _warm = True
+        import atexit
+        import gc
 
-    isolation.prestart()
-    from ..bundle import writer  # noqa: F401
-    from ..pipeline import deduction  # noqa: F401
+        from ..fmu import isolation
+
+        isolation.prestart()
+        from ..bundle import writer  # noqa: F401
+        from ..pipeline import deduction  # noqa: F401
+
+        atexit.register(gc.freeze)  # run before the FMU host's shutdown (atexit's last in, first out)
 
 
 def linearize_task(fmu: Fmu, content: bytes | None, parameters: dict, identify: bool, step, timeout: float) -> dict:
     """One linearisation, as a record: the model and stats, or the error's one line."""
-    _warm_up()
+    warm_up()
     from ..fmu import identify as identify_fmu
     from ..fmu import linearize
 
@@ -88,15 +104,17 @@ def case_task(
     spec,
     fmus: list[list[Fmu]],
     contents: dict,
+    interfaces: dict,
     linearizations: dict,
     timeout: float,
     bundles: bool,
 ) -> dict:
     """One case on a worker: its deduction and bundle, the files returned.
 
-    ``spec`` is the case's validated workflow, ``fmus`` its variants' FMUs
-    (by component, by rank), ``contents`` their bytes by digest where the
-    client sent them, ``linearizations`` the records of
+    ``spec`` is the case's validated workflow as :func:`shipped` makes it,
+    ``fmus`` its variants' FMUs (by component, by rank), ``contents`` their
+    bytes and ``interfaces`` their interfaces by digest (the bytes where the
+    client sent them), ``linearizations`` the records of
     :func:`linearize_task` by the JSON text of their identity.
 
     The bundle holds what was measured and the workflow's own gates
@@ -104,7 +122,7 @@ def case_task(
     are the client's to apply, to this case and to those an earlier run
     left alike (:func:`fmu_moda.bundle.report.apply_gates`).
     """
-    _warm_up()
+    warm_up()
     from ..bundle.writer import write_bundle
     from ..pipeline.deduction import deduce_workflow
 
@@ -113,7 +131,7 @@ def case_task(
         if "error" in record:
             return {"status": "failed", "reason": record["error"], "seconds": time.perf_counter() - started}
     try:
-        spec = _with_local_fmus(spec, fmus, contents)
+        spec = _on_this_worker(spec, fmus, contents, interfaces)
         known = {_key(text): (record["model"], record["stats"]) for text, record in linearizations.items()}
         deduction = deduce_workflow(spec, progress=lambda line: None, fmu_timeout=timeout, known=known)
         # The bundle is written to a scratch folder and read back: its files
@@ -140,16 +158,33 @@ def case_task(
         return {"status": "failed", "reason": _advice(str(error)), "seconds": time.perf_counter() - started}
 
 
-def _with_local_fmus(spec, fmus: list[list[Fmu]], contents: dict):
-    """``spec`` with each variant's FMU at its path on this worker (the same
-    spec where every FMU is where the client has it)."""
-    components, moved = list(spec.components), False
-    for index, (component, variants) in enumerate(zip(spec.components, fmus)):
-        local = [Path(_local_fmu(fmu, contents.get(fmu.digest))) for fmu in variants]
-        if any(path != variant.fmu for path, variant in zip(local, component.variants)):
-            here = tuple(dataclasses.replace(variant, fmu=path) for variant, path in zip(component.variants, local))
-            components[index], moved = dataclasses.replace(component, variants=here), True
-    return dataclasses.replace(spec, components=tuple(components)) if moved else spec
+def shipped(spec, fmus: list[list[Fmu]], interfaces: dict):
+    """``spec`` as it travels to a worker: its variants without their FMUs'
+    interfaces, which travel once for all the cases (put in ``interfaces``
+    by FMU digest). They were 22 kB of a case's 26 kB, pickled by the client,
+    read and pickled again by the scheduler, read by the worker."""
+    components = []
+    for component, variants in zip(spec.components, fmus):
+        for variant, fmu in zip(component.variants, variants):
+            interfaces.setdefault(fmu.digest, variant.interface)
+        light = tuple(dataclasses.replace(variant, interface=None) for variant in component.variants)
+        components.append(dataclasses.replace(component, variants=light))
+    return dataclasses.replace(spec, components=tuple(components))
+
+
+def _on_this_worker(spec, fmus: list[list[Fmu]], contents: dict, interfaces: dict):
+    """A :func:`shipped` spec as the client had it, each variant with its FMU's
+    interface and its FMU at its path on this worker."""
+    components = []
+    for component, variants in zip(spec.components, fmus):
+        here = tuple(
+            dataclasses.replace(
+                variant, fmu=Path(_local_fmu(fmu, contents.get(fmu.digest))), interface=interfaces[fmu.digest]
+            )
+            for variant, fmu in zip(component.variants, variants)
+        )
+        components.append(dataclasses.replace(component, variants=here))
+    return dataclasses.replace(spec, components=tuple(components))
 
 
 def _advice(reason: str) -> str:
