@@ -171,3 +171,30 @@ def test_the_ratio_errors_at_the_window_ends_are_estimated():
 
 def test_the_tire_deflection_window_is_open_at_1():
     assert run(TIRE).epsilon_window.describe() == "epsilon 0.12 in (0.1001, 1)"
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("epsilon", [0.02, 0.12])
+def test_the_breakpoints_in_order_give_the_ends_a_pass_over_every_candidate_gives(seed, epsilon):
+    # windows._Path sorts a run's checked candidates by breakpoint once, and
+    # the window's steps walk it: at every threshold its next entries are
+    # the candidates a pass over the whole trace finds (the first of equal
+    # breakpoints in the trace's order).
+    from fmu_moda.moda.engine_data import Counters
+    from fmu_moda.moda.stages import Candidates, run_stages
+    from fmu_moda.moda.windows import _Path
+
+    components, assemble = random_chain(16, seed)
+    engine = Candidates(assemble, 30.0, Options(), Counters())
+    run = run_stages(components, engine, Criteria(froi=30.0, alpha=0.1, epsilon=epsilon))
+    path = _Path(run)
+    breakpoints = sorted({candidate.breakpoint for _, _, candidate in run.checked})
+    assert breakpoints, "the run checks candidates"
+    for threshold in [0.0] + breakpoints + [b * (1 + 1e-9) for b in breakpoints]:
+        passing = [c for _, _, c in run.checked if c.passed and c.breakpoint >= threshold]
+        failing = [c for _, _, c in run.checked if not c.passed and c.breakpoint < threshold]
+        high = min(passing, key=lambda c: c.breakpoint) if passing else None
+        low = max(failing, key=lambda c: c.breakpoint) if failing else None
+        assert path.high(path.first_passing_from(threshold)) is high
+        if threshold:
+            assert path.low(path.first_failing_below(threshold)) is low
