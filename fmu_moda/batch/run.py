@@ -61,7 +61,7 @@ from .cluster import (
 from .outdir import check_outdir
 from .results import BatchResult, CaseOutcome, done, record, write_figures, write_summary
 from .study_page import write_page
-from .tasks import Fmu, case_task, linearize_task, shipped
+from .tasks import Fmu, case_task, given, linearize_task, shipped
 
 #: Seconds an FMU may take to answer one call, by default (``--task-timeout``).
 DEFAULT_TASK_TIMEOUT = 300.0
@@ -365,7 +365,9 @@ def _submit(
         plans.append((shipped(spec, fmus, interfaces), fmus, needed))
     # The FMUs travel by content, once per worker that needs them; so do their interfaces.
     scattered = {digest: client.scatter(data, hash=False) for digest, data in contents.items()}
-    described = client.scatter(interfaces, hash=False)
+    # The interfaces as one task's result, which each worker fetches once: a
+    # scatter would wait for the workers to take them (0.1 s as they start).
+    described = client.submit(given, interfaces, pure=False, key=f"interfaces-{attempt}-{cases[0].id}")
     arguments = list(planned.values())
     submitted = client.map(
         linearize_task,
@@ -383,7 +385,7 @@ def _submit(
         [spec for spec, _, _ in plans],
         [fmus for _, fmus, _ in plans],
         [{f.digest: scattered[f.digest] for row in fmus for f in row if f.digest in scattered} for _, fmus, _ in plans],
-        [{f.digest: described[f.digest] for row in fmus for f in row} for _, fmus, _ in plans],
+        [described] * len(plans),
         [{text: linearizations[text] for text in needed} for _, _, needed in plans],
         [timeout] * len(plans),
         [bundles] * len(plans),

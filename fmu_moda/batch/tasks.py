@@ -113,8 +113,8 @@ def case_task(
 
     ``spec`` is the case's validated workflow as :func:`shipped` makes it,
     ``fmus`` its variants' FMUs (by component, by rank), ``contents`` their
-    bytes and ``interfaces`` their interfaces by digest (the bytes where the
-    client sent them), ``linearizations`` the records of
+    bytes by digest (where the client sent them), ``interfaces`` the
+    interfaces of the study's FMUs by digest, ``linearizations`` the records of
     :func:`linearize_task` by the JSON text of their identity.
 
     The bundle holds what was measured and the workflow's own gates
@@ -185,6 +185,11 @@ def _on_this_worker(spec, fmus: list[list[Fmu]], contents: dict, interfaces: dic
         )
         components.append(dataclasses.replace(component, variants=here))
     return dataclasses.replace(spec, components=tuple(components))
+
+
+def given(value):
+    """``value`` itself: a task whose result is data the client sends once (the FMUs' interfaces)."""
+    return value
 
 
 def _advice(reason: str) -> str:
