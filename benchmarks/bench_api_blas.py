@@ -14,12 +14,14 @@ cache), one after the other (A B C A B C):
 - ``api, OPENBLAS_NUM_THREADS=1``: the same with the variables the command
   sets, before numpy loads;
 - ``cli``: ``fmu-moda deduce --no-figures``, the process's wall time;
-- with ``--against REV``, ``api`` in a git revision's tree too (before).
+- with ``--against REV``, ``api`` in a git revision's tree too (before);
+- with ``--load N``, while N processes spin on the cores (as other jobs on a
+  shared machine: OpenBLAS's idle threads spin too, and take turns with them).
 
 Printed per mode: the minimum and median over the runs, and the process's
 wall time.
 
-Run:  python benchmarks/bench_api_blas.py [--size 300] [--repeat 3] [--against REV]
+Run:  python benchmarks/bench_api_blas.py [--size 300] [--repeat 3] [--against REV] [--load 1]
       (about 15 s a run at N = 300 on two cores)
 """
 
@@ -36,6 +38,7 @@ import time
 from pathlib import Path
 
 import yaml
+from bench_blas import Load
 from bench_chain import OSCILLATOR, chain_workflow
 from revision import worktree
 
@@ -112,6 +115,7 @@ def main(argv=None):
     parser.add_argument("--size", type=int, default=300, help="components in the chain")
     parser.add_argument("--repeat", type=int, default=3, help="runs of each mode")
     parser.add_argument("--against", metavar="REV", help="a git revision whose library runs alternate with these")
+    parser.add_argument("--load", type=int, default=0, help="processes spinning on the cores during the runs")
     arguments = parser.parse_args(argv)
     for fmu in OSCILLATOR:
         library.ensure_fmu(fmu)
@@ -132,15 +136,19 @@ def main(argv=None):
             api_run(REPOSITORY, workflow, one_thread=True)  # fills the linearisation cache
             print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
             runs: dict[str, list[dict]] = {mode: [] for mode in modes}
-            for number in range(arguments.repeat):
-                for mode, run in modes.items():
-                    runs[mode].append(run())
-                    print(f"run {number + 1}, {mode}: {runs[mode][-1]}", flush=True)
+            with Load(arguments.load):
+                for number in range(arguments.repeat):
+                    for mode, run in modes.items():
+                        runs[mode].append(run())
+                        print(f"run {number + 1}, {mode}: {runs[mode][-1]}", flush=True)
         finally:
             if context is not None:
                 context.__exit__(None, None, None)
     print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
-    print(f"\nchain of {arguments.size} components, seconds, min / median of {arguments.repeat} runs")
+    print(
+        f"\nchain of {arguments.size} components, {arguments.load} processes spinning, seconds, "
+        f"min / median of {arguments.repeat} runs"
+    )
     print(f"{'':<34} {'deduce_workflow':>16} {'write_bundle':>16} {'process':>16}  BLAS threads inside")
     for mode, values in runs.items():
         cells = [

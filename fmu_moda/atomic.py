@@ -182,8 +182,8 @@ _synced = contextvars.ContextVar("fmu_moda_atomic_synced", default=True)
 def unsynced():
     """Writes in this block (this thread's) are atomic but not flushed to the
     disk (no ``fsync``): for a scratch folder whose files are read back and
-    removed, where a flush only costs time (a batch case's bundle: 5 of its
-    files took 22 ms of fsync and 25 ms to remove)."""
+    removed, where a flush only costs time (a batch case's bundle: its six
+    files took 22 ms of fsync, and 25 ms to remove, under cProfile)."""
     token = _synced.set(False)
     try:
         yield

@@ -69,7 +69,7 @@ def _figure(path: Path) -> dict:
     ``uri`` (a ``data:`` URI) and ``width`` in CSS pixels, 96 an inch of the
     figure (at most the page's width), so that all show their text alike.
     (The figures' modules load matplotlib: imported here, where a figure is,
-    they cost the batch's start nothing, 0.7 s, where none is drawn.)"""
+    they cost the batch's start nothing, 0.4-0.6 s, where none is drawn.)"""
     from ..bundle.figure_style import DPI
     from .figures import FIGURES
 
