@@ -7,8 +7,8 @@ Printed, in seconds of wall time, with the peak memory of the process:
   Latin hypercube of 100,000 samples;
 - a range of ``num: 1000000000`` (refused by its count, never made);
 - for comparison, 100 cases each validated as a workflow file of its own
-  (``load_workflow`` with the FMU build check), as ``load_study`` did before
-  issue 25: 24 ms a case, 26 s for 1,000, 44 minutes for 100,000.
+  (``load_workflow`` with the FMU build check), as ``load_study`` once did:
+  24 ms a case, 26 s for 1,000, 44 minutes for 100,000.
 
 Run:  python benchmarks/bench_study.py   (about half a minute on two cores)
 """

@@ -115,7 +115,7 @@ def test_an_outdir_with_other_files_is_refused(project_copy):
     assert (out / "notes.txt").read_text() == "mine" and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
 
 
-# --------------------------------------------------------------------------- before the first case (issue 25)
+# --------------------------------------------------------------------------- before the first case
 
 
 def batch(project_copy, *arguments, study=GRID, environment=None):

@@ -128,7 +128,7 @@ def test_vary_refuses_yaml_1_1_numbers_as_text(workflows, written, yaml_1_1):
         assert str(raised.value) == f"{path}:4: {key}: must be a number, not the text '{written}'{hint}"
 
 
-# --------------------------------------------------------------------------- the size of a study (issue 25)
+# --------------------------------------------------------------------------- the size of a study
 
 
 def spy_on_ranges(monkeypatch) -> list:
